@@ -1,0 +1,76 @@
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+
+use crate::INVALID_PRIM;
+
+/// A ray with its valid interval: a hit needs `tmin < t < tmax`.
+///
+/// `repr(C)`, `Pod`, 32 bytes. WGSL twin: `Ray` in `shaders/types.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Ray {
+    pub origin: [f32; 3],
+    pub tmin: f32,
+    pub dir: [f32; 3],
+    pub tmax: f32,
+}
+const _: () = assert!(size_of::<Ray>() == 32);
+
+impl Ray {
+    /// A ray over `(tmin, tmax)`; the direction need not be normalised.
+    pub fn new(origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Self {
+        Self { origin: origin.to_array(), tmin, dir: dir.to_array(), tmax }
+    }
+
+    /// A ray over `(0, +inf)`.
+    pub fn infinite(origin: Vec3, dir: Vec3) -> Self {
+        Self::new(origin, dir, 0.0, f32::INFINITY)
+    }
+
+    #[inline]
+    pub fn o(&self) -> Vec3 {
+        Vec3::from_array(self.origin)
+    }
+
+    #[inline]
+    pub fn d(&self) -> Vec3 {
+        Vec3::from_array(self.dir)
+    }
+
+    /// `origin + t * dir`.
+    #[inline]
+    pub fn at(&self, t: f32) -> Vec3 {
+        self.o() + self.d() * t
+    }
+}
+
+/// The closest hit of a ray: distance `t` along the (unnormalised) direction, the primitive
+/// (triangle) index in the scene's original order, and barycentrics `u`, `v` of the hit
+/// (the hit point is `(1 - u - v) * v0 + u * v1 + v * v2`).
+///
+/// `repr(C)`, `Pod`, 16 bytes. WGSL twin: `Hit` in `shaders/types.wgsl`. A miss has
+/// `prim == INVALID_PRIM` and `t == +inf`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Hit {
+    pub t: f32,
+    pub prim: u32,
+    pub u: f32,
+    pub v: f32,
+}
+const _: () = assert!(size_of::<Hit>() == 16);
+
+impl Hit {
+    pub const MISS: Self = Self { t: f32::INFINITY, prim: INVALID_PRIM, u: 0.0, v: 0.0 };
+
+    #[inline]
+    pub fn is_hit(&self) -> bool {
+        self.prim != INVALID_PRIM
+    }
+}
+
+impl Default for Hit {
+    fn default() -> Self {
+        Self::MISS
+    }
+}

@@ -1,0 +1,156 @@
+//! Scenes for raypack: Wavefront OBJ, glTF 2.0, raw peer dumps and procedural generators,
+//! all flattened into one [`Scene`]: world-space triangles plus only the attributes the
+//! source actually has.
+//!
+//! Every command that takes a scene takes a *scene spec* ([`load`]):
+//! - a path to `.obj`, `.gltf` or `.glb`;
+//! - `raw:DIR` — `DIR/tris.f32` (9 × f32 per triangle) and, where present,
+//!   `DIR/ray_origins.f32` + `DIR/ray_dirs.f32` (3 × f32 per ray), as written by
+//!   `shared/peers/scene.py`;
+//! - `gen:NAME[:key=value,...]` — a procedural scene, deterministic from its seed.
+
+use std::path::PathBuf;
+
+use glam::{Vec2, Vec3};
+
+/// Everything a user can get wrong about a scene.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SceneError {
+    /// A file could not be read.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    /// A file was read but its contents are not a valid scene.
+    #[error("{path}: {reason}")]
+    Malformed { path: PathBuf, reason: String },
+    /// The file is valid but uses something raypack does not support.
+    #[error("{path}: unsupported: {reason}")]
+    Unsupported { path: PathBuf, reason: String },
+    /// A scene spec (`gen:...`, `raw:...`, a path) could not be understood.
+    #[error("bad scene spec '{spec}': {reason}")]
+    BadSpec { spec: String, reason: String },
+    /// The scene has no triangles.
+    #[error("{name}: the scene has no triangles")]
+    Empty { name: String },
+}
+
+/// A surface's look, as far as raypack shades it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    /// Linear RGB albedo.
+    pub base_color: Vec3,
+    /// Linear RGB emitted radiance.
+    pub emission: Vec3,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self { name: "default".into(), base_color: Vec3::splat(0.8), emission: Vec3::ZERO }
+    }
+}
+
+/// A pinhole camera in world space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub target: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view in radians.
+    pub yfov: f32,
+    /// Width / height, when the file states one.
+    pub aspect: Option<f32>,
+}
+
+/// A punctual light (glTF `KHR_lights_punctual`, or the Cornell box's ceiling light).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Light {
+    pub kind: LightKind,
+    /// World-space position (point and spot lights).
+    pub position: Vec3,
+    /// World-space direction the light shines along (directional and spot lights).
+    pub direction: Vec3,
+    /// Linear RGB colour times intensity.
+    pub color: Vec3,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightKind {
+    Point,
+    Directional,
+    Spot,
+}
+
+/// Rays that came with the scene (a raw peer dump): one origin and one direction per ray.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RayDump {
+    pub origins: Vec<Vec3>,
+    pub dirs: Vec<Vec3>,
+    /// Image size when the dump's meta.json states it (camera rays, row-major).
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+}
+
+/// A flattened scene: world-space vertex positions, triangles indexing them, and only the
+/// attributes the source has (`None` when absent, so nothing is stored or uploaded for it).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Scene {
+    /// A short name for messages and reports (file stem or generator spec).
+    pub name: String,
+    /// The file it was loaded from, if any (outputs must never replace it).
+    pub source: Vec<PathBuf>,
+    pub positions: Vec<Vec3>,
+    pub indices: Vec<[u32; 3]>,
+    /// Per-vertex world-space normals, when the source has them.
+    pub normals: Option<Vec<Vec3>>,
+    /// Per-vertex texture coordinates, when the source has them.
+    pub uvs: Option<Vec<Vec2>>,
+    /// Per-triangle index into `materials`, when the source has materials.
+    pub material_ids: Option<Vec<u32>>,
+    pub materials: Vec<Material>,
+    pub cameras: Vec<Camera>,
+    pub lights: Vec<Light>,
+    pub rays: Option<RayDump>,
+}
+
+impl Scene {
+    pub fn triangle_count(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// The three world-space vertices of triangle `i`.
+    #[inline]
+    pub fn triangle(&self, i: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.indices[i];
+        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+    }
+
+    /// All triangles as vertex triples (what the builders and traversals consume).
+    pub fn triangles(&self) -> Vec<[Vec3; 3]> {
+        (0..self.indices.len()).map(|i| self.triangle(i)).collect()
+    }
+
+    /// World-space bounds `(min, max)` of all referenced vertices; `None` when empty.
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        if self.indices.is_empty() {
+            return None;
+        }
+        let mut lo = Vec3::INFINITY;
+        let mut hi = Vec3::NEG_INFINITY;
+        for t in &self.indices {
+            for &i in t {
+                let p = self.positions[i as usize];
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        Some((lo, hi))
+    }
+}
+
+pub mod anim;
+pub mod generate;
+pub mod gltf_load;
+pub mod obj;
+pub mod raw;
+pub mod spec;
