@@ -19,7 +19,7 @@ mod ray;
 
 pub use aabb::Aabb;
 pub use bvh::{Bvh, BvhNode, GpuTriangle, INVALID_PRIM};
-pub use ray::{Hit, Ray};
+pub use ray::{Hit, Ray, offset_ray_origin};
 
 pub mod build;
 pub mod compare;

@@ -74,3 +74,23 @@ impl Default for Hit {
         Self::MISS
     }
 }
+
+/// Offsets a ray origin `p` off the surface with geometric normal `n` (pointing to the side the
+/// new ray leaves from), by a few ULPs in integer space — Wächter & Binder, "A Fast and Robust
+/// Method for Avoiding Self-Intersection", *Ray Tracing Gems* (2019), ch. 6. Scale-independent:
+/// works at 1e-12 and at 1e12. WGSL twin: `offset_ray_origin` in `shaders/ray_offset.wgsl`.
+pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let of_i = [(INT_SCALE * n.x) as i32, (INT_SCALE * n.y) as i32, (INT_SCALE * n.z) as i32];
+    let pa = p.to_array();
+    let na = n.to_array();
+    let mut out = [0.0f32; 3];
+    for k in 0..3 {
+        let off = if pa[k] < 0.0 { -of_i[k] } else { of_i[k] };
+        let p_i = f32::from_bits((pa[k].to_bits() as i32).wrapping_add(off) as u32);
+        out[k] = if pa[k].abs() < ORIGIN { pa[k] + FLOAT_SCALE * na[k] } else { p_i };
+    }
+    Vec3::from_array(out)
+}
