@@ -1,1 +1,55 @@
-fn main() {}
+//! `raypack`: render, build, verify and benchmark from the command line.
+
+mod bvh_cmd;
+mod common;
+mod info_cmd;
+mod render_cmd;
+mod verify_cmd;
+
+use clap::{Parser, Subcommand};
+
+const SCENE_HELP: &str = "SCENE is a path to .obj/.gltf/.glb, raw:DIR (a shared/peers/scene.py dump), \
+or gen:NAME[:key=value,...] (a procedural scene). Default: gen:cornell.";
+
+#[derive(Parser, Debug)]
+#[command(name = "raypack", version, about = "A real-time GPU ray tracer (BVH packet traversal on wgpu).",
+    long_about = None, after_long_help = after_help())]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+fn after_help() -> String {
+    format!("{SCENE_HELP}\n\nGenerated scenes:\n{}", raypack::scene::spec::GEN_HELP)
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render an image (PNG or EXR with depth and normal channels).
+    Render(render_cmd::RenderArgs),
+    /// Build BVHs and print build time and SAH quality (the paper's build table with --compare).
+    Bvh(bvh_cmd::BvhArgs),
+    /// Trace the same rays through our BVH and obvhs's and compare every hit.
+    Verify(verify_cmd::VerifyArgs),
+    /// Scene statistics, and the GPU adapter.
+    Info(info_cmd::InfoArgs),
+}
+
+fn main() {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => render_cmd::run(&render_cmd::RenderArgs::default()),
+        Some(Command::Render(a)) => render_cmd::run(&a),
+        Some(Command::Bvh(a)) => bvh_cmd::run(&a),
+        Some(Command::Verify(a)) => verify_cmd::run(&a),
+        Some(Command::Info(a)) => info_cmd::run(&a),
+    };
+    match result {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::exit(2);
+        }
+    }
+}

@@ -1,1 +1,57 @@
-//! placeholder
+//! raypack: a real-time ray tracer on wgpu, after Günther, Popov, Seidel & Slusallek,
+//! *Realtime Ray Tracing on GPU with BVH-based Packet Traversal* (RT 2007).
+//!
+//! The embeddable crate: [`Scene`](raypack_scene::Scene) → [`Bvh`](raypack_bvh::Bvh) →
+//! [`render`] → [`Image`]. Lower layers are re-exported for users who want them directly:
+//! [`scene`] (loaders and generators), [`bvh`] (builders, CPU reference traversal) and
+//! [`gpu`] (WGSL compute traversal).
+//!
+//! ```no_run
+//! use raypack::{RenderOptions, Shading};
+//! let scene = raypack::scene::load("gen:cornell")?;
+//! let prepared = raypack::Prepared::new(scene, &raypack::bvh::build::BuildConfig::balanced());
+//! let opts = RenderOptions { width: 256, height: 256, shading: Shading::Lambert, ..Default::default() };
+//! let image = raypack::render_cpu(&prepared, &opts)?;
+//! raypack::output::write_image(&image, "cornell.png".as_ref(), &prepared.scene.source)?;
+//! # Ok::<(), raypack::Error>(())
+//! ```
+
+pub use raypack_bvh as bvh;
+pub use raypack_gpu as gpu;
+pub use raypack_scene as scene;
+
+pub mod camera;
+pub mod output;
+pub mod reference;
+pub mod rays;
+pub mod render;
+
+pub use camera::{CameraOverrides, PinholeCamera};
+pub use output::Image;
+pub use render::{Prepared, RenderOptions, Shading, render_cpu};
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in raypack's embeddable API.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The scene could not be loaded or is invalid.
+    #[error(transparent)]
+    Scene(#[from] raypack_scene::SceneError),
+    /// The GPU path failed (no adapter, a limit exceeded, a kernel error flag).
+    #[error(transparent)]
+    Gpu(#[from] raypack_gpu::GpuError),
+    /// The BVH failed validation.
+    #[error(transparent)]
+    Bvh(#[from] raypack_bvh::validate::BvhError),
+    /// An output would replace one of the scene's input files.
+    #[error("refusing to write {path}: it is one of the scene's input files")]
+    OutputIsInput { path: PathBuf },
+    /// An output file could not be written.
+    #[error("cannot write {path}: {reason}")]
+    Output { path: PathBuf, reason: String },
+    /// An option value is out of range or contradicts another.
+    #[error("invalid option: {0}")]
+    InvalidOption(String),
+}

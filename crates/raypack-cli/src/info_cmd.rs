@@ -1,0 +1,40 @@
+//! `raypack info`: scene statistics.
+
+use anyhow::Result;
+use clap::Args;
+
+use crate::common;
+
+#[derive(Args, Debug, Clone)]
+pub struct InfoArgs {
+    /// The scene (see `raypack --help`); without one, only the GPU adapter is described.
+    pub scene: Option<String>,
+}
+
+pub fn run(args: &InfoArgs) -> Result<i32> {
+    if let Some(spec) = &args.scene {
+        let s = common::load_scene(spec)?;
+        let (lo, hi) = s.bounds().unwrap_or_default();
+        let v = s.positions.len();
+        let t = s.triangle_count();
+        println!("scene       {}", s.name);
+        println!("triangles   {t}");
+        println!("vertices    {v}");
+        println!("bounds      {lo} .. {hi}");
+        let attr = |present: bool| if present { "yes" } else { "no" };
+        println!("normals     {}", attr(s.normals.is_some()));
+        println!("uvs         {}", attr(s.uvs.is_some()));
+        println!("materials   {}", s.materials.len());
+        println!("cameras     {}", s.cameras.len());
+        println!("lights      {}", s.lights.len());
+        if let Some(r) = &s.rays {
+            println!("rays        {}", r.origins.len());
+        }
+        let pos = v * 12 + t * 12;
+        let attrs = s.normals.as_ref().map_or(0, |n| n.len() * 12)
+            + s.uvs.as_ref().map_or(0, |u| u.len() * 8)
+            + s.material_ids.as_ref().map_or(0, |m| m.len() * 4);
+        println!("CPU bytes   {} positions+indices, {} attributes", pos, attrs);
+    }
+    Ok(0)
+}

@@ -1,0 +1,170 @@
+//! `raypack render`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use glam::Vec3;
+use raypack::bvh::build::BuildConfig;
+use raypack::bvh::traverse::{TraceOptions, TriangleTest};
+use raypack::{CameraOverrides, Prepared, RenderOptions, Shading};
+
+use crate::common::{self, DEFAULT_SCENE};
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// The GPU when an adapter exists, else the CPU (with a notice).
+    #[default]
+    Auto,
+    Cpu,
+    Gpu,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum ShadingArg {
+    /// |N·V| (eye light).
+    #[default]
+    Eyelight,
+    /// Lambert, one point light, hard shadows.
+    Lambert,
+    /// Ambient occlusion.
+    Ao,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum Precision {
+    /// Möller–Trumbore, plain slabs.
+    #[default]
+    Standard,
+    /// Woop et al. 2013 watertight triangle test.
+    Watertight,
+    /// Watertight + conservative slabs (Ize 2013).
+    Robust,
+}
+
+impl Precision {
+    pub fn trace_options(self) -> TraceOptions {
+        match self {
+            Self::Standard => TraceOptions { test: TriangleTest::Standard, conservative_slabs: false },
+            Self::Watertight => TraceOptions { test: TriangleTest::Watertight, conservative_slabs: false },
+            Self::Robust => TraceOptions { test: TriangleTest::Watertight, conservative_slabs: true },
+        }
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// The scene (see `raypack --help`); default: the built-in Cornell box.
+    pub scene: Option<String>,
+    /// Output image, .png or .exr (EXR adds depth Z and normal N.X/N.Y/N.Z channels).
+    #[arg(short, long, default_value = "raypack.png")]
+    pub output: PathBuf,
+    /// Image size, WxH or N.
+    #[arg(long, default_value = "1024x1024", value_parser = common::parse_size)]
+    pub size: (u32, u32),
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    #[arg(long, value_enum, default_value_t = ShadingArg::Eyelight)]
+    pub shading: ShadingArg,
+    /// Ambient-occlusion rays per pixel (implies --shading ao when given).
+    #[arg(long)]
+    pub ao_samples: Option<u32>,
+    #[arg(long, value_enum, default_value_t = Precision::Standard)]
+    pub precision: Precision,
+    /// Camera position x,y,z.
+    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
+    pub eye: Option<Vec3>,
+    /// Point the camera looks at, x,y,z.
+    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
+    pub look_at: Option<Vec3>,
+    /// Camera up vector, x,y,z.
+    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
+    pub up: Option<Vec3>,
+    /// Vertical field of view, degrees.
+    #[arg(long)]
+    pub fov: Option<f32>,
+    /// Frame the scene so it fills the image (ignores the file's camera).
+    #[arg(long)]
+    pub fill: bool,
+}
+
+impl Default for RenderArgs {
+    fn default() -> Self {
+        Self {
+            scene: None,
+            output: PathBuf::from("raypack.png"),
+            size: (1024, 1024),
+            backend: Backend::Auto,
+            shading: ShadingArg::Eyelight,
+            ao_samples: None,
+            precision: Precision::Standard,
+            eye: None,
+            look_at: None,
+            up: None,
+            fov: None,
+            fill: false,
+        }
+    }
+}
+
+impl RenderArgs {
+    pub fn render_options(&self) -> Result<RenderOptions> {
+        let shading = match (self.ao_samples, self.shading) {
+            (Some(_), _) | (None, ShadingArg::Ao) => Shading::Ao,
+            (None, ShadingArg::Lambert) => Shading::Lambert,
+            (None, ShadingArg::Eyelight) => Shading::EyeLight,
+        };
+        if let Some(f) = self.fov {
+            if !(f > 0.0 && f < 180.0) {
+                bail!("--fov must be between 0 and 180 degrees, got {f}");
+            }
+        }
+        Ok(RenderOptions {
+            width: self.size.0,
+            height: self.size.1,
+            shading,
+            ao_samples: self.ao_samples.unwrap_or(8),
+            camera: CameraOverrides {
+                eye: self.eye,
+                look_at: self.look_at,
+                up: self.up,
+                fov_deg: self.fov,
+                fill: self.fill,
+            },
+            trace: self.precision.trace_options(),
+        })
+    }
+}
+
+pub fn run(args: &RenderArgs) -> Result<i32> {
+    let opts = args.render_options()?;
+    // Refuse an output that would replace an input before doing any work.
+    let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
+    raypack::output::Format::from_path(&args.output)?;
+    let scene = common::load_scene(spec)?;
+    raypack::output::check_not_input(&args.output, &scene.source)?;
+    let prepared = Prepared::new(scene, &BuildConfig::balanced());
+    let t0 = Instant::now();
+    let image = match args.backend {
+        Backend::Cpu => raypack::render_cpu(&prepared, &opts)?,
+        Backend::Gpu | Backend::Auto => {
+            if args.backend == Backend::Gpu {
+                bail!("the GPU backend is not built into this binary yet");
+            }
+            eprintln!("note: rendering on the CPU");
+            raypack::render_cpu(&prepared, &opts)?
+        }
+    };
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    raypack::output::write_image(&image, &args.output, &prepared.scene.source)?;
+    println!(
+        "{}: {} triangles, {}x{} in {ms:.1} ms -> {}",
+        prepared.scene.name,
+        prepared.tris.len(),
+        opts.width,
+        opts.height,
+        args.output.display()
+    );
+    Ok(0)
+}

@@ -1,0 +1,104 @@
+//! Pinhole cameras: from the scene file, framed from the bounds, or overridden by the user.
+
+use glam::Vec3;
+use raypack_bvh::Ray;
+use raypack_scene::Scene;
+
+/// Where the default framing puts the eye, relative to the bounds' centre: the direction
+/// (0.6, 0.4, 1.0) normalised, at 1.6 bounding-box diagonals — the same camera as
+/// `shared/peers/scene.py`, so `raw:` peer dumps and our own framing agree.
+pub const FRAME_OFFSET: Vec3 = Vec3::new(0.6, 0.4, 1.0);
+/// Eye distance of the default framing, in bounding-box diagonals.
+pub const FRAME_DISTANCE: f32 = 1.6;
+/// Vertical field of view of the default framing, in degrees.
+pub const FRAME_VFOV_DEG: f32 = 45.0;
+
+/// User overrides of the camera (`--eye`, `--look-at`, `--up`, `--fov`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CameraOverrides {
+    pub eye: Option<Vec3>,
+    pub look_at: Option<Vec3>,
+    pub up: Option<Vec3>,
+    /// Vertical field of view in degrees.
+    pub fov_deg: Option<f32>,
+    /// Frame the bounds tightly so that the object fills the image (most rays hit) instead of
+    /// the peers' framing.
+    pub fill: bool,
+}
+
+/// A pinhole camera, with its orthonormal frame precomputed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PinholeCamera {
+    pub eye: Vec3,
+    /// Unit forward direction.
+    pub forward: Vec3,
+    /// Unit right direction.
+    pub right: Vec3,
+    /// Unit true-up direction.
+    pub up: Vec3,
+    /// tan(vfov / 2).
+    pub tan_half_fov: f32,
+}
+
+impl PinholeCamera {
+    pub fn look_at(eye: Vec3, target: Vec3, up: Vec3, vfov_deg: f32) -> Self {
+        let forward = (target - eye).normalize_or(Vec3::NEG_Z);
+        let mut right = forward.cross(up);
+        if right.length_squared() < 1e-12 {
+            // Looking along `up`: pick any perpendicular.
+            right = forward.any_orthonormal_vector();
+        }
+        let right = right.normalize();
+        let up = right.cross(forward);
+        Self { eye, forward, right, up, tan_half_fov: (vfov_deg.to_radians() * 0.5).tan() }
+    }
+
+    /// The scene's own camera if it has one, else a framing of its bounds; then overrides.
+    pub fn for_scene(scene: &Scene, ov: &CameraOverrides) -> Self {
+        let (lo, hi) = scene.bounds().unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
+        let c = (lo + hi) * 0.5;
+        let diag = (hi - lo).length().max(f32::MIN_POSITIVE);
+        let (mut eye, mut target, mut up, mut fov) = match (scene.cameras.first(), ov.fill) {
+            (Some(cam), false) => (cam.eye, cam.target, cam.up, cam.yfov.to_degrees()),
+            _ => {
+                let fov = FRAME_VFOV_DEG;
+                // Fill: the bounding sphere (radius diag/2) just fits the vertical field of view.
+                let dist = if ov.fill {
+                    0.5 * diag / (fov.to_radians() * 0.5).sin() * 0.8
+                } else {
+                    FRAME_DISTANCE * diag
+                };
+                (c + FRAME_OFFSET.normalize() * dist, c, Vec3::Y, fov)
+            }
+        };
+        if let Some(e) = ov.eye {
+            eye = e;
+        }
+        if let Some(t) = ov.look_at {
+            target = t;
+        }
+        if let Some(u) = ov.up {
+            up = u;
+        }
+        if let Some(f) = ov.fov_deg {
+            fov = f;
+        }
+        Self::look_at(eye, target, up, fov)
+    }
+
+    /// The primary ray through the centre of pixel (i, j) of a `w`×`h` image (row 0 at the
+    /// top): exactly `shared/peers/scene.py`'s `camera_rays`, in f32.
+    #[inline]
+    pub fn ray(&self, i: u32, j: u32, w: u32, h: u32) -> Ray {
+        let a = w as f32 / h as f32;
+        let sx = (2.0 * (i as f32 + 0.5) / w as f32 - 1.0) * self.tan_half_fov * a;
+        let sy = (1.0 - 2.0 * (j as f32 + 0.5) / h as f32) * self.tan_half_fov;
+        let d = (self.forward + self.right * sx + self.up * sy).normalize();
+        Ray::infinite(self.eye, d)
+    }
+
+    /// All primary rays of a `w`×`h` image, row-major, top row first.
+    pub fn rays(&self, w: u32, h: u32) -> Vec<Ray> {
+        (0..h).flat_map(|j| (0..w).map(move |i| (i, j))).map(|(i, j)| self.ray(i, j, w, h)).collect()
+    }
+}

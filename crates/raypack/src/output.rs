@@ -1,0 +1,159 @@
+//! Rendered images and writing them: PNG (8-bit sRGB colour) and OpenEXR (linear RGB plus
+//! depth `Z` and normal `N.X`, `N.Y`, `N.Z` channels, 32-bit float).
+//!
+//! Writes are atomic: the image goes to a temporary file beside the target and is renamed
+//! over it only when complete, so a failure never leaves a half-written output; and a target
+//! that is one of the scene's input files is refused.
+
+use std::path::{Path, PathBuf};
+
+use crate::Error;
+
+/// A rendered frame: linear RGB colour, hit distance (`+inf` on a miss) and world-space
+/// shading normal (zero on a miss), row-major, top row first.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub color: Vec<[f32; 3]>,
+    pub depth: Vec<f32>,
+    pub normal: Vec<[f32; 3]>,
+}
+
+impl Image {
+    pub fn new(width: u32, height: u32) -> Self {
+        let n = (width * height) as usize;
+        Self {
+            width,
+            height,
+            color: vec![[0.0; 3]; n],
+            depth: vec![f32::INFINITY; n],
+            normal: vec![[0.0; 3]; n],
+        }
+    }
+
+    /// 8-bit sRGB-encoded RGB bytes.
+    pub fn to_srgb8(&self) -> Vec<u8> {
+        self.color.iter().flat_map(|c| c.map(linear_to_srgb8)).collect()
+    }
+
+    /// Root-mean-square difference of the colour channels against another image of the same
+    /// size (in linear units); `None` when the sizes differ.
+    pub fn rmse(&self, other: &Image) -> Option<f64> {
+        if self.width != other.width || self.height != other.height {
+            return None;
+        }
+        let s: f64 = self
+            .color
+            .iter()
+            .zip(&other.color)
+            .flat_map(|(a, b)| (0..3).map(move |k| (a[k] as f64 - b[k] as f64).powi(2)))
+            .sum();
+        Some((s / (3.0 * self.color.len().max(1) as f64)).sqrt())
+    }
+}
+
+/// Linear [0, 1] to the sRGB transfer curve, 8 bits.
+pub fn linear_to_srgb8(x: f32) -> u8 {
+    let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
+    let s = if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
+    (s * 255.0 + 0.5) as u8
+}
+
+/// The output formats, chosen by extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Png,
+    Exr,
+}
+
+impl Format {
+    pub fn from_path(path: &Path) -> Result<Self, Error> {
+        match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+            Some("png") => Ok(Self::Png),
+            Some("exr") => Ok(Self::Exr),
+            _ => Err(Error::Output {
+                path: path.to_owned(),
+                reason: "unknown image format: use a .png or .exr file name".into(),
+            }),
+        }
+    }
+}
+
+/// Refuses `path` if it names one of `inputs` (compared after canonicalisation when both exist).
+pub fn check_not_input(path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
+    let canon = |p: &Path| std::fs::canonicalize(p).ok();
+    let target = canon(path);
+    for input in inputs {
+        let same = match (&target, canon(input)) {
+            (Some(a), Some(b)) => *a == b,
+            _ => path == input,
+        };
+        if same {
+            return Err(Error::OutputIsInput { path: path.to_owned() });
+        }
+    }
+    Ok(())
+}
+
+/// Writes `image` to `path` (format from the extension), never replacing one of `inputs`.
+pub fn write_image(image: &Image, path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
+    let format = Format::from_path(path)?;
+    check_not_input(path, inputs)?;
+    let err = |reason: String| Error::Output { path: path.to_owned(), reason };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        return Err(err(format!("directory {} does not exist", dir.display())));
+    }
+    let file_name = path.file_name().ok_or_else(|| err("no file name".into()))?;
+    let tmp = dir.join(format!(".{}.{}.tmp", file_name.to_string_lossy(), std::process::id()));
+    let result = match format {
+        Format::Png => write_png(image, &tmp),
+        Format::Exr => write_exr(image, &tmp),
+    };
+    let result = result.and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
+    if let Err(reason) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(err(reason));
+    }
+    Ok(())
+}
+
+fn write_png(image: &Image, path: &Path) -> Result<(), String> {
+    image::save_buffer_with_format(
+        path,
+        &image.to_srgb8(),
+        image.width,
+        image.height,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| e.to_string())
+}
+
+fn write_exr(image: &Image, path: &Path) -> Result<(), String> {
+    use exr::prelude::*;
+    let size = (image.width as usize, image.height as usize);
+    let chan = |name: &str, v: Vec<f32>| AnyChannel::new(name, FlatSamples::F32(v));
+    let col = |k: usize| image.color.iter().map(|c| c[k]).collect::<Vec<_>>();
+    let nor = |k: usize| image.normal.iter().map(|c| c[k]).collect::<Vec<_>>();
+    let channels = vec![
+        chan("R", col(0)),
+        chan("G", col(1)),
+        chan("B", col(2)),
+        chan("Z", image.depth.clone()),
+        chan("N.X", nor(0)),
+        chan("N.Y", nor(1)),
+        chan("N.Z", nor(2)),
+    ];
+    let layer = Layer::new(
+        size,
+        LayerAttributes::named("raypack"),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(channels.into()),
+    );
+    Image::from_layer(layer).write().to_file(path).map_err(|e| e.to_string())
+}

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The test command (README, .ci/run): installs what the tests need (lavapipe, Mesa's CPU
+# Vulkan driver, for the GPU tests), then runs the whole workspace's tests.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
+    echo "installing lavapipe (mesa-vulkan-drivers)..."
+    export DEBIAN_FRONTEND=noninteractive
+    $( [ "$(id -u)" = 0 ] || echo sudo ) apt-get update -qq
+    $( [ "$(id -u)" = 0 ] || echo sudo ) apt-get install -y -qq mesa-vulkan-drivers >/dev/null
+fi
+
+# The GPU tests run on whatever Vulkan adapter exists; on CI that is lavapipe.
+export RAYPACK_SHARED="${RAYPACK_SHARED:-$(cd .. && pwd)/shared}"
+cargo test --workspace --locked "$@"
