@@ -1,0 +1,103 @@
+//! The `raypack` binary end to end: the no-argument default, bad input giving a clear message
+//! and a non-zero exit (never a panic), outputs that would replace inputs refused.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn raypack(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_raypack"))
+        .args(args)
+        .current_dir(dir)
+        .env("RAYPACK_GPU", "off")
+        .output()
+        .expect("run raypack")
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("raypack-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A user error: exit code 2 (1 is reserved for "verify found mismatches"), a message, and no
+/// panic.
+fn assert_user_error(o: &Output, needle: &str) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "expected exit 2, got {:?}; stderr: {err}", o.status);
+    assert!(err.contains(needle), "stderr should mention '{needle}': {err}");
+    assert!(!err.contains("panicked"), "panic: {err}");
+}
+
+#[test]
+fn no_arguments_renders_the_cornell_box() {
+    let dir = temp("default");
+    let o = raypack(&dir, &[]);
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    let img = dir.join("raypack.png");
+    assert!(img.is_file(), "raypack.png was not written");
+    assert!(std::fs::metadata(&img).expect("png").len() > 1000);
+}
+
+#[test]
+fn bad_inputs_give_clear_errors() {
+    let dir = temp("bad");
+    assert_user_error(&raypack(&dir, &["render", "nope.obj"]), "nope.obj");
+    assert_user_error(&raypack(&dir, &["render", "gen:nosuch"]), "nosuch");
+    assert_user_error(&raypack(&dir, &["render", "gen:sphere:subdiv=banana"]), "subdiv");
+    std::fs::write(dir.join("broken.gltf"), "{ not json").expect("write");
+    assert_user_error(&raypack(&dir, &["render", "broken.gltf"]), "broken.gltf");
+    std::fs::write(dir.join("empty.obj"), "# nothing here\n").expect("write");
+    assert_user_error(&raypack(&dir, &["info", "empty.obj"]), "empty.obj");
+    assert_user_error(
+        &raypack(&dir, &["render", "gen:cornell", "--size", "16x16", "-o", "out.bmp"]),
+        "out.bmp",
+    );
+    assert_user_error(
+        &raypack(&dir, &["render", "gen:cornell", "--size", "16x16", "-o", "no/such/dir/x.png"]),
+        "x.png",
+    );
+}
+
+#[test]
+fn an_output_never_replaces_an_input() {
+    let dir = temp("input");
+    let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    std::fs::write(dir.join("tri.obj"), obj).expect("write");
+    // Same file under its own name and under a different spelling of the path.
+    for out in ["tri.obj", "./tri.obj"] {
+        let o = raypack(&dir, &["render", "tri.obj", "--size", "8x8", "-o", out]);
+        assert_ne!(o.status.code(), Some(0), "rendering over the input succeeded");
+        assert_eq!(std::fs::read_to_string(dir.join("tri.obj")).expect("read"), obj);
+    }
+}
+
+#[test]
+fn bvh_compare_json_has_every_builder() {
+    let dir = temp("bvh");
+    let o = raypack(&dir, &["bvh", "gen:sphere:subdiv=4", "--compare", "--json", "--repeats", "1"]);
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("valid JSON");
+    assert_eq!(v["triangles"], 5120);
+    let names: Vec<&str> =
+        v["builders"].as_array().expect("builders").iter().filter_map(|b| b["name"].as_str()).collect();
+    for n in ["sweep-sah", "binned-1d", "binned-3d", "obvhs-ploc-fastest", "obvhs-ploc-medium"] {
+        assert!(names.contains(&n), "missing builder {n} in {names:?}");
+    }
+    for b in v["builders"].as_array().expect("builders") {
+        for k in ["threads", "build_ms", "sah_cost", "quality_pct", "nodes", "depth", "bytes"] {
+            assert!(b[k].is_number(), "{k} missing in {b}");
+        }
+    }
+}
+
+#[test]
+fn verify_passes_on_a_generated_scene() {
+    let dir = temp("verify");
+    let o = raypack(&dir, &["verify", "gen:soup:n=3000,seed=2", "--rays", "20000"]);
+    assert!(o.status.success(), "stdout: {}\nstderr: {}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+}
