@@ -12,6 +12,9 @@
 use std::path::PathBuf;
 
 use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+pub use spec::{GEN_HELP, load};
 
 /// Everything a user can get wrong about a scene.
 #[derive(Debug, thiserror::Error)]
@@ -19,7 +22,10 @@ use glam::{Vec2, Vec3};
 pub enum SceneError {
     /// A file could not be read.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     /// A file was read but its contents are not a valid scene.
     #[error("{path}: {reason}")]
     Malformed { path: PathBuf, reason: String },
@@ -46,7 +52,11 @@ pub struct Material {
 
 impl Default for Material {
     fn default() -> Self {
-        Self { name: "default".into(), base_color: Vec3::splat(0.8), emission: Vec3::ZERO }
+        Self {
+            name: "default".into(),
+            base_color: Vec3::splat(0.8),
+            emission: Vec3::ZERO,
+        }
     }
 }
 
@@ -122,7 +132,11 @@ impl Scene {
     #[inline]
     pub fn triangle(&self, i: usize) -> [Vec3; 3] {
         let [a, b, c] = self.indices[i];
-        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
     }
 
     /// All triangles as vertex triples (what the builders and traversals consume).
@@ -146,9 +160,105 @@ impl Scene {
         }
         Some((lo, hi))
     }
+
+    /// The path that error messages about this scene name: its first source file, or its
+    /// name (a generator spec) when it has none.
+    pub fn origin(&self) -> PathBuf {
+        self.source
+            .first()
+            .cloned()
+            .unwrap_or_else(|| PathBuf::from(&self.name))
+    }
+
+    /// Rejects a scene that no consumer can use safely: no triangles ([`SceneError::Empty`]),
+    /// a triangle indexing past the vertices, a NaN or infinite vertex, attribute arrays whose
+    /// length differs from the vertex count, material ids past `materials`, or a ray dump whose
+    /// origin and direction counts differ ([`SceneError::Malformed`], naming the source and the
+    /// first bad vertex, triangle or ray).
+    ///
+    /// [`load`] calls this on every scene it returns; call it again after editing a scene.
+    /// Every vertex is checked, referenced or not: a NaN anywhere in the file is a bad file.
+    pub fn check(&self) -> Result<(), SceneError> {
+        let malformed = |reason: String| SceneError::Malformed {
+            path: self.origin(),
+            reason,
+        };
+        if self.indices.is_empty() {
+            return Err(SceneError::Empty {
+                name: self.origin().display().to_string(),
+            });
+        }
+        // Positions: finite. Searched in parallel: scenes reach 100M triangles.
+        if let Some(v) = self.positions.par_iter().position_first(|p| !p.is_finite()) {
+            return Err(malformed(format!(
+                "vertex {v} has a non-finite position {:?}",
+                self.positions[v]
+            )));
+        }
+        let nv = self.positions.len();
+        if let Some(t) = self
+            .indices
+            .par_iter()
+            .position_first(|t| t.iter().any(|&i| i as usize >= nv))
+        {
+            return Err(malformed(format!(
+                "triangle {t} has vertex indices {:?}, but there are only {nv} vertices",
+                self.indices[t]
+            )));
+        }
+        if let Some(n) = &self.normals
+            && n.len() != nv
+        {
+            return Err(malformed(format!("{} normals for {nv} vertices", n.len())));
+        }
+        if let Some(uv) = &self.uvs
+            && uv.len() != nv
+        {
+            return Err(malformed(format!(
+                "{} texture coordinates for {nv} vertices",
+                uv.len()
+            )));
+        }
+        if let Some(ids) = &self.material_ids {
+            if ids.len() != self.indices.len() {
+                return Err(malformed(format!(
+                    "{} material ids for {} triangles",
+                    ids.len(),
+                    self.indices.len()
+                )));
+            }
+            let nm = self.materials.len();
+            if let Some(t) = ids.par_iter().position_first(|&m| m as usize >= nm) {
+                return Err(malformed(format!(
+                    "triangle {t} uses material {}, but there are only {nm} materials",
+                    ids[t]
+                )));
+            }
+        }
+        if let Some(rays) = &self.rays {
+            if rays.origins.len() != rays.dirs.len() {
+                return Err(malformed(format!(
+                    "{} ray origins but {} ray directions",
+                    rays.origins.len(),
+                    rays.dirs.len()
+                )));
+            }
+            if let Some(r) = (0..rays.origins.len())
+                .into_par_iter()
+                .position_first(|r| !rays.origins[r].is_finite() || !rays.dirs[r].is_finite())
+            {
+                return Err(malformed(format!(
+                    "ray {r} is not finite: origin {:?}, direction {:?}",
+                    rays.origins[r], rays.dirs[r]
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 pub mod anim;
+pub use anim::AnimatedScene;
 pub mod generate;
 pub mod gltf_load;
 pub mod obj;
