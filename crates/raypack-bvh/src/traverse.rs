@@ -1,1 +1,672 @@
-//! (to be written)
+//! CPU reference traversal: the loop the GPU single-ray kernel runs, written to be diffed
+//! against it.
+//!
+//! # Loop (mirrored by the WGSL kernel)
+//! 1. Reject invalid rays (NaN or infinite origin or direction, zero direction, NaN `tmin` or
+//!    `tmax`, `!(tmin < tmax)`): they miss.
+//! 2. Test the root box; on a miss, stop.
+//! 3. At an inner node, test both children's boxes (siblings: `left_or_first` and `+ 1`). Both
+//!    hit: go to the nearer (smaller entry distance; the left child on a tie) and push the
+//!    farther with its entry distance. One hit: go there. None: pop.
+//! 4. At a leaf, test its triangles, shrinking the closest distance; any-hit queries stop at the
+//!    first hit.
+//! 5. Pop: discard entries whose entry distance exceeds the closest hit found since the push.
+//!
+//! The stack holds [`TRAVERSE_STACK_SIZE`] `(node, entry t)` entries; a tree that passed
+//! [`Bvh::validate`] (depth ≤ [`MAX_DEPTH`](crate::validate::MAX_DEPTH)) never fills it. On a
+//! tree that did not pass validation the traversal still ends (at most one visit per node, out of
+//! range indices end the ray), but its answer is unspecified.
+//!
+//! # Slab test, NaN-safe (Williams et al. 2005; Ize 2013)
+//! `inv = 1 / dir` per axis, so a zero component gives `±inf` (with the sign of the zero: `-0.0`
+//! gives `-inf`). The near and far plane of each axis are *selected by the sign of `inv`*, not by
+//! `min`/`max` of the two distances, so an empty box stays empty. `0 · inf = NaN` arises only
+//! when the origin lies exactly on a slab plane of an axis the ray is parallel to; each per-axis
+//! distance is merged as `if near > t_enter { near } else { t_enter }` (and the mirror for far),
+//! a comparison that is false for NaN, so such an axis simply does not constrain the interval
+//! (the ray lies in the closed slab). With `conservative_slabs`, the far distance is multiplied
+//! by `1 + 2·γ(3)` (Ize, *Robust BVH Ray Traversal*, JCGT 2013) so rounding never culls a box
+//! the ray touches.
+//!
+//! # Triangles
+//! `tris` passed to [`intersect`] and friends are in **original** order and are reached through
+//! `bvh.prim_indices` (leaf slot → original index). The `_leaf_ordered` variants take the
+//! leaf-ordered [`GpuTriangle`] buffer of [`Bvh::gpu_triangles`] (what the GPU reads; no
+//! indirection). Triangles are two-sided; a hit needs `tmin < t < closest`.
+//! [`TriangleTest::Standard`] is Möller & Trumbore (1997); [`TriangleTest::Watertight`] is
+//! Woop, Benthin & Wald, *Watertight Ray/Triangle Intersection* (JCGT 2013).
+
+use glam::{BVec3A, Vec3, Vec3A};
+use rayon::prelude::*;
+
+use crate::validate::TRAVERSE_STACK_SIZE;
+use crate::{Bvh, BvhNode, GpuTriangle, Hit, Ray};
+
+/// Which ray/triangle test to run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum TriangleTest {
+    /// Möller & Trumbore, *Fast, Minimum Storage Ray/Triangle Intersection* (JGT 1997); edges
+    /// inclusive (`u, v ≥ 0`, `u + v ≤ 1`). May miss a ray through a shared edge on both sides.
+    #[default]
+    Standard,
+    /// Woop, Benthin & Wald (JCGT 2013): shear/scale into ray space (axis permutation `kx, ky,
+    /// kz`, shear `Sx, Sy, Sz`), edge functions recomputed in `f64` when one is exactly zero.
+    /// A ray through a shared edge or vertex of a closed mesh hits at least one triangle.
+    Watertight,
+}
+
+/// Traversal options. Default: standard triangle test, plain slabs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct TraceOptions {
+    pub test: TriangleTest,
+    /// Multiply each box's far distance by `1 + 2·γ(3)` (Ize 2013).
+    pub conservative_slabs: bool,
+}
+
+impl TraceOptions {
+    /// Watertight triangles and conservative slabs: the robust setting.
+    pub fn robust() -> Self {
+        Self {
+            test: TriangleTest::Watertight,
+            conservative_slabs: true,
+        }
+    }
+}
+
+/// `γ(n) = n·ε / (1 - n·ε)` with `ε = 2⁻²⁴` (pbrt's bound on `n` rounded operations).
+pub const fn gamma(n: u32) -> f32 {
+    let e = f32::EPSILON * 0.5;
+    (n as f32 * e) / (1.0 - n as f32 * e)
+}
+
+/// Factor applied to a box's far distance with [`TraceOptions::conservative_slabs`].
+pub const CONSERVATIVE_FAR_SCALE: f32 = 1.0 + 2.0 * gamma(3);
+
+/// Work counters of a traversal.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TraceStats {
+    pub rays: u64,
+    /// Nodes popped or descended into (inner and leaf).
+    pub nodes_visited: u64,
+    /// Ray/box tests (two per inner node, plus the root).
+    pub boxes_tested: u64,
+    /// Ray/triangle tests.
+    pub tris_tested: u64,
+}
+
+impl TraceStats {
+    fn add(mut self, o: Self) -> Self {
+        self.rays += o.rays;
+        self.nodes_visited += o.nodes_visited;
+        self.boxes_tested += o.boxes_tested;
+        self.tris_tested += o.tris_tested;
+        self
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Per-ray precomputation
+
+/// Ray-space transform of the watertight test.
+#[derive(Clone, Copy, Debug)]
+struct Shear {
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct RayData {
+    o: Vec3A,
+    d: Vec3A,
+    inv: Vec3A,
+    neg: BVec3A,
+    tmin: f32,
+    tmax: f32,
+    far_scale: f32,
+    shear: Option<Shear>,
+}
+
+impl RayData {
+    /// `None` for a ray that cannot hit anything (see the module docs, step 1).
+    #[inline]
+    fn new(ray: &Ray, opts: &TraceOptions) -> Option<Self> {
+        let o = Vec3A::from_array(ray.origin);
+        let d = Vec3A::from_array(ray.dir);
+        if !(o.is_finite() && d.is_finite() && ray.tmin < ray.tmax) || d == Vec3A::ZERO {
+            return None;
+        }
+        let inv = d.recip();
+        let shear = match opts.test {
+            TriangleTest::Standard => None,
+            TriangleTest::Watertight => {
+                // kz: the dominant axis; swap kx, ky when dir[kz] < 0 to keep the winding.
+                let da = d.abs().to_array();
+                let kz = if da[0] >= da[1] && da[0] >= da[2] {
+                    0
+                } else if da[1] >= da[2] {
+                    1
+                } else {
+                    2
+                };
+                let mut kx = (kz + 1) % 3;
+                let mut ky = (kx + 1) % 3;
+                let dd = d.to_array();
+                if dd[kz] < 0.0 {
+                    std::mem::swap(&mut kx, &mut ky);
+                }
+                Some(Shear {
+                    kx,
+                    ky,
+                    kz,
+                    sx: dd[kx] / dd[kz],
+                    sy: dd[ky] / dd[kz],
+                    sz: 1.0 / dd[kz],
+                })
+            }
+        };
+        Some(Self {
+            o,
+            d,
+            inv,
+            neg: inv.cmplt(Vec3A::ZERO),
+            tmin: ray.tmin,
+            tmax: ray.tmax,
+            far_scale: if opts.conservative_slabs {
+                CONSERVATIVE_FAR_SCALE
+            } else {
+                1.0
+            },
+            shear,
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ray/box and ray/triangle tests
+
+/// Entry distance of the ray into `node`'s box clipped to `[tmin, t_far]`, or `None` on a miss.
+#[inline(always)]
+fn ray_box(r: &RayData, node: &BvhNode, t_far: f32) -> Option<f32> {
+    let bmin = Vec3A::from_array(node.min);
+    let bmax = Vec3A::from_array(node.max);
+    let t0 = (bmin - r.o) * r.inv;
+    let t1 = (bmax - r.o) * r.inv;
+    // Select near/far planes by the direction's sign (keeps empty boxes empty).
+    let near = Vec3A::select(r.neg, t1, t0);
+    let far = Vec3A::select(r.neg, t0, t1) * r.far_scale;
+    // Merge with the ray interval; a NaN lane fails the comparison and is ignored.
+    let lo = Vec3A::splat(r.tmin);
+    let hi = Vec3A::splat(t_far);
+    let near = Vec3A::select(near.cmpgt(lo), near, lo);
+    let far = Vec3A::select(far.cmplt(hi), far, hi);
+    let tn = near.max_element();
+    let tf = far.min_element();
+    if tn <= tf { Some(tn) } else { None }
+}
+
+/// Möller–Trumbore. Returns `(t, u, v)` with `tmin < t < t_far`.
+#[inline(always)]
+fn tri_standard(r: &RayData, v: &[Vec3A; 3], t_far: f32) -> Option<(f32, f32, f32)> {
+    let e1 = v[1] - v[0];
+    let e2 = v[2] - v[0];
+    let p = r.d.cross(e2);
+    let det = e1.dot(p);
+    if det == 0.0 {
+        return None; // Parallel to the plane (or degenerate triangle).
+    }
+    let inv = 1.0 / det;
+    let s = r.o - v[0];
+    let u = s.dot(p) * inv;
+    let q = s.cross(e1);
+    let vv = r.d.dot(q) * inv;
+    let t = e2.dot(q) * inv;
+    // Written so that any NaN fails.
+    if u >= 0.0 && vv >= 0.0 && u + vv <= 1.0 && t > r.tmin && t < t_far {
+        Some((t, u, vv))
+    } else {
+        None
+    }
+}
+
+/// Woop, Benthin & Wald 2013, two-sided. Returns `(t, u, v)` with `tmin < t < t_far`.
+#[inline(always)]
+fn tri_watertight(r: &RayData, s: &Shear, v: &[Vec3A; 3], t_far: f32) -> Option<(f32, f32, f32)> {
+    // Vertices relative to the origin, then sheared and scaled into ray space.
+    let a = (v[0] - r.o).to_array();
+    let b = (v[1] - r.o).to_array();
+    let c = (v[2] - r.o).to_array();
+    let (kx, ky, kz) = (s.kx, s.ky, s.kz);
+    let ax = a[kx] - s.sx * a[kz];
+    let ay = a[ky] - s.sy * a[kz];
+    let bx = b[kx] - s.sx * b[kz];
+    let by = b[ky] - s.sy * b[kz];
+    let cx = c[kx] - s.sx * c[kz];
+    let cy = c[ky] - s.sy * c[kz];
+    // Scaled barycentrics (edge functions).
+    let mut u = cx * by - cy * bx;
+    let mut vv = ax * cy - ay * cx;
+    let mut w = bx * ay - by * ax;
+    // An edge function exactly zero: the ray passes an edge; decide it in double precision.
+    if u == 0.0 || vv == 0.0 || w == 0.0 {
+        let (ax, ay, bx, by, cx, cy) = (
+            f64::from(ax),
+            f64::from(ay),
+            f64::from(bx),
+            f64::from(by),
+            f64::from(cx),
+            f64::from(cy),
+        );
+        u = (cx * by - cy * bx) as f32;
+        vv = (ax * cy - ay * cx) as f32;
+        w = (bx * ay - by * ax) as f32;
+    }
+    // Two-sided: all edge functions of one sign.
+    if (u < 0.0 || vv < 0.0 || w < 0.0) && (u > 0.0 || vv > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + vv + w;
+    if det == 0.0 {
+        return None;
+    }
+    let az = s.sz * a[kz];
+    let bz = s.sz * b[kz];
+    let cz = s.sz * c[kz];
+    let t_scaled = u * az + vv * bz + w * cz;
+    let inv = 1.0 / det;
+    let t = t_scaled * inv;
+    if t > r.tmin && t < t_far {
+        // u weights v0, vv weights v1, w weights v2; Hit.u/v weight v1/v2.
+        Some((t, vv * inv, w * inv))
+    } else {
+        None
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Triangle sources
+
+/// Where the triangle of leaf slot `k` comes from.
+trait TriSource: Sync {
+    /// The triangle in leaf slot `slot` and its original primitive index.
+    fn get(&self, slot: usize) -> Option<([Vec3A; 3], u32)>;
+}
+
+/// Original-order triangles reached through `prim_indices`.
+struct OriginalOrder<'a> {
+    tris: &'a [[Vec3; 3]],
+    prim_indices: &'a [u32],
+}
+
+impl TriSource for OriginalOrder<'_> {
+    #[inline(always)]
+    fn get(&self, slot: usize) -> Option<([Vec3A; 3], u32)> {
+        let p = *self.prim_indices.get(slot)?;
+        let t = self.tris.get(p as usize)?;
+        Some(([t[0].into(), t[1].into(), t[2].into()], p))
+    }
+}
+
+/// Leaf-ordered GPU triangles (prim index in `v0[3]`).
+struct LeafOrder<'a>(&'a [GpuTriangle]);
+
+impl TriSource for LeafOrder<'_> {
+    #[inline(always)]
+    fn get(&self, slot: usize) -> Option<([Vec3A; 3], u32)> {
+        let t = self.0.get(slot)?;
+        let v = |a: &[f32; 4]| Vec3A::new(a[0], a[1], a[2]);
+        Some(([v(&t.v0), v(&t.v1), v(&t.v2)], t.prim()))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The traversal loop
+
+type Stack = [(u32, f32); TRAVERSE_STACK_SIZE];
+
+const EMPTY_STACK: Stack = [(0, 0.0); TRAVERSE_STACK_SIZE];
+
+/// Closest hit (`ANY = false`) or first hit (`ANY = true`) of one ray.
+#[inline(always)]
+fn trace<const ANY: bool, const STATS: bool, S: TriSource>(
+    bvh: &Bvh,
+    src: &S,
+    ray: &Ray,
+    opts: &TraceOptions,
+    stack: &mut Stack,
+    stats: &mut TraceStats,
+) -> Hit {
+    if STATS {
+        stats.rays += 1;
+    }
+    let mut best = Hit::MISS;
+    let Some(r) = RayData::new(ray, opts) else {
+        return best;
+    };
+    let nodes = bvh.nodes.as_slice();
+    let Some(root) = nodes.first() else {
+        return best;
+    };
+    if STATS {
+        stats.boxes_tested += 1;
+    }
+    if ray_box(&r, root, r.tmax).is_none() {
+        return best;
+    }
+    let mut t_closest = r.tmax;
+    let mut sp = 0usize;
+    let mut node = 0usize;
+    // At most one visit per node in a tree; more means the tree is corrupt.
+    let mut budget = nodes.len();
+    loop {
+        if budget == 0 {
+            break;
+        }
+        budget -= 1;
+        if STATS {
+            stats.nodes_visited += 1;
+        }
+        let n = &nodes[node];
+        if n.is_leaf() {
+            // Leaf: test its triangles.
+            let first = n.left_or_first as usize;
+            for slot in first..first + n.count as usize {
+                let Some((tri, prim)) = src.get(slot) else {
+                    break;
+                };
+                if STATS {
+                    stats.tris_tested += 1;
+                }
+                let h = match &r.shear {
+                    None => tri_standard(&r, &tri, t_closest),
+                    Some(s) => tri_watertight(&r, s, &tri, t_closest),
+                };
+                if let Some((t, u, v)) = h {
+                    t_closest = t;
+                    best = Hit { t, prim, u, v };
+                    if ANY {
+                        return best;
+                    }
+                }
+            }
+        } else {
+            // Inner node: test both children, descend into the nearer.
+            let c = n.left_or_first as usize;
+            if c + 1 >= nodes.len() {
+                break;
+            }
+            if STATS {
+                stats.boxes_tested += 2;
+            }
+            let tl = ray_box(&r, &nodes[c], t_closest);
+            let tr = ray_box(&r, &nodes[c + 1], t_closest);
+            match (tl, tr) {
+                (Some(a), Some(b)) => {
+                    let (near, far, t_far) = if b < a { (c + 1, c, a) } else { (c, c + 1, b) };
+                    if sp == TRAVERSE_STACK_SIZE {
+                        break; // Only an unvalidated tree gets here.
+                    }
+                    stack[sp] = (far as u32, t_far);
+                    sp += 1;
+                    node = near;
+                    continue;
+                }
+                (Some(_), None) => {
+                    node = c;
+                    continue;
+                }
+                (None, Some(_)) => {
+                    node = c + 1;
+                    continue;
+                }
+                (None, None) => {}
+            }
+        }
+        // Pop the next node still in front of the closest hit.
+        loop {
+            if sp == 0 {
+                return best;
+            }
+            sp -= 1;
+            let (i, t) = stack[sp];
+            if t <= t_closest {
+                node = i as usize;
+                break;
+            }
+        }
+    }
+    best
+}
+
+/// Rays per rayon task in the batched queries.
+pub const RAY_CHUNK: usize = 1024;
+
+fn batch<const ANY: bool, S: TriSource>(
+    bvh: &Bvh,
+    src: &S,
+    rays: &[Ray],
+    opts: &TraceOptions,
+) -> Vec<Hit> {
+    let mut out = vec![Hit::MISS; rays.len()];
+    out.par_chunks_mut(RAY_CHUNK)
+        .zip(rays.par_chunks(RAY_CHUNK))
+        .for_each(|(hits, rays)| {
+            let mut stack = EMPTY_STACK;
+            let mut stats = TraceStats::default();
+            for (h, ray) in hits.iter_mut().zip(rays) {
+                *h = trace::<ANY, false, S>(bvh, src, ray, opts, &mut stack, &mut stats);
+            }
+        });
+    out
+}
+
+fn batch_stats<S: TriSource>(
+    bvh: &Bvh,
+    src: &S,
+    rays: &[Ray],
+    opts: &TraceOptions,
+) -> (Vec<Hit>, TraceStats) {
+    let mut out = vec![Hit::MISS; rays.len()];
+    let stats = out
+        .par_chunks_mut(RAY_CHUNK)
+        .zip(rays.par_chunks(RAY_CHUNK))
+        .map(|(hits, rays)| {
+            let mut stack = EMPTY_STACK;
+            let mut stats = TraceStats::default();
+            for (h, ray) in hits.iter_mut().zip(rays) {
+                *h = trace::<false, true, S>(bvh, src, ray, opts, &mut stack, &mut stats);
+            }
+            stats
+        })
+        .reduce(TraceStats::default, TraceStats::add);
+    (out, stats)
+}
+
+fn original<'a>(bvh: &'a Bvh, tris: &'a [[Vec3; 3]]) -> OriginalOrder<'a> {
+    OriginalOrder {
+        tris,
+        prim_indices: &bvh.prim_indices,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Public queries
+
+/// Closest hit of one ray; `tris` in original order (see the module docs).
+pub fn intersect_ray(bvh: &Bvh, tris: &[[Vec3; 3]], ray: &Ray, opts: &TraceOptions) -> Hit {
+    let mut stack = EMPTY_STACK;
+    trace::<false, false, _>(
+        bvh,
+        &original(bvh, tris),
+        ray,
+        opts,
+        &mut stack,
+        &mut TraceStats::default(),
+    )
+}
+
+/// Closest hit of one ray, counting work into `stats`.
+pub fn intersect_ray_stats(
+    bvh: &Bvh,
+    tris: &[[Vec3; 3]],
+    ray: &Ray,
+    opts: &TraceOptions,
+    stats: &mut TraceStats,
+) -> Hit {
+    let mut stack = EMPTY_STACK;
+    trace::<false, true, _>(bvh, &original(bvh, tris), ray, opts, &mut stack, stats)
+}
+
+/// True when anything lies on the ray in `(tmin, tmax)` (any-hit: stops at the first hit).
+pub fn occluded_ray(bvh: &Bvh, tris: &[[Vec3; 3]], ray: &Ray, opts: &TraceOptions) -> bool {
+    let mut stack = EMPTY_STACK;
+    trace::<true, false, _>(
+        bvh,
+        &original(bvh, tris),
+        ray,
+        opts,
+        &mut stack,
+        &mut TraceStats::default(),
+    )
+    .is_hit()
+}
+
+/// Closest hits of many rays, in parallel over chunks of [`RAY_CHUNK`] rays (ambient rayon
+/// pool). `hits[i]` answers `rays[i]`.
+pub fn intersect(bvh: &Bvh, tris: &[[Vec3; 3]], rays: &[Ray], opts: &TraceOptions) -> Vec<Hit> {
+    batch::<false, _>(bvh, &original(bvh, tris), rays, opts)
+}
+
+/// [`intersect`] plus work counters summed over all rays.
+pub fn intersect_stats(
+    bvh: &Bvh,
+    tris: &[[Vec3; 3]],
+    rays: &[Ray],
+    opts: &TraceOptions,
+) -> (Vec<Hit>, TraceStats) {
+    batch_stats(bvh, &original(bvh, tris), rays, opts)
+}
+
+/// Any-hit answers of many rays, in parallel.
+pub fn occluded(bvh: &Bvh, tris: &[[Vec3; 3]], rays: &[Ray], opts: &TraceOptions) -> Vec<bool> {
+    batch::<true, _>(bvh, &original(bvh, tris), rays, opts)
+        .iter()
+        .map(Hit::is_hit)
+        .collect()
+}
+
+/// [`intersect_ray`] on the leaf-ordered triangles of [`Bvh::gpu_triangles`].
+pub fn intersect_ray_leaf_ordered(
+    bvh: &Bvh,
+    tris: &[GpuTriangle],
+    ray: &Ray,
+    opts: &TraceOptions,
+) -> Hit {
+    let mut stack = EMPTY_STACK;
+    trace::<false, false, _>(
+        bvh,
+        &LeafOrder(tris),
+        ray,
+        opts,
+        &mut stack,
+        &mut TraceStats::default(),
+    )
+}
+
+/// [`occluded_ray`] on leaf-ordered triangles.
+pub fn occluded_ray_leaf_ordered(
+    bvh: &Bvh,
+    tris: &[GpuTriangle],
+    ray: &Ray,
+    opts: &TraceOptions,
+) -> bool {
+    let mut stack = EMPTY_STACK;
+    trace::<true, false, _>(
+        bvh,
+        &LeafOrder(tris),
+        ray,
+        opts,
+        &mut stack,
+        &mut TraceStats::default(),
+    )
+    .is_hit()
+}
+
+/// [`intersect`] on leaf-ordered triangles (no `prim_indices` indirection).
+pub fn intersect_leaf_ordered(
+    bvh: &Bvh,
+    tris: &[GpuTriangle],
+    rays: &[Ray],
+    opts: &TraceOptions,
+) -> Vec<Hit> {
+    batch::<false, _>(bvh, &LeafOrder(tris), rays, opts)
+}
+
+/// [`intersect_stats`] on leaf-ordered triangles.
+pub fn intersect_leaf_ordered_stats(
+    bvh: &Bvh,
+    tris: &[GpuTriangle],
+    rays: &[Ray],
+    opts: &TraceOptions,
+) -> (Vec<Hit>, TraceStats) {
+    batch_stats(bvh, &LeafOrder(tris), rays, opts)
+}
+
+/// [`occluded`] on leaf-ordered triangles.
+pub fn occluded_leaf_ordered(
+    bvh: &Bvh,
+    tris: &[GpuTriangle],
+    rays: &[Ray],
+    opts: &TraceOptions,
+) -> Vec<bool> {
+    batch::<true, _>(bvh, &LeafOrder(tris), rays, opts)
+        .iter()
+        .map(Hit::is_hit)
+        .collect()
+}
+
+/// The closest hit by testing every triangle (no BVH): the ground truth for tests.
+pub fn intersect_brute_force(tris: &[[Vec3; 3]], ray: &Ray, opts: &TraceOptions) -> Hit {
+    let mut best = Hit::MISS;
+    let Some(r) = RayData::new(ray, opts) else {
+        return best;
+    };
+    let mut t_closest = r.tmax;
+    for (p, t) in tris.iter().enumerate() {
+        let tri = [t[0].into(), t[1].into(), t[2].into()];
+        let h = match &r.shear {
+            None => tri_standard(&r, &tri, t_closest),
+            Some(s) => tri_watertight(&r, s, &tri, t_closest),
+        };
+        if let Some((t, u, v)) = h {
+            t_closest = t;
+            best = Hit {
+                t,
+                prim: p as u32,
+                u,
+                v,
+            };
+        }
+    }
+    best
+}
+
+/// One ray against one triangle with the chosen test (`tmin < t < tmax`); `None` on a miss.
+pub fn intersect_triangle(tri: &[Vec3; 3], ray: &Ray, test: TriangleTest) -> Option<Hit> {
+    let r = RayData::new(
+        ray,
+        &TraceOptions {
+            test,
+            conservative_slabs: false,
+        },
+    )?;
+    let v = [tri[0].into(), tri[1].into(), tri[2].into()];
+    let h = match &r.shear {
+        None => tri_standard(&r, &v, r.tmax),
+        Some(s) => tri_watertight(&r, s, &v, r.tmax),
+    };
+    h.map(|(t, u, v)| Hit { t, prim: 0, u, v })
+}
