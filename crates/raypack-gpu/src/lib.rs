@@ -1,1 +1,117 @@
-//! placeholder
+//! GPU ray traversal for raypack on wgpu 30 (WGSL compute, Vulkan, headless).
+//!
+//! Two kernels, closest-hit and any-hit each:
+//! - [`Kernel::Single`] (`shaders/trace_single.wgsl`): one ray per invocation with a private
+//!   stack, ordered traversal; mirrors `raypack_bvh::traverse`.
+//! - [`Kernel::Packet`] (`shaders/trace_packet.wgsl`): the PRAM packet traversal of Günther,
+//!   Popov, Seidel & Slusallek, *Realtime Ray Tracing on GPU with BVH-based Packet Traversal*
+//!   (RT 2007): a workgroup is a packet, parallel OR / ±1 vote sums choose the children, one
+//!   stack in workgroup memory, cooperative leaf loads. Votes are reduced either with subgroup
+//!   operations ([`Reduction::Subgroup`]) or through workgroup memory ([`Reduction::Workgroup`]).
+//!
+//! ```no_run
+//! use raypack_bvh::build::{build_triangles, BuildConfig};
+//! use raypack_bvh::Ray;
+//! use raypack_gpu::{ContextOptions, GpuContext, GpuScene, TraceConfig, Tracer};
+//! # fn main() -> Result<(), raypack_gpu::GpuError> {
+//! let tris = vec![[glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::Y]];
+//! let bvh = build_triangles(&tris, &BuildConfig::default());
+//! let ctx = GpuContext::new(&ContextOptions::default())?;
+//! let scene = GpuScene::new(&ctx, &bvh, &bvh.gpu_triangles(&tris))?;
+//! let tracer = Tracer::new(&ctx, TraceConfig::default())?;
+//! let ray = Ray::infinite(glam::Vec3::new(0.2, 0.2, 1.0), -glam::Vec3::Z);
+//! let hits = tracer.intersect(&scene, &[ray])?;
+//! assert_eq!(hits[0].prim, 0);
+//! # Ok(()) }
+//! ```
+
+pub mod compose;
+mod context;
+mod params;
+mod reduce;
+mod scene;
+mod tracer;
+
+pub use context::{AdapterInfoReport, ContextOptions, GpuContext};
+pub use params::{CameraParams, TraceParams};
+pub use reduce::{LaneVote, run_packet_reduce};
+pub use scene::{GpuScene, SceneOptions};
+pub use tracer::{
+    Kernel, Query, Reduction, TimedRun, TimedWork, TimingSource, TraceConfig, Tracer,
+};
+
+pub use raypack_bvh::traverse::{TraceOptions, TriangleTest};
+
+// The constants composed into WGSL must equal the shared ones.
+const _: () = assert!(compose::INVALID_PRIM == raypack_bvh::INVALID_PRIM);
+const _: () = assert!(
+    compose::IZE_FAR_SCALE.to_bits() == raypack_bvh::traverse::CONSERVATIVE_FAR_SCALE.to_bits()
+);
+
+/// Everything that can go wrong on the GPU side.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GpuError {
+    /// No usable GPU (or CPU) adapter was found.
+    #[error("no GPU adapter: {reason}")]
+    NoAdapter { reason: String },
+    /// `--adapter` / `RAYPACK_ADAPTER` matched none of the adapters present.
+    #[error("no adapter name contains '{wanted}'; available: {}", available.join(", "))]
+    AdapterNotFound {
+        wanted: String,
+        available: Vec<String>,
+    },
+    /// The adapter refused to open a device.
+    #[error("could not open a device on '{adapter}': {reason}")]
+    RequestDevice { adapter: String, reason: String },
+    /// The requested configuration needs a feature the device lacks.
+    #[error("'{adapter}' lacks {feature}, needed for {needed_for}")]
+    MissingFeature {
+        adapter: String,
+        feature: &'static str,
+        needed_for: &'static str,
+    },
+    /// The scene needs more storage than the adapter's limits allow.
+    #[error(
+        "scene too large for '{adapter}': {what} need {bytes} bytes, but {limit} allows \
+         {limit_bytes} bytes per binding × {max_bindings} bindings"
+    )]
+    SceneTooLarge {
+        adapter: String,
+        what: &'static str,
+        bytes: u64,
+        limit: &'static str,
+        limit_bytes: u64,
+        max_bindings: u32,
+    },
+    /// The BVH is deeper than any traversal stack the kernels are generated with.
+    #[error("BVH depth {depth} exceeds the GPU traversal stack capacity {capacity}")]
+    BvhTooDeep { depth: u32, capacity: u32 },
+    /// The BVH's structure is inconsistent (child or leaf range out of bounds, a cycle).
+    #[error("corrupt BVH: {reason}")]
+    CorruptBvh { reason: String },
+    /// A traversal exceeded its iteration cap on the GPU (a corrupt BVH); results are invalid.
+    #[error("GPU traversal exceeded its iteration cap of {cap} (corrupt BVH?)")]
+    IterationCap { cap: u32 },
+    /// A GPU traversal stack overflowed; results are invalid.
+    #[error("GPU traversal stack of {capacity} entries overflowed")]
+    StackOverflow { capacity: u32 },
+    /// A configuration value is out of range.
+    #[error("invalid configuration: {reason}")]
+    InvalidConfig { reason: String },
+    /// A caller-supplied buffer is too small or has the wrong usage.
+    #[error("buffer '{what}': {reason}")]
+    BadBuffer { what: &'static str, reason: String },
+    /// wgpu reported a validation or out-of-memory error.
+    #[error("wgpu error during {during}: {message}")]
+    Wgpu {
+        during: &'static str,
+        message: String,
+    },
+    /// Mapping a buffer for readback, or waiting for the device, failed.
+    #[error("GPU readback failed: {reason}")]
+    Readback { reason: String },
+}
+
+/// Result alias of this crate.
+pub type Result<T, E = GpuError> = std::result::Result<T, E>;

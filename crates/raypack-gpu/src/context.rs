@@ -1,0 +1,333 @@
+//! The headless wgpu context: adapter choice, device with the adapter's own limits.
+
+use std::fmt;
+use std::sync::Arc;
+
+use crate::{GpuError, Result};
+
+/// How to pick the adapter.
+#[derive(Clone, Debug, Default)]
+pub struct ContextOptions {
+    /// Use the first adapter whose name contains this (case-insensitive). When `None`, the
+    /// environment variable `RAYPACK_ADAPTER` is used if set; otherwise a discrete GPU is
+    /// preferred over an integrated one, over a virtual one, over a CPU adapter (lavapipe).
+    pub adapter: Option<String>,
+    /// Refuse CPU (software) adapters.
+    pub require_hardware: bool,
+}
+
+/// A device and queue on one adapter, with the features raypack uses enabled when present.
+#[derive(Clone, Debug)]
+pub struct GpuContext {
+    pub(crate) adapter: Arc<wgpu::Adapter>,
+    pub(crate) device: wgpu::Device,
+    pub(crate) queue: wgpu::Queue,
+    pub(crate) info: wgpu::AdapterInfo,
+}
+
+/// What the adapter is and can do, for `raypack info`.
+#[derive(Clone, Debug)]
+pub struct AdapterInfoReport {
+    pub name: String,
+    pub driver: String,
+    pub driver_info: String,
+    pub backend: String,
+    pub device_type: String,
+    pub subgroup_min_size: u32,
+    pub subgroup_max_size: u32,
+    /// Features raypack cares about and whether the device has them enabled.
+    pub features: Vec<(&'static str, bool)>,
+    pub max_storage_buffer_binding_size: u64,
+    pub max_buffer_size: u64,
+    pub max_storage_buffers_per_shader_stage: u32,
+    pub max_compute_workgroup_storage_size: u32,
+    pub max_compute_invocations_per_workgroup: u32,
+    pub max_compute_workgroups_per_dimension: u32,
+}
+
+impl fmt::Display for AdapterInfoReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "adapter:        {}", self.name)?;
+        writeln!(f, "driver:         {} ({})", self.driver, self.driver_info)?;
+        writeln!(f, "backend:        {}", self.backend)?;
+        writeln!(f, "device type:    {}", self.device_type)?;
+        writeln!(
+            f,
+            "subgroup size:  {}..={}",
+            self.subgroup_min_size, self.subgroup_max_size
+        )?;
+        let feats: Vec<String> = self
+            .features
+            .iter()
+            .map(|(n, on)| format!("{n}{}", if *on { "" } else { " (absent)" }))
+            .collect();
+        writeln!(f, "features:       {}", feats.join(", "))?;
+        writeln!(f, "limits:")?;
+        writeln!(
+            f,
+            "  max storage binding:       {} bytes",
+            self.max_storage_buffer_binding_size
+        )?;
+        writeln!(
+            f,
+            "  max buffer:                {} bytes",
+            self.max_buffer_size
+        )?;
+        writeln!(
+            f,
+            "  storage buffers per stage: {}",
+            self.max_storage_buffers_per_shader_stage
+        )?;
+        writeln!(
+            f,
+            "  workgroup storage:         {} bytes",
+            self.max_compute_workgroup_storage_size
+        )?;
+        writeln!(
+            f,
+            "  invocations per workgroup: {}",
+            self.max_compute_invocations_per_workgroup
+        )?;
+        write!(
+            f,
+            "  workgroups per dimension:  {}",
+            self.max_compute_workgroups_per_dimension
+        )
+    }
+}
+
+/// Preference order of device types (lower is better).
+fn type_rank(t: wgpu::DeviceType) -> u8 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+/// Features raypack enables when the adapter has them.
+const WANTED_FEATURES: [(&str, wgpu::Features); 5] = [
+    ("SUBGROUP", wgpu::Features::SUBGROUP),
+    ("SUBGROUP_BARRIER", wgpu::Features::SUBGROUP_BARRIER),
+    ("TIMESTAMP_QUERY", wgpu::Features::TIMESTAMP_QUERY),
+    (
+        "TIMESTAMP_QUERY_INSIDE_ENCODERS",
+        wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
+    ),
+    ("SHADER_F16", wgpu::Features::SHADER_F16),
+];
+
+impl GpuContext {
+    /// Opens a headless Vulkan device (see [`ContextOptions`] for the adapter choice) with
+    /// the adapter's own limits and the features in `WANTED_FEATURES` it supports.
+    pub fn new(opts: &ContextOptions) -> Result<Self> {
+        pollster::block_on(Self::new_async(opts))
+    }
+
+    async fn new_async(opts: &ContextOptions) -> Result<Self> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::VULKAN,
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let adapters = instance.enumerate_adapters(wgpu::Backends::VULKAN).await;
+        if adapters.is_empty() {
+            return Err(GpuError::NoAdapter {
+                reason: "the Vulkan backend reports no adapters (is a Vulkan driver installed? \
+                         Debian: mesa-vulkan-drivers for lavapipe)"
+                    .into(),
+            });
+        }
+        let wanted = opts.adapter.clone().or_else(|| {
+            std::env::var("RAYPACK_ADAPTER")
+                .ok()
+                .filter(|s| !s.is_empty())
+        });
+        let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+        let mut candidates: Vec<wgpu::Adapter> = adapters
+            .into_iter()
+            .filter(|a| !opts.require_hardware || a.get_info().device_type != wgpu::DeviceType::Cpu)
+            .collect();
+        if let Some(w) = &wanted {
+            let lw = w.to_lowercase();
+            candidates.retain(|a| a.get_info().name.to_lowercase().contains(&lw));
+            if candidates.is_empty() {
+                return Err(GpuError::AdapterNotFound {
+                    wanted: w.clone(),
+                    available: names,
+                });
+            }
+        }
+        candidates.sort_by_key(|a| type_rank(a.get_info().device_type));
+        let Some(adapter) = candidates.into_iter().next() else {
+            return Err(GpuError::NoAdapter {
+                reason: format!("only CPU adapters are present ({})", names.join(", ")),
+            });
+        };
+        let info = adapter.get_info();
+        let mut features = wgpu::Features::empty();
+        for (_, f) in WANTED_FEATURES {
+            if adapter.features().contains(f) {
+                features |= f;
+            }
+        }
+        // The adapter's own limits, not the 128 MiB defaults.
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("raypack"),
+                required_features: features,
+                required_limits: limits,
+                experimental_features: wgpu::ExperimentalFeatures::disabled(),
+                memory_hints: wgpu::MemoryHints::Performance,
+                trace: wgpu::Trace::Off,
+            })
+            .await
+            .map_err(|e| GpuError::RequestDevice {
+                adapter: info.name.clone(),
+                reason: e.to_string(),
+            })?;
+        // Errors are captured by error scopes around each operation; anything else is logged
+        // instead of wgpu's default panic.
+        device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
+            log::error!("uncaptured wgpu error: {e}");
+        }));
+        log::info!(
+            "GPU adapter: {} ({:?}, {})",
+            info.name,
+            info.device_type,
+            info.driver
+        );
+        Ok(Self {
+            adapter: Arc::new(adapter),
+            device,
+            queue,
+            info,
+        })
+    }
+
+    pub fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
+    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
+        &self.info
+    }
+
+    /// The adapter's name.
+    pub fn name(&self) -> &str {
+        &self.info.name
+    }
+
+    /// True when the device has subgroup operations (the packet kernel's subgroup path).
+    pub fn has_subgroups(&self) -> bool {
+        self.device.features().contains(wgpu::Features::SUBGROUP)
+    }
+
+    /// True when the device has GPU timestamp queries.
+    pub fn has_timestamps(&self) -> bool {
+        self.device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
+    }
+
+    /// True when the adapter is a CPU (software) implementation such as lavapipe.
+    pub fn is_cpu(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
+    /// Adapter, driver, subgroup sizes, features and key limits.
+    pub fn info(&self) -> AdapterInfoReport {
+        let l = self.device.limits();
+        let f = self.device.features();
+        let _ = &self.adapter;
+        AdapterInfoReport {
+            name: self.info.name.clone(),
+            driver: self.info.driver.clone(),
+            driver_info: self.info.driver_info.clone(),
+            backend: format!("{:?}", self.info.backend),
+            device_type: format!("{:?}", self.info.device_type),
+            subgroup_min_size: self.info.subgroup_min_size,
+            subgroup_max_size: self.info.subgroup_max_size,
+            features: WANTED_FEATURES
+                .iter()
+                .map(|(n, x)| (*n, f.contains(*x)))
+                .collect(),
+            max_storage_buffer_binding_size: l.max_storage_buffer_binding_size,
+            max_buffer_size: l.max_buffer_size,
+            max_storage_buffers_per_shader_stage: l.max_storage_buffers_per_shader_stage,
+            max_compute_workgroup_storage_size: l.max_compute_workgroup_storage_size,
+            max_compute_invocations_per_workgroup: l.max_compute_invocations_per_workgroup,
+            max_compute_workgroups_per_dimension: l.max_compute_workgroups_per_dimension,
+        }
+    }
+
+    /// Runs `f` inside a validation + out-of-memory error scope and turns a captured error
+    /// into [`GpuError::Wgpu`].
+    pub(crate) fn scoped<T>(&self, during: &'static str, f: impl FnOnce() -> T) -> Result<T> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = f();
+        let v = pollster::block_on(val.pop());
+        let o = pollster::block_on(oom.pop());
+        if let Some(e) = v.or(o) {
+            return Err(GpuError::Wgpu {
+                during,
+                message: e.to_string(),
+            });
+        }
+        Ok(out)
+    }
+
+    /// Blocks until the queue is idle.
+    pub(crate) fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| GpuError::Readback {
+                reason: e.to_string(),
+            })
+    }
+
+    /// Copies `size` bytes of `src` (COPY_SRC) to the CPU.
+    pub(crate) fn read_buffer(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        if size == 0 {
+            return Ok(Vec::new());
+        }
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raypack readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
+        self.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .map_err(|e| GpuError::Readback {
+                reason: e.to_string(),
+            })?
+            .map_err(|e| GpuError::Readback {
+                reason: e.to_string(),
+            })?;
+        let data = staging
+            .slice(..)
+            .get_mapped_range()
+            .map_err(|e| GpuError::Readback {
+                reason: e.to_string(),
+            })?
+            .to_vec();
+        staging.unmap();
+        Ok(data)
+    }
+}
