@@ -22,6 +22,9 @@ use crate::{Aabb, Bvh, BvhNode};
 
 /// Nodes below which [`Bvh::refit_par`] just calls [`Bvh::refit`].
 const PARALLEL_MIN_NODES: usize = 1 << 15;
+/// Prefetch slots `first - k·PREFETCH_STRIDE` for `k = 1..=PREFETCH_AHEAD` at each leaf.
+const PREFETCH_AHEAD: usize = 4;
+const PREFETCH_STRIDE: usize = 4;
 
 /// The box of the three vertices.
 #[inline(always)]
@@ -54,6 +57,22 @@ fn union_children(nodes: &mut [BvhNode], i: usize) {
     nodes[i].max = max.to_array();
 }
 
+/// Hint the cache to load `items[prim_indices[slot]]` (a no-op off x86-64 or out of range).
+#[inline(always)]
+fn prefetch<T>(prim_indices: &[u32], items: &[T], slot: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(&p) = prim_indices.get(slot)
+        && let Some(t) = items.get(p as usize)
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: SSE is part of the x86-64 baseline; a prefetch never faults or reads memory
+        // into the program, and the pointer comes from a live reference.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(t).cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (prim_indices, items, slot);
+}
+
 impl Bvh {
     /// True when every inner node's children have larger indices than the node (the builders'
     /// layout), so that a reverse linear pass refits correctly.
@@ -78,6 +97,13 @@ impl Bvh {
         for i in (0..nodes.len()).rev() {
             let n = nodes[i];
             if n.is_leaf() {
+                // Leaves come in (roughly) decreasing slot order: prefetch the triangles of
+                // the next few leaves, since the gather through prim_indices defeats the
+                // hardware prefetcher once the triangles outgrow the cache.
+                let f = n.left_or_first as usize;
+                for k in 1..=PREFETCH_AHEAD {
+                    prefetch(prims, tris, f.wrapping_sub(k * PREFETCH_STRIDE));
+                }
                 let (lo, hi) = leaf_box(&n, prims, tris);
                 nodes[i].min = lo.to_array();
                 nodes[i].max = hi.to_array();
@@ -91,6 +117,47 @@ impl Bvh {
                 );
                 self.refit_post_order(tris);
                 return;
+            }
+        }
+    }
+
+    /// [`refit`](Self::refit) straight from an indexed mesh: triangle `p` is
+    /// `positions[indices[p][0..3]]`. Saves building the `[[Vec3; 3]]` array each frame (a full
+    /// extra pass over the triangles) when the tree was built over `indices`' triangles in order.
+    ///
+    /// # Panics
+    /// As [`refit`](Self::refit), and if an index is `>= positions.len()`.
+    pub fn refit_indexed(&mut self, positions: &[Vec3], indices: &[[u32; 3]]) {
+        if !self.children_after_parents() {
+            let tris: Vec<[Vec3; 3]> = indices
+                .iter()
+                .map(|t| t.map(|i| positions[i as usize]))
+                .collect();
+            self.refit_post_order(&tris);
+            return;
+        }
+        let nodes = &mut self.nodes[..];
+        let prims = &self.prim_indices[..];
+        for i in (0..nodes.len()).rev() {
+            let n = nodes[i];
+            if n.is_leaf() {
+                let f = n.left_or_first as usize;
+                for k in 1..=PREFETCH_AHEAD {
+                    prefetch(prims, indices, f.wrapping_sub(k * PREFETCH_STRIDE));
+                }
+                let mut lo = Vec3::INFINITY;
+                let mut hi = Vec3::NEG_INFINITY;
+                for &p in &prims[f..f + n.count as usize] {
+                    for v in indices[p as usize] {
+                        let q = positions[v as usize];
+                        lo = lo.min(q);
+                        hi = hi.max(q);
+                    }
+                }
+                nodes[i].min = lo.to_array();
+                nodes[i].max = hi.to_array();
+            } else {
+                union_children(nodes, i);
             }
         }
     }
@@ -109,6 +176,10 @@ impl Bvh {
         let prims = &self.prim_indices[..];
         self.nodes.par_chunks_mut(4096).for_each(|chunk| {
             for n in chunk.iter_mut().filter(|n| n.is_leaf()) {
+                let f = n.left_or_first as usize;
+                for k in 1..=PREFETCH_AHEAD {
+                    prefetch(prims, tris, f + n.count as usize + k * PREFETCH_STRIDE);
+                }
                 let (lo, hi) = leaf_box(n, prims, tris);
                 n.min = lo.to_array();
                 n.max = hi.to_array();

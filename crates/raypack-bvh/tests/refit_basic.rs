@@ -133,6 +133,39 @@ fn parallel_refit_equals_serial() {
     b.validate(&triangle_boxes(&tris)).expect("valid");
 }
 
+#[test]
+fn indexed_refit_equals_triangle_refit() {
+    // An indexed grid mesh (shared vertices), deformed.
+    let n = 60usize;
+    let mut pos: Vec<Vec3> = (0..n * n)
+        .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
+        .collect();
+    let mut idx = Vec::new();
+    for y in 0..n - 1 {
+        for x in 0..n - 1 {
+            let v = (y * n + x) as u32;
+            let n32 = n as u32;
+            idx.push([v, v + 1, v + n32]);
+            idx.push([v + 1, v + n32 + 1, v + n32]);
+        }
+    }
+    let tris = |pos: &[Vec3]| -> Vec<[Vec3; 3]> {
+        idx.iter().map(|t| t.map(|i| pos[i as usize])).collect()
+    };
+    let built = build(&tris(&pos));
+    for p in &mut pos {
+        p.z = (p.x * 0.3).sin() * (p.y * 0.2).cos() * 5.0;
+    }
+    let (mut a, mut b) = (built.clone(), built.clone());
+    a.refit(&tris(&pos));
+    b.refit_indexed(&pos, &idx);
+    assert_eq!(a, b);
+    b.validate(&triangle_boxes(&tris(&pos))).expect("valid");
+    let mut rev = reversed_layout(&built);
+    rev.refit_indexed(&pos, &idx);
+    assert_tight(&rev, &tris(&pos), "indexed, reversed layout");
+}
+
 /// The same tree with its nodes renumbered so that children come before parents.
 fn reversed_layout(bvh: &Bvh) -> Bvh {
     // Keep sibling pairs adjacent: reverse the order of the pairs, root stays at 0.
