@@ -33,7 +33,7 @@
 //! `bvh.prim_indices` (leaf slot → original index). The `_leaf_ordered` variants take the
 //! leaf-ordered [`GpuTriangle`] buffer of [`Bvh::gpu_triangles`] (what the GPU reads; no
 //! indirection). Triangles are two-sided; a hit needs `tmin < t < closest`.
-//! [`TriangleTest::Standard`] is Möller & Trumbore (1997); [`TriangleTest::Watertight`] is
+//! [`TriangleTest::Standard`] is Möller & Trumbore (1997) (arranged as in obvhs); [`TriangleTest::Watertight`] is
 //! Woop, Benthin & Wald, *Watertight Ray/Triangle Intersection* (JCGT 2013).
 
 use glam::{BVec3A, Vec3, Vec3A};
@@ -208,24 +208,31 @@ fn ray_box(r: &RayData, node: &BvhNode, t_far: f32) -> Option<f32> {
     if tn <= tf { Some(tn) } else { None }
 }
 
-/// Möller–Trumbore. Returns `(t, u, v)` with `tmin < t < t_far`.
+/// Möller–Trumbore, in the arrangement of madmann91's *An introduction to BVHs* (2021) that
+/// obvhs also uses (Cramer's rule with the triangle normal `n = (v0 - v1) × (v2 - v0)`), so that
+/// for the same triangle our `t` is bit-identical to obvhs's. Returns `(t, u, v)` with
+/// `tmin < t < t_far`; edges inclusive.
 #[inline(always)]
 fn tri_standard(r: &RayData, v: &[Vec3A; 3], t_far: f32) -> Option<(f32, f32, f32)> {
-    let e1 = v[1] - v[0];
+    let e1 = v[0] - v[1];
     let e2 = v[2] - v[0];
-    let p = r.d.cross(e2);
-    let det = e1.dot(p);
+    let n = e1.cross(e2);
+    let c = v[0] - r.o;
+    let rc = r.d.cross(c);
+    let det = n.dot(r.d);
     if det == 0.0 {
-        return None; // Parallel to the plane (or degenerate triangle).
+        return None; // Parallel to the plane (or a degenerate triangle).
     }
     let inv = 1.0 / det;
-    let s = r.o - v[0];
-    let u = s.dot(p) * inv;
-    let q = s.cross(e1);
-    let vv = r.d.dot(q) * inv;
-    let t = e2.dot(q) * inv;
+    let u = rc.dot(e2) * inv;
+    let vv = rc.dot(e1) * inv;
+    let w = 1.0 - u - vv;
     // Written so that any NaN fails.
-    if u >= 0.0 && vv >= 0.0 && u + vv <= 1.0 && t > r.tmin && t < t_far {
+    if !(u >= 0.0 && vv >= 0.0 && w >= 0.0) {
+        return None;
+    }
+    let t = n.dot(c) * inv;
+    if t > r.tmin && t < t_far {
         Some((t, u, vv))
     } else {
         None

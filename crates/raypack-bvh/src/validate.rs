@@ -84,8 +84,9 @@ pub struct BvhStats {
 
 impl Bvh {
     /// Checks that the tree is well formed for primitives with boxes `prim_boxes` (original
-    /// order): every node's box contains its children's or its primitives' boxes (primitives
-    /// with an empty or NaN box are contained by any box); every primitive is referenced
+    /// order): every node's box contains its children's or its primitives' boxes (primitive
+    /// boxes that are empty or not finite are exempt: the builders treat those primitives as
+    /// points, see [`crate::build`]); every primitive is referenced
     /// exactly once; every index is in range; every node is reached exactly once from the root
     /// (no cycles, no sharing, none unreachable); children are adjacent siblings after their
     /// parent; no node box is NaN; depth ≤ [`MAX_DEPTH`]. Terminates on any input.
@@ -157,7 +158,10 @@ impl Bvh {
                         return Err(BvhError::PrimReferencedTwice { prim });
                     }
                     *seen = true;
-                    if !b.contains(&prim_boxes[prim as usize]) {
+                    let pb = &prim_boxes[prim as usize];
+                    // Non-finite boxes are not contained: the builders replace them by points.
+                    let finite = pb.min.is_finite() && pb.max.is_finite();
+                    if finite && !b.contains(pb) {
                         return Err(BvhError::PrimNotContained { node: i, prim });
                     }
                 }
