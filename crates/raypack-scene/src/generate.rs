@@ -383,7 +383,8 @@ fn value_noise(x: f32, z: f32, seed: u64) -> f32 {
 /// number of triangles a ray crosses per unit length, about a dozen here — the same for every
 /// n, so a large soup is not a solid block. Positions only.
 ///
-/// Triangle `i` uses draws 9i..9i+9 of [`SplitMix64`]`(seed)`, so it is generated in
+/// Triangle `i` uses draws 12i..12i+12 of [`SplitMix64`]`(seed)` (3 for its centre, 9 for its
+/// corners), so it is generated in
 /// parallel and still deterministic.
 pub fn soup(n: u32, seed: u64) -> Result<Scene, SceneError> {
     if n == 0 {
@@ -396,13 +397,14 @@ pub fn soup(n: u32, seed: u64) -> Result<Scene, SceneError> {
     if vertices > MAX_VERTICES {
         return Err(too_big("gen:soup", vertices));
     }
+    const DRAWS_PER_TRIANGLE: u64 = 12;
     let s = (3.0 / f64::from(n).sqrt()).min(0.1);
     let mut positions = vec![Vec3::ZERO; 3 * n as usize];
     positions
         .par_chunks_mut(3)
         .enumerate()
         .for_each(|(i, tri)| {
-            let mut rng = SplitMix64::at(seed, 9 * i as u64);
+            let mut rng = SplitMix64::at(seed, DRAWS_PER_TRIANGLE * i as u64);
             let c = DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64());
             for p in tri.iter_mut() {
                 let d = DVec3::new(rng.uniform(-s, s), rng.uniform(-s, s), rng.uniform(-s, s));

@@ -172,9 +172,11 @@ impl Scene {
 
     /// Rejects a scene that no consumer can use safely: no triangles ([`SceneError::Empty`]),
     /// a triangle indexing past the vertices, a NaN or infinite vertex, attribute arrays whose
-    /// length differs from the vertex count, material ids past `materials`, or a ray dump whose
-    /// origin and direction counts differ ([`SceneError::Malformed`], naming the source and the
-    /// first bad vertex, triangle or ray).
+    /// length differs from the vertex count, material ids past `materials`, a camera that is
+    /// not finite, looks nowhere or has a field of view outside (0, π), a non-finite light, or
+    /// a ray dump whose origin and direction counts differ or that holds a non-finite ray
+    /// ([`SceneError::Malformed`], naming the source and the first bad vertex, triangle,
+    /// camera, light or ray).
     ///
     /// [`load`] calls this on every scene it returns; call it again after editing a scene.
     /// Every vertex is checked, referenced or not: a NaN anywhere in the file is a bad file.
@@ -234,6 +236,26 @@ impl Scene {
                     ids[t]
                 )));
             }
+        }
+        for (c, cam) in self.cameras.iter().enumerate() {
+            let finite = cam.eye.is_finite() && cam.target.is_finite() && cam.up.is_finite();
+            if !finite
+                || cam.eye == cam.target
+                || !(cam.yfov > 0.0 && cam.yfov < std::f32::consts::PI)
+                || cam.aspect.is_some_and(|a| !(a > 0.0 && a.is_finite()))
+            {
+                return Err(malformed(format!(
+                    "camera {c} is degenerate or not finite: {cam:?}"
+                )));
+            }
+        }
+        if let Some(l) = self.lights.iter().position(|l| {
+            !(l.position.is_finite() && l.direction.is_finite() && l.color.is_finite())
+        }) {
+            return Err(malformed(format!(
+                "light {l} is not finite: {:?}",
+                self.lights[l]
+            )));
         }
         if let Some(rays) = &self.rays {
             if rays.origins.len() != rays.dirs.len() {

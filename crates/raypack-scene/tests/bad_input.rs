@@ -500,3 +500,82 @@ fn bad_paths_and_raw_specs() {
     let dir = TempDir::new("spec-dir");
     assert_bad_spec(&spec(dir.path()), &["a directory", "raw:"]);
 }
+
+#[test]
+fn gltf_bad_camera() {
+    let dir = TempDir::new("gltf-cam");
+    let (mut doc, bin) = mesh_gltf(&QUAD, Some(&QUAD_INDICES), 4, "cam.bin");
+    doc["nodes"] = json!([{"mesh": 0}, {"camera": 0}]);
+    doc["scenes"] = json!([{"nodes": [0, 1]}]);
+    doc["cameras"] = json!([{"type": "perspective", "perspective": {"yfov": 4.0, "znear": 0.1}}]);
+    let p = write_gltf(&dir, "cam", &doc, &bin);
+    assert_malformed(load(&spec(&p)), &p, &["camera 0"]);
+}
+
+/// Truncated and corrupted copies of the real shared files: an error or a scene, never a
+/// panic (glTF/GLB/.bin truncation must be an error; a cut OBJ may still parse).
+#[test]
+fn truncated_and_corrupted_shared_files_never_panic() {
+    let shared = std::env::var_os("RAYPACK_SHARED").map_or_else(
+        || std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
+        std::path::PathBuf::from,
+    );
+    let scenes = shared.join("scenes");
+    assert!(
+        scenes.is_dir(),
+        "shared scenes not found at {} (set RAYPACK_SHARED)",
+        scenes.display()
+    );
+    let dir = TempDir::new("fuzz");
+    let cases: [(&str, &[&str]); 4] = [
+        ("spot", &["spot_triangulated.obj"]),
+        (
+            "cesium_milk_truck",
+            &["CesiumMilkTruck.gltf", "CesiumMilkTruck0.bin"],
+        ),
+        ("fox", &["Fox.glb"]),
+        ("rigged_simple", &["RiggedSimple.gltf", "RiggedSimple0.bin"]),
+    ];
+    for (folder, files) in cases {
+        for victim in files.iter() {
+            let original =
+                std::fs::read(scenes.join(folder).join(victim)).expect("read shared file");
+            let main = files[0];
+            let variants: Vec<(String, Vec<u8>)> = (1..8)
+                .map(|k| {
+                    (
+                        format!("cut to {k}/8"),
+                        original[..original.len() * k / 8].to_vec(),
+                    )
+                })
+                .chain((1..6).map(|k| {
+                    // Overwrite a 64-byte run with 0xff (huge indices, NaN floats).
+                    let mut v = original.clone();
+                    let len = v.len();
+                    let at = len * k / 6 - 64.min(len * k / 6);
+                    v[at..(at + 64).min(len)].fill(0xff);
+                    (format!("0xff at {at}"), v)
+                }))
+                .collect();
+            for (what, bytes) in variants {
+                for f in files.iter() {
+                    let src = if f == victim {
+                        bytes.clone()
+                    } else {
+                        std::fs::read(scenes.join(folder).join(f)).expect("read")
+                    };
+                    dir.write(f, src);
+                }
+                let p = dir.path().join(main);
+                let result = std::panic::catch_unwind(|| load(&spec(&p)));
+                match result {
+                    Err(_) => panic!("{folder}/{victim} {what}: the loader panicked"),
+                    Ok(Ok(_)) if what.starts_with("cut") && !victim.ends_with(".obj") => {
+                        panic!("{folder}/{victim} {what}: a truncated glTF loaded without error")
+                    }
+                    Ok(_) => {}
+                }
+            }
+        }
+    }
+}

@@ -365,3 +365,21 @@ fn gen_help_lists_every_generator_and_key() {
         );
     }
 }
+
+/// The documented stream layout of the soup: triangle i is draws 12i..12i+12 (centre, then
+/// corner offsets), whatever thread made it — so consecutive triangles share no draws.
+#[test]
+fn soup_triangles_use_disjoint_draws() {
+    let n = 10_000u32;
+    let scene = generate::soup(n, 77).expect("soup");
+    let s = (3.0 / f64::from(n).sqrt()).min(0.1);
+    let mut rng = SplitMix64::new(77);
+    for t in 0..n as usize {
+        let c = glam::DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64());
+        for k in 0..3 {
+            let d = glam::DVec3::new(rng.uniform(-s, s), rng.uniform(-s, s), rng.uniform(-s, s));
+            let p = (c + d).clamp(glam::DVec3::ZERO, glam::DVec3::ONE).as_vec3();
+            assert_eq!(scene.positions[3 * t + k], p, "triangle {t} corner {k}");
+        }
+    }
+}
