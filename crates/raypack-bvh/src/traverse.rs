@@ -24,9 +24,11 @@
 //! when the origin lies exactly on a slab plane of an axis the ray is parallel to; each per-axis
 //! distance is merged as `if near > t_enter { near } else { t_enter }` (and the mirror for far),
 //! a comparison that is false for NaN, so such an axis simply does not constrain the interval
-//! (the ray lies in the closed slab). With `conservative_slabs`, the far distance is multiplied
-//! by `1 + 2·γ(3)` (Ize, *Robust BVH Ray Traversal*, JCGT 2013) so rounding never culls a box
-//! the ray touches.
+//! (the ray lies in the closed slab, for every `t`). Clamping the reciprocal to `±f32::MAX`
+//! instead would be wrong here: the product would be `0`, ending the interval at `t = 0`.
+//! With `conservative_slabs`, the far distance is multiplied by `1 + 2·γ(3)` (Ize, *Robust BVH
+//! Ray Traversal*, JCGT 2013) so rounding never culls a box the ray touches; watertight
+//! triangles need this to be watertight through the BVH (a vertex on a leaf box's face).
 //!
 //! # Triangles
 //! `tris` passed to [`intersect`] and friends are in **original** order and are reached through
@@ -36,7 +38,7 @@
 //! [`TriangleTest::Standard`] is Möller & Trumbore (1997) (arranged as in obvhs); [`TriangleTest::Watertight`] is
 //! Woop, Benthin & Wald, *Watertight Ray/Triangle Intersection* (JCGT 2013).
 
-use glam::{BVec3A, Vec3, Vec3A};
+use glam::{BVec3A, Vec3, Vec3A, Vec4};
 use rayon::prelude::*;
 
 use crate::validate::TRAVERSE_STACK_SIZE;
@@ -191,14 +193,16 @@ impl RayData {
 /// Entry distance of the ray into `node`'s box clipped to `[tmin, t_far]`, or `None` on a miss.
 #[inline(always)]
 fn ray_box(r: &RayData, node: &BvhNode, t_far: f32) -> Option<f32> {
-    let bmin = Vec3A::from_array(node.min);
-    let bmax = Vec3A::from_array(node.max);
+    // One 16-byte load per corner; the `w` lanes (child index / count bits) are ignored.
+    let raw: &[f32; 8] = bytemuck::cast_ref(node);
+    let bmin = Vec3A::from_vec4(Vec4::from_slice(&raw[0..4]));
+    let bmax = Vec3A::from_vec4(Vec4::from_slice(&raw[4..8]));
     let t0 = (bmin - r.o) * r.inv;
     let t1 = (bmax - r.o) * r.inv;
     // Select near/far planes by the direction's sign (keeps empty boxes empty).
     let near = Vec3A::select(r.neg, t1, t0);
     let far = Vec3A::select(r.neg, t0, t1) * r.far_scale;
-    // Merge with the ray interval; a NaN lane fails the comparison and is ignored.
+    // Merge with the ray interval; a NaN lane (0 · inf) fails the comparison and is ignored.
     let lo = Vec3A::splat(r.tmin);
     let hi = Vec3A::splat(t_far);
     let near = Vec3A::select(near.cmpgt(lo), near, lo);
