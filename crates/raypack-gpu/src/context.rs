@@ -23,6 +23,8 @@ pub struct GpuContext {
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,
     pub(crate) info: wgpu::AdapterInfo,
+    /// The latest error no error scope captured (wgpu reports some only at submit).
+    pub(crate) uncaptured: Arc<std::sync::Mutex<Option<String>>>,
 }
 
 /// What the adapter is and can do, for `raypack info`.
@@ -190,8 +192,13 @@ impl GpuContext {
             })?;
         // Errors are captured by error scopes around each operation; anything else is logged
         // instead of wgpu's default panic.
-        device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
+        let uncaptured = Arc::new(std::sync::Mutex::new(None));
+        let slot = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
             log::error!("uncaptured wgpu error: {e}");
+            if let Ok(mut s) = slot.lock() {
+                *s = Some(e.to_string());
+            }
         }));
         log::info!(
             "GPU adapter: {} ({:?}, {})",
@@ -204,6 +211,7 @@ impl GpuContext {
             device,
             queue,
             info,
+            uncaptured,
         })
     }
 
@@ -284,8 +292,24 @@ impl GpuContext {
         Ok(out)
     }
 
+    /// Submits `cmd`, turning any error wgpu reports for it into [`GpuError::Wgpu`].
+    pub(crate) fn submit(&self, cmd: wgpu::CommandBuffer) -> Result<()> {
+        self.scoped("queue submit", || {
+            self.queue.submit([cmd]);
+        })?;
+        self.take_uncaptured("queue submit")
+    }
+
+    /// An error wgpu reported outside any error scope since the last call.
+    pub(crate) fn take_uncaptured(&self, during: &'static str) -> Result<()> {
+        match self.uncaptured.lock().ok().and_then(|mut s| s.take()) {
+            Some(message) => Err(GpuError::Wgpu { during, message }),
+            None => Ok(()),
+        }
+    }
+
     /// Blocks until the queue is idle.
-    pub(crate) fn wait(&self) -> Result<()> {
+    pub fn wait(&self) -> Result<()> {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map(|_| ())
@@ -295,7 +319,7 @@ impl GpuContext {
     }
 
     /// Copies `size` bytes of `src` (COPY_SRC) to the CPU.
-    pub(crate) fn read_buffer(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+    pub fn read_buffer(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
         if size == 0 {
             return Ok(Vec::new());
         }
@@ -307,7 +331,7 @@ impl GpuContext {
         });
         let mut enc = self.device.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
-        self.queue.submit([enc.finish()]);
+        self.submit(enc.finish())?;
         let (tx, rx) = std::sync::mpsc::channel();
         staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);

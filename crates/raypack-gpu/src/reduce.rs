@@ -108,9 +108,10 @@ pub fn run_packet_reduce(
             pass.set_bind_group(0, &bg, &[]);
             pass.dispatch_workgroups(gx, gy, 1);
         }
-        ctx.queue.submit([enc.finish()]);
-        out
+        (enc.finish(), out)
     })?;
+    let (cmd, out) = out;
+    ctx.submit(cmd)?;
     let data: Vec<[i32; 4]> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(&out, out_bytes)?);
     Ok((0..groups)
         .map(|g| {

@@ -13,6 +13,10 @@ pub struct SceneOptions {
     /// to whole elements) even where the adapter allows larger bindings. `None`: the adapter's
     /// `min(max_storage_buffer_binding_size, max_buffer_size)`. Used to test the split path.
     pub max_chunk_bytes: Option<u64>,
+    /// Upload without checking the tree's structure (indices, cycles, depth) and use the
+    /// largest stack. Only for testing the kernels' own bounds: a corrupt tree then ends in
+    /// [`GpuError::IterationCap`] or [`GpuError::StackOverflow`] instead of hanging the GPU.
+    pub skip_structure_check: bool,
 }
 
 /// Storage bindings group 0 of the traversal kernels uses (rays, hits, bits, status).
@@ -124,7 +128,11 @@ impl GpuScene {
         opts: &SceneOptions,
     ) -> Result<Self> {
         let limits = ctx.device.limits();
-        let depth = checked_depth(bvh, tris.len())?;
+        let depth = if opts.skip_structure_check {
+            *STACK_SIZES.last().unwrap_or(&0)
+        } else {
+            checked_depth(bvh, tris.len())?
+        };
         let capacity = *STACK_SIZES.last().unwrap_or(&0);
         // Ordered traversal pushes at most one node per level below the root.
         let Some(&stack_size) = STACK_SIZES.iter().find(|&&s| s >= depth) else {

@@ -158,7 +158,11 @@ pub struct Tracer {
     config: TraceConfig,
     group0: wgpu::BindGroupLayout,
     status: wgpu::Buffer,
-    dummy_storage: wgpu::Buffer,
+    /// Stand-ins for the bindings a variant does not use (each binding needs a buffer, and a
+    /// buffer may not be bound read-only and read-write in one dispatch).
+    dummy_rays: wgpu::Buffer,
+    dummy_hits: wgpu::Buffer,
+    dummy_bits: wgpu::Buffer,
     dummy_uniform: wgpu::Buffer,
     modules: Mutex<HashMap<ShaderVariant, wgpu::ShaderModule>>,
     pipelines: Mutex<HashMap<PipelineKey, Arc<wgpu::ComputePipeline>>>,
@@ -296,12 +300,19 @@ impl Tracer {
                 | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let dummy_storage = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("raypack unused binding"),
-            size: 64,
-            usage: wgpu::BufferUsages::STORAGE,
-            mapped_at_creation: false,
-        });
+        let dummy = |label| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: 64,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            })
+        };
+        let (dummy_rays, dummy_hits, dummy_bits) = (
+            dummy("raypack unused rays"),
+            dummy("raypack unused hits"),
+            dummy("raypack unused bits"),
+        );
         let dummy_uniform = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("raypack unused camera"),
             size: size_of::<CameraParams>() as u64,
@@ -313,7 +324,9 @@ impl Tracer {
             config,
             group0,
             status,
-            dummy_storage,
+            dummy_rays,
+            dummy_hits,
+            dummy_bits,
             dummy_uniform,
             modules: Mutex::new(HashMap::new()),
             pipelines: Mutex::new(HashMap::new()),
@@ -436,7 +449,7 @@ impl Tracer {
     ) -> Result<()> {
         let (src_kind, rays_buf, ray_count, camera) = match source {
             Source::Rays { buffer, count } => (ShaderRaySource::Buffer, *buffer, *count, None),
-            Source::Camera(c) => (ShaderRaySource::Camera, &self.dummy_storage, 0, Some(*c)),
+            Source::Camera(c) => (ShaderRaySource::Camera, &self.dummy_rays, 0, Some(*c)),
         };
         let pipeline = self.pipeline(scene, src_kind, query)?;
         let wg = self.config.workgroup_size;
@@ -480,8 +493,8 @@ impl Tracer {
                 })
             });
             let (hits, bits) = match query {
-                Query::Closest => (out, &self.dummy_storage),
-                Query::Any => (&self.dummy_storage, out),
+                Query::Closest => (out, &self.dummy_bits),
+                Query::Any => (&self.dummy_hits, out),
             };
             let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("raypack dispatch"),
@@ -747,7 +760,7 @@ impl Tracer {
                 }
                 Query::Any => self.occluded_buffers(scene, &rays_buf, &out, count, &mut enc)?,
             }
-            self.ctx.queue.submit([enc.finish()]);
+            self.ctx.submit(enc.finish())?;
             let data = self.ctx.read_buffer(&out, bytes.next_multiple_of(4))?;
             self.check_status(scene)?;
             sink(bi * batch, &data[..bytes as usize]);
@@ -783,7 +796,7 @@ impl Tracer {
         let out = self.output_buffer(n * 16)?;
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         self.trace_camera(scene, camera, Query::Closest, &out, &mut enc)?;
-        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.submit(enc.finish())?;
         let data = self.ctx.read_buffer(&out, n * 16)?;
         self.check_status(scene)?;
         Ok(bytemuck::pod_collect_to_vec(&data))
@@ -860,7 +873,7 @@ impl Tracer {
                 enc.resolve_query_set(qs, 0..2, rb, 0);
             }
             let t0 = Instant::now();
-            self.ctx.queue.submit([enc.finish()]);
+            self.ctx.submit(enc.finish())?;
             self.ctx.wait()?;
             let wall_ms = t0.elapsed().as_secs_f64() * 1e3;
             let ms = match &resolve {
