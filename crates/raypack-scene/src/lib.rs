@@ -191,17 +191,14 @@ impl Scene {
             });
         }
         // Positions: finite. Searched in parallel: scenes reach 100M triangles.
-        if let Some(v) = self.positions.par_iter().position_first(|p| !p.is_finite()) {
+        if let Some(v) = par_position_first(&self.positions, |p| !p.is_finite()) {
             return Err(malformed(format!(
                 "vertex {v} has a non-finite position {:?}",
                 self.positions[v]
             )));
         }
         let nv = self.positions.len();
-        if let Some(t) = self
-            .indices
-            .par_iter()
-            .position_first(|t| t.iter().any(|&i| i as usize >= nv))
+        if let Some(t) = par_position_first(&self.indices, |t| t.iter().any(|&i| i as usize >= nv))
         {
             return Err(malformed(format!(
                 "triangle {t} has vertex indices {:?}, but there are only {nv} vertices",
@@ -230,7 +227,7 @@ impl Scene {
                 )));
             }
             let nm = self.materials.len();
-            if let Some(t) = ids.par_iter().position_first(|&m| m as usize >= nm) {
+            if let Some(t) = par_position_first(ids, |&m| m as usize >= nm) {
                 return Err(malformed(format!(
                     "triangle {t} uses material {}, but there are only {nm} materials",
                     ids[t]
@@ -265,9 +262,11 @@ impl Scene {
                     rays.dirs.len()
                 )));
             }
-            if let Some(r) = (0..rays.origins.len())
-                .into_par_iter()
-                .position_first(|r| !rays.origins[r].is_finite() || !rays.dirs[r].is_finite())
+            let bad = |v: &Vec3| !v.is_finite();
+            if let Some(r) = par_position_first(&rays.origins, bad)
+                .into_iter()
+                .chain(par_position_first(&rays.dirs, bad))
+                .min()
             {
                 return Err(malformed(format!(
                     "ray {r} is not finite: origin {:?}, direction {:?}",
@@ -277,6 +276,15 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// The first index where `bad` holds, searched in parallel over blocks (a per-element
+/// parallel search costs more in scheduling than the test itself).
+fn par_position_first<T: Sync>(v: &[T], bad: impl Fn(&T) -> bool + Sync) -> Option<usize> {
+    const BLOCK: usize = 1 << 16;
+    let block = v.par_chunks(BLOCK).position_first(|c| c.iter().any(&bad))?;
+    let start = block * BLOCK;
+    v[start..].iter().position(&bad).map(|i| start + i)
 }
 
 pub mod anim;
