@@ -22,7 +22,8 @@ use crate::{Aabb, Bvh, BvhNode};
 
 /// Nodes below which [`Bvh::refit_par`] just calls [`Bvh::refit`].
 const PARALLEL_MIN_NODES: usize = 1 << 15;
-/// Prefetch slots `first - k·PREFETCH_STRIDE` for `k = 1..=PREFETCH_AHEAD` at each leaf.
+/// Slots ahead (below, for the reverse pass; above, for the parallel leaf pass) that a leaf
+/// prefetches, in steps of `PREFETCH_STRIDE`.
 const PREFETCH_AHEAD: usize = 4;
 const PREFETCH_STRIDE: usize = 4;
 
@@ -64,13 +65,24 @@ fn prefetch<T>(prim_indices: &[u32], items: &[T], slot: usize) {
     if let Some(&p) = prim_indices.get(slot)
         && let Some(t) = items.get(p as usize)
     {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        // SAFETY: SSE is part of the x86-64 baseline; a prefetch never faults or reads memory
-        // into the program, and the pointer comes from a live reference.
-        unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(t).cast::<i8>()) };
+        prefetch_ptr(t);
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (prim_indices, items, slot);
+}
+
+/// Hint the cache to load `*r`.
+#[inline(always)]
+fn prefetch_ptr<T>(r: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: SSE is part of the x86-64 baseline; a prefetch never faults or reads memory
+        // into the program, and the pointer comes from a live reference.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(r).cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = r;
 }
 
 impl Bvh {
@@ -97,9 +109,10 @@ impl Bvh {
         for i in (0..nodes.len()).rev() {
             let n = nodes[i];
             if n.is_leaf() {
-                // Leaves come in (roughly) decreasing slot order: prefetch the triangles of
-                // the next few leaves, since the gather through prim_indices defeats the
-                // hardware prefetcher once the triangles outgrow the cache.
+                // Leaves come in (roughly) decreasing slot order: prefetch the triangles a few
+                // slots below this leaf, since the gather through prim_indices defeats the
+                // hardware prefetcher once the triangles outgrow the cache. (Measured against
+                // no prefetch and a node look-ahead; this was the fastest, see anim_stats.)
                 let f = n.left_or_first as usize;
                 for k in 1..=PREFETCH_AHEAD {
                     prefetch(prims, tris, f.wrapping_sub(k * PREFETCH_STRIDE));
