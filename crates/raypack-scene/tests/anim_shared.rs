@@ -303,7 +303,10 @@ fn rigged_simple_skinning_by_hand() {
 }
 
 #[test]
-#[expect(clippy::approx_constant, reason = "the rotation is the file's raw numbers")]
+#[expect(
+    clippy::approx_constant,
+    reason = "the rotation is the file's raw numbers"
+)]
 fn animated_morph_cube_by_hand() {
     // Node 0: rotation (0, 0.7071067, -0.7071068, 0), scale 100, mesh 0; POSITION = 2,
     // target POSITIONs = 4 and 7, NORMAL = 0 with target NORMALs 3 and 6; weights sampler (10, 11).
