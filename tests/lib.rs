@@ -33,7 +33,10 @@ pub fn shared_scenes() -> Vec<(String, PathBuf)> {
             .map(|e| e.path())
             .filter(|p| {
                 matches!(
-                    p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(),
+                    p.extension()
+                        .and_then(|e| e.to_str())
+                        .map(str::to_ascii_lowercase)
+                        .as_deref(),
                     Some("obj" | "gltf" | "glb")
                 )
             })

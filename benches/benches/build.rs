@@ -8,21 +8,51 @@ use raypack_benches::{load, shared_scene};
 
 fn scenes() -> Vec<(String, Vec<[glam::Vec3; 3]>)> {
     vec![
-        ("bunny".into(), load(&shared_scene("stanford_bunny/stanford-bunny.obj")).triangles()),
-        ("helmet".into(), load(&shared_scene("flight_helmet/FlightHelmet.gltf")).triangles()),
-        ("soup-1m".into(), load("gen:soup:n=1000000,seed=1").triangles()),
+        (
+            "bunny".into(),
+            load(&shared_scene("stanford_bunny/stanford-bunny.obj")).triangles(),
+        ),
+        (
+            "helmet".into(),
+            load(&shared_scene("flight_helmet/FlightHelmet.gltf")).triangles(),
+        ),
+        (
+            "soup-1m".into(),
+            load("gen:soup:n=1000000,seed=1").triangles(),
+        ),
     ]
 }
 
 fn builders(c: &mut Criterion) {
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("thread pool");
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
     for (name, tris) in scenes() {
         let mut g = c.benchmark_group(format!("build/{name}"));
         g.sample_size(if tris.len() > 500_000 { 10 } else { 20 });
         let configs = [
-            ("sweep", BuildConfig { strategy: Strategy::SweepSah, ..BuildConfig::quality() }),
-            ("binned1d", BuildConfig { strategy: Strategy::Binned1d, ..BuildConfig::balanced() }),
-            ("binned3d", BuildConfig { strategy: Strategy::Binned3d, ..BuildConfig::balanced() }),
+            (
+                "sweep",
+                BuildConfig {
+                    strategy: Strategy::SweepSah,
+                    ..BuildConfig::quality()
+                },
+            ),
+            (
+                "binned1d",
+                BuildConfig {
+                    strategy: Strategy::Binned1d,
+                    ..BuildConfig::balanced()
+                },
+            ),
+            (
+                "binned3d",
+                BuildConfig {
+                    strategy: Strategy::Binned3d,
+                    ..BuildConfig::balanced()
+                },
+            ),
             ("fast", BuildConfig::fast()),
             ("balanced", BuildConfig::balanced()),
             ("quality", BuildConfig::quality()),

@@ -15,16 +15,28 @@ fn traversal(c: &mut Criterion) {
     let (lo, hi) = p.scene.bounds().expect("bunny has bounds");
     let sets = [
         ("camera-512", cam.rays(512, 512)),
-        ("random-256k", raypack::rays::random_rays(lo, hi, 1 << 18, 1)),
+        (
+            "random-256k",
+            raypack::rays::random_rays(lo, hi, 1 << 18, 1),
+        ),
     ];
     let reference = ObvhsReference::build(&p.tris, ObvhsPreset::Medium);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("thread pool");
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
     let mut g = c.benchmark_group("traverse/bunny");
     g.sample_size(10);
     for (name, rays) in &sets {
         g.throughput(Throughput::Elements(rays.len() as u64));
-        for (label, test) in [("standard", TriangleTest::Standard), ("watertight", TriangleTest::Watertight)] {
-            let opts = TraceOptions { test, ..TraceOptions::default() };
+        for (label, test) in [
+            ("standard", TriangleTest::Standard),
+            ("watertight", TriangleTest::Watertight),
+        ] {
+            let opts = TraceOptions {
+                test,
+                ..TraceOptions::default()
+            };
             g.bench_function(BenchmarkId::new(format!("raypack-{label}-1t"), name), |b| {
                 b.iter(|| one.install(|| intersect(&p.bvh, &p.tris, rays, &opts)))
             });

@@ -6,11 +6,20 @@ use raypack::{Prepared, RenderOptions, Shading, render_cpu};
 use raypack_tests::temp_dir;
 
 fn cornell() -> Prepared {
-    Prepared::new(raypack::scene::load("gen:cornell").expect("built-in scene"), &BuildConfig::balanced())
+    Prepared::new(
+        raypack::scene::load("gen:cornell").expect("built-in scene"),
+        &BuildConfig::balanced(),
+    )
 }
 
 fn opts(shading: Shading) -> RenderOptions {
-    RenderOptions { width: 64, height: 64, shading, ao_samples: 4, ..Default::default() }
+    RenderOptions {
+        width: 64,
+        height: 64,
+        shading,
+        ao_samples: 4,
+        ..Default::default()
+    }
 }
 
 #[test]
@@ -22,9 +31,15 @@ fn cornell_box_shading_modes_are_finite_and_distinct() {
         assert_eq!(img.color.len(), 64 * 64);
         let hit = img.depth.iter().filter(|d| d.is_finite()).count();
         // Looking into the box through its open side: nearly every pixel sees a wall.
-        assert!(hit > 64 * 64 * 9 / 10, "{s:?}: only {hit} of 4096 pixels hit the box");
+        assert!(
+            hit > 64 * 64 * 9 / 10,
+            "{s:?}: only {hit} of 4096 pixels hit the box"
+        );
         for (i, c) in img.color.iter().enumerate() {
-            assert!(c.iter().all(|v| v.is_finite() && *v >= 0.0), "{s:?}: pixel {i} = {c:?}");
+            assert!(
+                c.iter().all(|v| v.is_finite() && *v >= 0.0),
+                "{s:?}: pixel {i} = {c:?}"
+            );
         }
         images.push(img);
     }
@@ -40,8 +55,14 @@ fn left_wall_is_red_and_right_wall_is_green() {
     let px = |x: u32, y: u32| img.color[(y * 64 + x) as usize];
     let left = px(3, 32);
     let right = px(60, 32);
-    assert!(left[0] > 2.0 * left[1], "left wall should be red, got {left:?}");
-    assert!(right[1] > 2.0 * right[0], "right wall should be green, got {right:?}");
+    assert!(
+        left[0] > 2.0 * left[1],
+        "left wall should be red, got {left:?}"
+    );
+    assert!(
+        right[1] > 2.0 * right[0],
+        "right wall should be green, got {right:?}"
+    );
 }
 
 #[test]
@@ -61,7 +82,10 @@ fn png_and_exr_outputs_are_written_and_never_replace_inputs() {
     let input = dir.join("scene.obj");
     std::fs::write(&input, "v 0 0 0\n").expect("write input");
     let err = raypack::output::write_image(&img, &dir.join("scene.obj"), &[input.clone()]);
-    assert!(matches!(err, Err(raypack::Error::OutputIsInput { .. })), "{err:?}");
+    assert!(
+        matches!(err, Err(raypack::Error::OutputIsInput { .. })),
+        "{err:?}"
+    );
     assert_eq!(std::fs::read_to_string(&input).expect("read"), "v 0 0 0\n");
 
     // An unwritable path is an error, and nothing half-written is left behind.

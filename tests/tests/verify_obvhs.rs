@@ -23,21 +23,30 @@ fn rays_for(p: &Prepared) -> Vec<Ray> {
 fn cpu_reference_agrees_with_obvhs_on_every_shared_scene() {
     let mut failures = Vec::new();
     for (name, path) in shared_scenes() {
-        let scene = raypack::scene::load(&path.to_string_lossy())
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let scene =
+            raypack::scene::load(&path.to_string_lossy()).unwrap_or_else(|e| panic!("{name}: {e}"));
         let p = Prepared::new(scene, &BuildConfig::balanced());
         let boxes: Vec<Aabb> = p.tris.iter().map(|t| Aabb::from_points(t)).collect();
-        p.bvh.validate(&boxes).unwrap_or_else(|e| panic!("{name}: invalid BVH: {e}"));
+        p.bvh
+            .validate(&boxes)
+            .unwrap_or_else(|e| panic!("{name}: invalid BVH: {e}"));
         let rays = rays_for(&p);
         assert!(rays.len() >= RAYS);
         let ours = intersect(&p.bvh, &p.tris, &rays, &TraceOptions::default());
         let theirs = ObvhsReference::build(&p.tris, ObvhsPreset::Fast).intersect(&rays);
         let cmp = compare_hits(&rays, &ours, &theirs, &p.tris);
         println!("{name}: {} tris: {cmp}", p.tris.len());
-        assert!(cmp.hits_a > 0, "{name}: no ray hit anything — the rays are not testing much");
+        assert!(
+            cmp.hits_a > 0,
+            "{name}: no ray hit anything — the rays are not testing much"
+        );
         if cmp.mismatches > 0 {
             failures.push(format!("{name}: {cmp}"));
         }
     }
-    assert!(failures.is_empty(), "mismatches against obvhs:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "mismatches against obvhs:\n{}",
+        failures.join("\n")
+    );
 }

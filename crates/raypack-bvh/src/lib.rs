@@ -19,10 +19,11 @@ mod ray;
 
 pub use aabb::Aabb;
 pub use bvh::{Bvh, BvhNode, GpuTriangle, INVALID_PRIM};
-pub use ray::{Hit, Ray, offset_ray_origin};
+pub use ray::{Hit, OFFSET_FLOAT_SCALE, OFFSET_INT_SCALE, OFFSET_ORIGIN, Ray, offset_ray_origin};
 
 pub mod build;
 pub mod compare;
+pub mod reference64;
 pub mod refit;
 pub mod sah;
 pub mod traverse;

@@ -19,7 +19,12 @@ const _: () = assert!(size_of::<Ray>() == 32);
 impl Ray {
     /// A ray over `(tmin, tmax)`; the direction need not be normalised.
     pub fn new(origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Self {
-        Self { origin: origin.to_array(), tmin, dir: dir.to_array(), tmax }
+        Self {
+            origin: origin.to_array(),
+            tmin,
+            dir: dir.to_array(),
+            tmax,
+        }
     }
 
     /// A ray over `(0, +inf)`.
@@ -61,7 +66,12 @@ pub struct Hit {
 const _: () = assert!(size_of::<Hit>() == 16);
 
 impl Hit {
-    pub const MISS: Self = Self { t: f32::INFINITY, prim: INVALID_PRIM, u: 0.0, v: 0.0 };
+    pub const MISS: Self = Self {
+        t: f32::INFINITY,
+        prim: INVALID_PRIM,
+        u: 0.0,
+        v: 0.0,
+    };
 
     #[inline]
     pub fn is_hit(&self) -> bool {
@@ -75,6 +85,13 @@ impl Default for Hit {
     }
 }
 
+/// Below this magnitude a coordinate is offset by a float step instead of integer ULPs.
+pub const OFFSET_ORIGIN: f32 = 1.0 / 32.0;
+/// The float step (times the normal component) used near the origin.
+pub const OFFSET_FLOAT_SCALE: f32 = 1.0 / 65536.0;
+/// ULPs per unit normal component used away from the origin.
+pub const OFFSET_INT_SCALE: f32 = 256.0;
+
 /// Offsets a ray origin `p` off the surface with geometric normal `n` (pointing to the side the
 /// new ray leaves from), by a few ULPs in integer space — Wächter & Binder, "A Fast and Robust
 /// Method for Avoiding Self-Intersection", *Ray Tracing Gems* (2019), ch. 6. Scale-independent:
@@ -83,14 +100,22 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
     const ORIGIN: f32 = 1.0 / 32.0;
     const FLOAT_SCALE: f32 = 1.0 / 65536.0;
     const INT_SCALE: f32 = 256.0;
-    let of_i = [(INT_SCALE * n.x) as i32, (INT_SCALE * n.y) as i32, (INT_SCALE * n.z) as i32];
+    let of_i = [
+        (INT_SCALE * n.x) as i32,
+        (INT_SCALE * n.y) as i32,
+        (INT_SCALE * n.z) as i32,
+    ];
     let pa = p.to_array();
     let na = n.to_array();
     let mut out = [0.0f32; 3];
     for k in 0..3 {
         let off = if pa[k] < 0.0 { -of_i[k] } else { of_i[k] };
         let p_i = f32::from_bits((pa[k].to_bits() as i32).wrapping_add(off) as u32);
-        out[k] = if pa[k].abs() < ORIGIN { pa[k] + FLOAT_SCALE * na[k] } else { p_i };
+        out[k] = if pa[k].abs() < ORIGIN {
+            pa[k] + FLOAT_SCALE * na[k]
+        } else {
+            p_i
+        };
     }
     Vec3::from_array(out)
 }

@@ -113,12 +113,19 @@ pub fn run(args: &BvhArgs) -> Result<i32> {
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     let scene = common::load_scene(spec)?;
     let tris = scene.triangles();
-    let repeats = args.repeats.unwrap_or(if tris.len() < 1_000_000 { 5 } else { 1 });
+    let repeats = args
+        .repeats
+        .unwrap_or(if tris.len() < 1_000_000 { 5 } else { 1 });
     let boxes: Vec<Aabb> = tris.iter().map(|t| Aabb::from_points(t)).collect();
     let all = rayon::current_num_threads();
 
-    let config = |b: BuilderArg, bins: Option<u32>| {
-        let mut c = BuildConfig { strategy: b.strategy(), ..BuildConfig::balanced() };
+    // threads == 1 builds with no rayon at all; otherwise on the installed pool of that size.
+    let config = |b: BuilderArg, bins: Option<u32>, threads: usize| {
+        let mut c = BuildConfig {
+            strategy: b.strategy(),
+            threads: if threads == 1 { 1 } else { 0 },
+            ..BuildConfig::balanced()
+        };
         if let Some(n) = bins.or(args.bins) {
             c.bins = n;
         }
@@ -130,11 +137,18 @@ pub fn run(args: &BvhArgs) -> Result<i32> {
 
     let mut rows = Vec::new();
     if !args.compare {
-        let c = config(args.builder, None);
         let threads = if args.threads == 0 { all } else { args.threads };
-        let (bvh, ms) = common::with_threads(threads, || timed(repeats, || build_triangles(&tris, &c)))?;
+        let c = config(args.builder, None, threads);
+        let (bvh, ms) =
+            common::with_threads(threads, || timed(repeats, || build_triangles(&tris, &c)))?;
         bvh.validate(&boxes)?;
-        rows.push(row(format!("{:?}", args.builder).to_lowercase(), threads, ms, &bvh, None));
+        rows.push(row(
+            format!("{:?}", args.builder).to_lowercase(),
+            threads,
+            ms,
+            &bvh,
+            None,
+        ));
     } else {
         let mut jobs: Vec<(String, BuilderArg, Option<u32>, usize)> = Vec::new();
         let thread_counts: Vec<usize> = if all > 1 { vec![1, all] } else { vec![1] };
@@ -145,16 +159,27 @@ pub fn run(args: &BvhArgs) -> Result<i32> {
         }
         if args.bin_sweep {
             for bins in [4, 8, 12, 16, 24, 32, 48, 64] {
-                jobs.push((format!("binned-1d/{bins}"), BuilderArg::Binned1d, Some(bins), 1));
-                jobs.push((format!("binned-3d/{bins}"), BuilderArg::Binned3d, Some(bins), 1));
+                jobs.push((
+                    format!("binned-1d/{bins}"),
+                    BuilderArg::Binned1d,
+                    Some(bins),
+                    1,
+                ));
+                jobs.push((
+                    format!("binned-3d/{bins}"),
+                    BuilderArg::Binned3d,
+                    Some(bins),
+                    1,
+                ));
             }
         }
         let pb = common::bar(jobs.len() as u64 + 2, "building");
         let mut exact = None;
         for (name, b, bins, t) in jobs {
             pb.set_message(format!("{name} x{t}"));
-            let c = config(b, bins);
-            let (bvh, ms) = common::with_threads(t, || timed(repeats, || build_triangles(&tris, &c)))?;
+            let c = config(b, bins, t);
+            let (bvh, ms) =
+                common::with_threads(t, || timed(repeats, || build_triangles(&tris, &c)))?;
             bvh.validate(&boxes)?;
             if b == BuilderArg::Sweep && exact.is_none() {
                 exact = Some(bvh.sah_cost_default() as f64);
@@ -188,7 +213,10 @@ pub fn run(args: &BvhArgs) -> Result<i32> {
 }
 
 pub fn print_table(r: &BvhReport) {
-    println!("{} — {} triangles ({}; {})", r.scene, r.triangles, r.machine, r.date);
+    println!(
+        "{} — {} triangles ({}; {})",
+        r.scene, r.triangles, r.machine, r.date
+    );
     println!(
         "{:<20} {:>7} {:>11} {:>10} {:>9} {:>9} {:>6} {:>11}",
         "builder", "threads", "build ms", "SAH cost", "quality", "nodes", "depth", "bytes"

@@ -21,7 +21,9 @@ pub fn load_scene(spec: &str) -> Result<Scene> {
 /// not a terminal).
 pub fn spinner(msg: &str) -> ProgressBar {
     let pb = ProgressBar::new_spinner();
-    pb.set_style(ProgressStyle::with_template("{spinner} {msg} [{elapsed}]").expect("valid template"));
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} {msg} [{elapsed}]").expect("valid template"),
+    );
     pb.set_message(msg.to_owned());
     pb.enable_steady_tick(Duration::from_millis(120));
     pb
@@ -62,7 +64,9 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
         }
     };
     if w == 0 || h == 0 || w > 16384 || h > 16384 {
-        return Err(format!("image size must be between 1 and 16384 per side, got {w}x{h}"));
+        return Err(format!(
+            "image size must be between 1 and 16384 per side, got {w}x{h}"
+        ));
     }
     Ok((w, h))
 }
@@ -74,11 +78,43 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     if n == 0 {
         return f64::NAN;
     }
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Runs `f` on a rayon pool of `threads` threads (0 = all cores).
 pub fn with_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     Ok(pool.install(f))
+}
+
+/// The GPU context for a command: `required` (`--backend gpu`) makes a missing adapter an
+/// error; `refused` (`--backend cpu`, or env `RAYPACK_GPU=off`) skips the GPU; otherwise a
+/// missing adapter falls back to the CPU with a one-line notice.
+pub fn gpu_context(
+    required: bool,
+    refused: bool,
+    adapter: Option<&str>,
+) -> Result<Option<raypack::gpu::GpuContext>> {
+    let off = std::env::var("RAYPACK_GPU").is_ok_and(|v| v == "off" || v == "0");
+    if refused || (off && !required) {
+        return Ok(None);
+    }
+    let opts = raypack::gpu::ContextOptions {
+        adapter: adapter.map(str::to_owned),
+        ..Default::default()
+    };
+    match raypack::gpu::GpuContext::new(&opts) {
+        Ok(ctx) => Ok(Some(ctx)),
+        Err(e) if !required => {
+            eprintln!("note: no GPU ({e}); using the CPU");
+            Ok(None)
+        }
+        Err(e) => Err(e).context("--backend gpu"),
+    }
 }

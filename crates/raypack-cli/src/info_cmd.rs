@@ -34,7 +34,10 @@ pub fn run(args: &InfoArgs) -> Result<i32> {
         let attrs = s.normals.as_ref().map_or(0, |n| n.len() * 12)
             + s.uvs.as_ref().map_or(0, |u| u.len() * 8)
             + s.material_ids.as_ref().map_or(0, |m| m.len() * 4);
-        println!("CPU bytes   {} positions+indices, {} attributes", pos, attrs);
+        println!(
+            "CPU bytes   {} positions+indices, {} attributes",
+            pos, attrs
+        );
     }
     Ok(0)
 }

@@ -1,5 +1,6 @@
 //! `raypack`: render, build, verify and benchmark from the command line.
 
+mod bench_cmd;
 mod bvh_cmd;
 mod common;
 mod info_cmd;
@@ -20,7 +21,10 @@ struct Cli {
 }
 
 fn after_help() -> String {
-    format!("{SCENE_HELP}\n\nGenerated scenes:\n{}", raypack::scene::spec::GEN_HELP)
+    format!(
+        "{SCENE_HELP}\n\nGenerated scenes:\n{}",
+        raypack::scene::spec::GEN_HELP
+    )
 }
 
 #[derive(Subcommand, Debug)]
@@ -31,6 +35,8 @@ enum Command {
     Bvh(bvh_cmd::BvhArgs),
     /// Trace the same rays through our BVH and obvhs's and compare every hit.
     Verify(verify_cmd::VerifyArgs),
+    /// GPU traversal throughput per kernel and ray type, with an obvhs CPU baseline.
+    Bench(bench_cmd::BenchArgs),
     /// Scene statistics, and the GPU adapter.
     Info(info_cmd::InfoArgs),
 }
@@ -43,6 +49,7 @@ fn main() {
         Some(Command::Render(a)) => render_cmd::run(&a),
         Some(Command::Bvh(a)) => bvh_cmd::run(&a),
         Some(Command::Verify(a)) => verify_cmd::run(&a),
+        Some(Command::Bench(a)) => bench_cmd::run(&a),
         Some(Command::Info(a)) => info_cmd::run(&a),
     };
     match result {

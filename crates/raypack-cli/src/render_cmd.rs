@@ -46,9 +46,36 @@ pub enum Precision {
 impl Precision {
     pub fn trace_options(self) -> TraceOptions {
         match self {
-            Self::Standard => TraceOptions { test: TriangleTest::Standard, conservative_slabs: false },
-            Self::Watertight => TraceOptions { test: TriangleTest::Watertight, conservative_slabs: false },
-            Self::Robust => TraceOptions { test: TriangleTest::Watertight, conservative_slabs: true },
+            Self::Standard => TraceOptions {
+                test: TriangleTest::Standard,
+                conservative_slabs: false,
+            },
+            Self::Watertight => TraceOptions {
+                test: TriangleTest::Watertight,
+                conservative_slabs: false,
+            },
+            Self::Robust => TraceOptions {
+                test: TriangleTest::Watertight,
+                conservative_slabs: true,
+            },
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum KernelArg {
+    /// One ray per invocation, private stack.
+    #[default]
+    Single,
+    /// The paper's PRAM packet traversal (a workgroup = a packet, shared stack).
+    Packet,
+}
+
+impl KernelArg {
+    pub fn kernel(self) -> raypack::gpu::Kernel {
+        match self {
+            Self::Single => raypack::gpu::Kernel::Single,
+            Self::Packet => raypack::gpu::Kernel::Packet,
         }
     }
 }
@@ -65,6 +92,12 @@ pub struct RenderArgs {
     pub size: (u32, u32),
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// GPU traversal kernel.
+    #[arg(long, value_enum, default_value_t = KernelArg::Single)]
+    pub kernel: KernelArg,
+    /// Use the first GPU adapter whose name contains this (also env RAYPACK_ADAPTER).
+    #[arg(long)]
+    pub adapter: Option<String>,
     #[arg(long, value_enum, default_value_t = ShadingArg::Eyelight)]
     pub shading: ShadingArg,
     /// Ambient-occlusion rays per pixel (implies --shading ao when given).
@@ -96,6 +129,8 @@ impl Default for RenderArgs {
             output: PathBuf::from("raypack.png"),
             size: (1024, 1024),
             backend: Backend::Auto,
+            kernel: KernelArg::Single,
+            adapter: None,
             shading: ShadingArg::Eyelight,
             ao_samples: None,
             precision: Precision::Standard,
@@ -146,15 +181,17 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
     raypack::output::check_not_input(&args.output, &scene.source)?;
     let prepared = Prepared::new(scene, &BuildConfig::balanced());
     let t0 = Instant::now();
-    let image = match args.backend {
-        Backend::Cpu => raypack::render_cpu(&prepared, &opts)?,
-        Backend::Gpu | Backend::Auto => {
-            if args.backend == Backend::Gpu {
-                bail!("the GPU backend is not built into this binary yet");
-            }
-            eprintln!("note: rendering on the CPU");
-            raypack::render_cpu(&prepared, &opts)?
+    let image = match common::gpu_context(
+        args.backend == Backend::Gpu,
+        args.backend == Backend::Cpu,
+        args.adapter.as_deref(),
+    )? {
+        Some(ctx) => {
+            log::info!("rendering on {}", ctx.name());
+            let r = raypack::GpuRenderer::new(&ctx, &prepared, args.kernel.kernel(), opts.trace)?;
+            r.render(&prepared, &opts)?
         }
+        None => raypack::render_cpu(&prepared, &opts)?,
     };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     raypack::output::write_image(&image, &args.output, &prepared.scene.source)?;

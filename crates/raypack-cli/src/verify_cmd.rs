@@ -34,7 +34,12 @@ pub fn verify_rays(p: &Prepared, n: usize, seed: u64) -> Vec<Ray> {
     let cam = PinholeCamera::for_scene(&p.scene, &CameraOverrides::default());
     let mut rays = cam.rays(side, side);
     let (lo, hi) = p.scene.bounds().unwrap_or_default();
-    rays.extend(raypack::rays::random_rays(lo, hi, n.saturating_sub(rays.len()), seed));
+    rays.extend(raypack::rays::random_rays(
+        lo,
+        hi,
+        n.saturating_sub(rays.len()),
+        seed,
+    ));
     rays
 }
 
@@ -54,8 +59,16 @@ pub fn run(args: &VerifyArgs) -> Result<i32> {
     pb.finish_and_clear();
 
     let cmp = compare_hits(&rays, &ours, &theirs, &p.tris);
-    println!("{}: {} triangles, {} rays", p.scene.name, p.tris.len(), rays.len());
-    println!("raypack CPU (standard) vs obvhs {}:", ObvhsPreset::Medium.name());
+    println!(
+        "{}: {} triangles, {} rays",
+        p.scene.name,
+        p.tris.len(),
+        rays.len()
+    );
+    println!(
+        "raypack CPU (standard) vs obvhs {}:",
+        ObvhsPreset::Medium.name()
+    );
     println!("{cmp}");
     Ok(if cmp.mismatches > 0 { 1 } else { 0 })
 }

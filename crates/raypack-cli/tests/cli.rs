@@ -28,8 +28,16 @@ fn stderr(o: &Output) -> String {
 /// panic.
 fn assert_user_error(o: &Output, needle: &str) {
     let err = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "expected exit 2, got {:?}; stderr: {err}", o.status);
-    assert!(err.contains(needle), "stderr should mention '{needle}': {err}");
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "expected exit 2, got {:?}; stderr: {err}",
+        o.status
+    );
+    assert!(
+        err.contains(needle),
+        "stderr should mention '{needle}': {err}"
+    );
     assert!(!err.contains("panicked"), "panic: {err}");
 }
 
@@ -48,17 +56,33 @@ fn bad_inputs_give_clear_errors() {
     let dir = temp("bad");
     assert_user_error(&raypack(&dir, &["render", "nope.obj"]), "nope.obj");
     assert_user_error(&raypack(&dir, &["render", "gen:nosuch"]), "nosuch");
-    assert_user_error(&raypack(&dir, &["render", "gen:sphere:subdiv=banana"]), "subdiv");
+    assert_user_error(
+        &raypack(&dir, &["render", "gen:sphere:subdiv=banana"]),
+        "subdiv",
+    );
     std::fs::write(dir.join("broken.gltf"), "{ not json").expect("write");
     assert_user_error(&raypack(&dir, &["render", "broken.gltf"]), "broken.gltf");
     std::fs::write(dir.join("empty.obj"), "# nothing here\n").expect("write");
     assert_user_error(&raypack(&dir, &["info", "empty.obj"]), "empty.obj");
     assert_user_error(
-        &raypack(&dir, &["render", "gen:cornell", "--size", "16x16", "-o", "out.bmp"]),
+        &raypack(
+            &dir,
+            &["render", "gen:cornell", "--size", "16x16", "-o", "out.bmp"],
+        ),
         "out.bmp",
     );
     assert_user_error(
-        &raypack(&dir, &["render", "gen:cornell", "--size", "16x16", "-o", "no/such/dir/x.png"]),
+        &raypack(
+            &dir,
+            &[
+                "render",
+                "gen:cornell",
+                "--size",
+                "16x16",
+                "-o",
+                "no/such/dir/x.png",
+            ],
+        ),
         "x.png",
     );
 }
@@ -71,25 +95,60 @@ fn an_output_never_replaces_an_input() {
     // Same file under its own name and under a different spelling of the path.
     for out in ["tri.obj", "./tri.obj"] {
         let o = raypack(&dir, &["render", "tri.obj", "--size", "8x8", "-o", out]);
-        assert_ne!(o.status.code(), Some(0), "rendering over the input succeeded");
-        assert_eq!(std::fs::read_to_string(dir.join("tri.obj")).expect("read"), obj);
+        assert_ne!(
+            o.status.code(),
+            Some(0),
+            "rendering over the input succeeded"
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.join("tri.obj")).expect("read"),
+            obj
+        );
     }
 }
 
 #[test]
 fn bvh_compare_json_has_every_builder() {
     let dir = temp("bvh");
-    let o = raypack(&dir, &["bvh", "gen:sphere:subdiv=4", "--compare", "--json", "--repeats", "1"]);
+    let o = raypack(
+        &dir,
+        &[
+            "bvh",
+            "gen:sphere:subdiv=4",
+            "--compare",
+            "--json",
+            "--repeats",
+            "1",
+        ],
+    );
     assert!(o.status.success(), "stderr: {}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("valid JSON");
     assert_eq!(v["triangles"], 5120);
-    let names: Vec<&str> =
-        v["builders"].as_array().expect("builders").iter().filter_map(|b| b["name"].as_str()).collect();
-    for n in ["sweep-sah", "binned-1d", "binned-3d", "obvhs-ploc-fastest", "obvhs-ploc-medium"] {
+    let names: Vec<&str> = v["builders"]
+        .as_array()
+        .expect("builders")
+        .iter()
+        .filter_map(|b| b["name"].as_str())
+        .collect();
+    for n in [
+        "sweep-sah",
+        "binned-1d",
+        "binned-3d",
+        "obvhs-ploc-fastest",
+        "obvhs-ploc-medium",
+    ] {
         assert!(names.contains(&n), "missing builder {n} in {names:?}");
     }
     for b in v["builders"].as_array().expect("builders") {
-        for k in ["threads", "build_ms", "sah_cost", "quality_pct", "nodes", "depth", "bytes"] {
+        for k in [
+            "threads",
+            "build_ms",
+            "sah_cost",
+            "quality_pct",
+            "nodes",
+            "depth",
+            "bytes",
+        ] {
             assert!(b[k].is_number(), "{k} missing in {b}");
         }
     }
@@ -98,6 +157,14 @@ fn bvh_compare_json_has_every_builder() {
 #[test]
 fn verify_passes_on_a_generated_scene() {
     let dir = temp("verify");
-    let o = raypack(&dir, &["verify", "gen:soup:n=3000,seed=2", "--rays", "20000"]);
-    assert!(o.status.success(), "stdout: {}\nstderr: {}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    let o = raypack(
+        &dir,
+        &["verify", "gen:soup:n=3000,seed=2", "--rays", "20000"],
+    );
+    assert!(
+        o.status.success(),
+        "stdout: {}\nstderr: {}",
+        String::from_utf8_lossy(&o.stdout),
+        stderr(&o)
+    );
 }

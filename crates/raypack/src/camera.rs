@@ -2,6 +2,7 @@
 
 use glam::Vec3;
 use raypack_bvh::Ray;
+use raypack_gpu::CameraParams;
 use raypack_scene::Scene;
 
 /// Where the default framing puts the eye, relative to the bounds' centre: the direction
@@ -50,12 +51,20 @@ impl PinholeCamera {
         }
         let right = right.normalize();
         let up = right.cross(forward);
-        Self { eye, forward, right, up, tan_half_fov: (vfov_deg.to_radians() * 0.5).tan() }
+        Self {
+            eye,
+            forward,
+            right,
+            up,
+            tan_half_fov: (vfov_deg.to_radians() * 0.5).tan(),
+        }
     }
 
     /// The scene's own camera if it has one, else a framing of its bounds; then overrides.
     pub fn for_scene(scene: &Scene, ov: &CameraOverrides) -> Self {
-        let (lo, hi) = scene.bounds().unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
+        let (lo, hi) = scene
+            .bounds()
+            .unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
         let c = (lo + hi) * 0.5;
         let diag = (hi - lo).length().max(f32::MIN_POSITIVE);
         let (mut eye, mut target, mut up, mut fov) = match (scene.cameras.first(), ov.fill) {
@@ -86,19 +95,16 @@ impl PinholeCamera {
         Self::look_at(eye, target, up, fov)
     }
 
-    /// The primary ray through the centre of pixel (i, j) of a `w`×`h` image (row 0 at the
-    /// top): exactly `shared/peers/scene.py`'s `camera_rays`, in f32.
-    #[inline]
-    pub fn ray(&self, i: u32, j: u32, w: u32, h: u32) -> Ray {
-        let a = w as f32 / h as f32;
-        let sx = (2.0 * (i as f32 + 0.5) / w as f32 - 1.0) * self.tan_half_fov * a;
-        let sy = (1.0 - 2.0 * (j as f32 + 0.5) / h as f32) * self.tan_half_fov;
-        let d = (self.forward + self.right * sx + self.up * sy).normalize();
-        Ray::infinite(self.eye, d)
+    /// The camera as the GPU kernels take it (`raypack_gpu::CameraParams`): pixel-centre rays
+    /// exactly like `shared/peers/scene.py`'s `camera_rays`.
+    pub fn params(&self, w: u32, h: u32) -> CameraParams {
+        let yfov = 2.0 * self.tan_half_fov.atan();
+        CameraParams::look_at(self.eye, self.eye + self.forward, self.up, yfov, w, h)
     }
 
-    /// All primary rays of a `w`×`h` image, row-major, top row first.
+    /// All primary rays of a `w`×`h` image, row-major, top row first: the same rays, computed
+    /// in the same f32 operations, as the GPU generates from [`PinholeCamera::params`].
     pub fn rays(&self, w: u32, h: u32) -> Vec<Ray> {
-        (0..h).flat_map(|j| (0..w).map(move |i| (i, j))).map(|(i, j)| self.ray(i, j, w, h)).collect()
+        self.params(w, h).rays()
     }
 }

@@ -21,12 +21,15 @@ pub use raypack_gpu as gpu;
 pub use raypack_scene as scene;
 
 pub mod camera;
+pub mod gpu_render;
 pub mod output;
-pub mod reference;
 pub mod rays;
+pub mod reference;
 pub mod render;
+pub mod shade_compose;
 
 pub use camera::{CameraOverrides, PinholeCamera};
+pub use gpu_render::GpuRenderer;
 pub use output::Image;
 pub use render::{Prepared, RenderOptions, Shading, render_cpu};
 

@@ -34,7 +34,10 @@ impl Image {
 
     /// 8-bit sRGB-encoded RGB bytes.
     pub fn to_srgb8(&self) -> Vec<u8> {
-        self.color.iter().flat_map(|c| c.map(linear_to_srgb8)).collect()
+        self.color
+            .iter()
+            .flat_map(|c| c.map(linear_to_srgb8))
+            .collect()
     }
 
     /// Root-mean-square difference of the colour channels against another image of the same
@@ -56,7 +59,11 @@ impl Image {
 /// Linear [0, 1] to the sRGB transfer curve, 8 bits.
 pub fn linear_to_srgb8(x: f32) -> u8 {
     let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
-    let s = if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
+    let s = if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    };
     (s * 255.0 + 0.5) as u8
 }
 
@@ -69,7 +76,12 @@ pub enum Format {
 
 impl Format {
     pub fn from_path(path: &Path) -> Result<Self, Error> {
-        match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
             Some("png") => Ok(Self::Png),
             Some("exr") => Ok(Self::Exr),
             _ => Err(Error::Output {
@@ -90,7 +102,9 @@ pub fn check_not_input(path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
             _ => path == input,
         };
         if same {
-            return Err(Error::OutputIsInput { path: path.to_owned() });
+            return Err(Error::OutputIsInput {
+                path: path.to_owned(),
+            });
         }
     }
     Ok(())
@@ -100,7 +114,10 @@ pub fn check_not_input(path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
 pub fn write_image(image: &Image, path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
     let format = Format::from_path(path)?;
     check_not_input(path, inputs)?;
-    let err = |reason: String| Error::Output { path: path.to_owned(), reason };
+    let err = |reason: String| Error::Output {
+        path: path.to_owned(),
+        reason,
+    };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
         _ => PathBuf::from("."),
@@ -109,7 +126,11 @@ pub fn write_image(image: &Image, path: &Path, inputs: &[PathBuf]) -> Result<(),
         return Err(err(format!("directory {} does not exist", dir.display())));
     }
     let file_name = path.file_name().ok_or_else(|| err("no file name".into()))?;
-    let tmp = dir.join(format!(".{}.{}.tmp", file_name.to_string_lossy(), std::process::id()));
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        file_name.to_string_lossy(),
+        std::process::id()
+    ));
     let result = match format {
         Format::Png => write_png(image, &tmp),
         Format::Exr => write_exr(image, &tmp),
@@ -155,5 +176,8 @@ fn write_exr(image: &Image, path: &Path) -> Result<(), String> {
         Encoding::FAST_LOSSLESS,
         AnyChannels::sort(channels.into()),
     );
-    Image::from_layer(layer).write().to_file(path).map_err(|e| e.to_string())
+    Image::from_layer(layer)
+        .write()
+        .to_file(path)
+        .map_err(|e| e.to_string())
 }

@@ -44,5 +44,9 @@ pub fn random_rays(lo: Vec3, hi: Vec3, n: usize, seed: u64) -> Vec<Ray> {
 
 /// Rays of a raw peer dump (origins and directions), with `tmin = 0`, `tmax = +inf`.
 pub fn dump_rays(dump: &raypack_scene::RayDump) -> Vec<Ray> {
-    dump.origins.iter().zip(&dump.dirs).map(|(&o, &d)| Ray::infinite(o, d)).collect()
+    dump.origins
+        .iter()
+        .zip(&dump.dirs)
+        .map(|(&o, &d)| Ray::infinite(o, d))
+        .collect()
 }

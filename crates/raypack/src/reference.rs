@@ -68,12 +68,23 @@ fn a(v: Vec3) -> Vec3A {
 impl ObvhsReference {
     pub fn build(tris: &[[Vec3; 3]], preset: ObvhsPreset) -> Self {
         let t0 = Instant::now();
-        let otris: Vec<Triangle> =
-            tris.iter().map(|t| Triangle { v0: a(t[0]), v1: a(t[1]), v2: a(t[2]) }).collect();
+        let otris: Vec<Triangle> = tris
+            .iter()
+            .map(|t| Triangle {
+                v0: a(t[0]),
+                v1: a(t[1]),
+                v2: a(t[2]),
+            })
+            .collect();
         let mut core = Duration::ZERO;
         let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&otris, preset.params(), &mut core);
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
-        Self { bvh, tris: otris, build_ms, core_build_ms: core.as_secs_f64() * 1e3 }
+        Self {
+            bvh,
+            tris: otris,
+            build_ms,
+            core_build_ms: core.as_secs_f64() * 1e3,
+        }
     }
 
     /// obvhs's tree in our node layout (same sibling-adjacent convention), so that our SAH
@@ -90,7 +101,10 @@ impl ObvhsReference {
                 count: n.prim_count,
             })
             .collect();
-        Bvh { nodes, prim_indices: self.bvh.primitive_indices.clone() }
+        Bvh {
+            nodes,
+            prim_indices: self.bvh.primitive_indices.clone(),
+        }
     }
 
     fn oray(r: &Ray) -> obvhs::ray::Ray {
@@ -110,11 +124,19 @@ impl ObvhsReference {
         }
         let prim = self.bvh.primitive_indices[hit.primitive_id as usize];
         let bary = self.tris[prim as usize].compute_barycentric(&ray);
-        Hit { t: hit.t, prim, u: bary.x, v: bary.y }
+        Hit {
+            t: hit.t,
+            prim,
+            u: bary.x,
+            v: bary.y,
+        }
     }
 
     /// Closest hits of many rays, on all cores.
     pub fn intersect(&self, rays: &[Ray]) -> Vec<Hit> {
-        rays.par_iter().with_min_len(1024).map(|r| self.intersect_ray(r)).collect()
+        rays.par_iter()
+            .with_min_len(1024)
+            .map(|r| self.intersect_ray(r))
+            .collect()
     }
 }

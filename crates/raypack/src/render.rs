@@ -21,9 +21,9 @@ use raypack_bvh::traverse::{TraceOptions, intersect, occluded};
 use raypack_bvh::{Bvh, Hit, Ray, offset_ray_origin};
 use raypack_scene::{LightKind, Scene};
 
+use crate::Error;
 use crate::camera::{CameraOverrides, PinholeCamera};
 use crate::output::Image;
-use crate::Error;
 
 /// Ambient term of Lambert shading, so that shadowed surfaces stay visible.
 pub const AMBIENT: f32 = 0.1;
@@ -103,12 +103,19 @@ impl Prepared {
             tris.len(),
             bvh.nodes.len()
         );
-        Self { scene, tris, bvh, build_ms }
+        Self {
+            scene,
+            tris,
+            bvh,
+            build_ms,
+        }
     }
 
     /// Bounding-box diagonal of the scene (1 for an empty one).
     pub fn diagonal(&self) -> f32 {
-        self.scene.bounds().map_or(1.0, |(lo, hi)| (hi - lo).length())
+        self.scene
+            .bounds()
+            .map_or(1.0, |(lo, hi)| (hi - lo).length())
     }
 }
 
@@ -134,9 +141,11 @@ impl ShadingLight {
                         directional: true,
                         color,
                     },
-                    LightKind::Point | LightKind::Spot => {
-                        Self { position: l.position, directional: false, color }
-                    }
+                    LightKind::Point | LightKind::Spot => Self {
+                        position: l.position,
+                        directional: false,
+                        color,
+                    },
                 }
             }
             None => Self {
@@ -188,7 +197,13 @@ pub fn surface(p: &Prepared, ray: &Ray, hit: &Hit) -> Surface {
     };
     // Pushed off along the geometric normal on the side the ray came from.
     let position = offset_ray_origin(ray.at(hit.t), ng);
-    Surface { position, ng, ns, albedo, emission }
+    Surface {
+        position,
+        ng,
+        ns,
+        albedo,
+        emission,
+    }
 }
 
 /// A deterministic hash of (pixel, sample) to two uniform numbers in [0, 1): PCG-style
@@ -202,32 +217,57 @@ pub fn hash2(pixel: u32, sample: u32) -> (f32, f32) {
     };
     let a = pcg(pixel ^ pcg(sample));
     let b = pcg(a);
-    ((a >> 8) as f32 / 16_777_216.0, (b >> 8) as f32 / 16_777_216.0)
+    (
+        (a >> 8) as f32 / 16_777_216.0,
+        (b >> 8) as f32 / 16_777_216.0,
+    )
+}
+
+/// Two unit vectors completing `n` (unit) to an orthonormal basis: Duff et al., "Building an
+/// Orthonormal Basis, Revisited" (JCGT 2017). Identical to `orthonormal_pair` in WGSL.
+#[inline]
+pub fn orthonormal_pair(n: Vec3) -> (Vec3, Vec3) {
+    let sign = if n.z >= 0.0 { 1.0 } else { -1.0 };
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    (
+        Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+        Vec3::new(b, sign + n.y * n.y * a, -n.y),
+    )
 }
 
 /// A cosine-distributed direction around `n` from two uniform numbers.
 #[inline]
 pub fn cosine_direction(n: Vec3, u1: f32, u2: f32) -> Vec3 {
-    let (t, b) = n.any_orthonormal_pair();
+    let (t, b) = orthonormal_pair(n);
     let r = u1.sqrt();
     let phi = std::f32::consts::TAU * u2;
-    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u1).max(0.0).sqrt()).normalize_or(n)
+    let d = t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u1).max(0.0).sqrt();
+    let len = d.length();
+    if len > 0.0 { d / len } else { n }
 }
 
 /// Renders one frame on the CPU (all cores).
 pub fn render_cpu(p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
     if opts.width == 0 || opts.height == 0 {
-        return Err(Error::InvalidOption("image size must be at least 1x1".into()));
+        return Err(Error::InvalidOption(
+            "image size must be at least 1x1".into(),
+        ));
     }
     if opts.shading == Shading::Ao && opts.ao_samples == 0 {
-        return Err(Error::InvalidOption("--ao-samples must be at least 1".into()));
+        return Err(Error::InvalidOption(
+            "--ao-samples must be at least 1".into(),
+        ));
     }
     let cam = PinholeCamera::for_scene(&p.scene, &opts.camera);
     let rays = cam.rays(opts.width, opts.height);
     let hits = intersect(&p.bvh, &p.tris, &rays, &opts.trace);
     let mut image = Image::new(opts.width, opts.height);
-    let surfaces: Vec<Option<Surface>> =
-        rays.iter().zip(&hits).map(|(r, h)| h.is_hit().then(|| surface(p, r, h))).collect();
+    let surfaces: Vec<Option<Surface>> = rays
+        .iter()
+        .zip(&hits)
+        .map(|(r, h)| h.is_hit().then(|| surface(p, r, h)))
+        .collect();
 
     // Secondary rays: one shadow ray, or `ao_samples` AO rays, per hit pixel.
     let per_pixel = match opts.shading {
@@ -286,7 +326,11 @@ pub fn render_cpu(p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
 /// Unit direction from the surface to the light.
 #[inline]
 pub fn light_dir(s: &Surface, light: &ShadingLight) -> Vec3 {
-    if light.directional { light.position } else { (light.position - s.position).normalize_or_zero() }
+    if light.directional {
+        light.position
+    } else {
+        (light.position - s.position).normalize_or_zero()
+    }
 }
 
 /// The shadow ray from a surface to the light: for a point light the direction is the full

@@ -1,0 +1,330 @@
+//! `raypack bench`: GPU traversal throughput per kernel × ray type, from GPU timestamps
+//! (warm-up, then the median of repeats), with obvhs's CPU traversal of the same primary rays
+//! on all cores as the same-run baseline.
+
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use raypack::bvh::build::BuildConfig;
+use raypack::bvh::compare::compare_hits;
+use raypack::bvh::traverse::{TraceOptions, intersect};
+use raypack::bvh::{Hit, Ray};
+use raypack::gpu::{GpuScene, Kernel, Query, Reduction, TimedWork, TraceConfig, Tracer};
+use raypack::reference::{ObvhsPreset, ObvhsReference};
+use raypack::render::{AO_RADIUS, ShadingLight, cosine_direction, hash2, shadow_ray, surface};
+use raypack::{CameraOverrides, PinholeCamera, Prepared};
+use serde::Serialize;
+
+use crate::bvh_cmd::today;
+use crate::common::{self, DEFAULT_SCENE};
+use crate::render_cmd::Precision;
+
+#[derive(Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// The scene (see `raypack --help`); a raw: dump's own rays are the primary rays.
+    pub scene: Option<String>,
+    /// Kernels, comma-separated: single, packet (subgroup reduction when available),
+    /// packet-wg (workgroup-memory reduction).
+    #[arg(long, default_value = "single,packet", value_delimiter = ',')]
+    pub kernel: Vec<String>,
+    /// Ray types, comma-separated: primary, shadow, ao, diffuse.
+    #[arg(
+        long,
+        default_value = "primary,shadow,ao,diffuse",
+        value_delimiter = ','
+    )]
+    pub rays: Vec<String>,
+    /// Image size for generated camera rays, WxH or N.
+    #[arg(long, default_value = "1024x1024", value_parser = common::parse_size)]
+    pub size: (u32, u32),
+    /// Frame the scene to fill the image (most primary rays hit).
+    #[arg(long)]
+    pub fill: bool,
+    /// Packet size (workgroup size) of the packet kernels.
+    #[arg(long, default_value_t = 64)]
+    pub packet_size: u32,
+    #[arg(long, value_enum, default_value_t = Precision::Standard)]
+    pub precision: Precision,
+    #[arg(long, default_value_t = 3)]
+    pub warmup: u32,
+    #[arg(long, default_value_t = 10)]
+    pub repeats: u32,
+    /// Skip the obvhs CPU baseline.
+    #[arg(long)]
+    pub no_baseline: bool,
+    /// Use the first GPU adapter whose name contains this.
+    #[arg(long)]
+    pub adapter: Option<String>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Serialize, Debug)]
+pub struct BenchResult {
+    pub kernel: String,
+    pub ray_type: String,
+    pub rays: u64,
+    pub mrays_per_s: f64,
+    pub gpu_ms: f64,
+    pub runs_ms: Vec<f64>,
+    pub hits: u64,
+    pub sum_t: f64,
+    /// Rays whose GPU answer is a mismatch (not a tie) against the CPU reference.
+    pub mismatches_vs_cpu: usize,
+}
+
+#[derive(Serialize, Debug)]
+pub struct Baseline {
+    pub name: String,
+    pub threads: usize,
+    pub rays: u64,
+    pub mrays_per_s: f64,
+    pub build_ms: f64,
+}
+
+#[derive(Serialize, Debug)]
+pub struct BenchReport {
+    pub device: String,
+    pub driver: String,
+    pub date: String,
+    pub command: String,
+    pub scene: String,
+    pub triangles: usize,
+    pub width: u32,
+    pub height: u32,
+    pub build_ms: f64,
+    pub gpu_bytes: u64,
+    pub bytes_per_triangle: f64,
+    pub timing: String,
+    pub results: Vec<BenchResult>,
+    pub baseline: Option<Baseline>,
+}
+
+fn stats(hits: &[Hit]) -> (u64, f64) {
+    hits.iter()
+        .filter(|h| h.is_hit())
+        .fold((0, 0.0), |(n, s), h| (n + 1, s + f64::from(h.t)))
+}
+
+pub fn run(args: &BenchArgs) -> Result<i32> {
+    let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
+    let scene = common::load_scene(spec)?;
+    let p = Prepared::new(scene, &BuildConfig::balanced());
+    let ctx =
+        common::gpu_context(true, false, args.adapter.as_deref())?.context("no GPU adapter")?;
+    let info = ctx.info();
+    let gscene = GpuScene::new(&ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
+    let opts: TraceOptions = args.precision.trace_options();
+
+    // Primary rays: the dump's own, else camera rays generated on the GPU.
+    let cam = PinholeCamera::for_scene(
+        &p.scene,
+        &CameraOverrides {
+            fill: args.fill,
+            ..Default::default()
+        },
+    );
+    let (w, h) = args.size;
+    let camera = cam.params(w, h);
+    let dump_rays = p.scene.rays.as_ref().map(raypack::rays::dump_rays);
+    let (width, height) = match (&p.scene.rays, &dump_rays) {
+        (Some(d), Some(r)) => (d.width.unwrap_or(r.len() as u32), d.height.unwrap_or(1)),
+        _ => (w, h),
+    };
+    let primary_cpu: Vec<Ray> = dump_rays.clone().unwrap_or_else(|| camera.rays());
+
+    let mut kernels = Vec::new();
+    for k in &args.kernel {
+        let config = match k.as_str() {
+            "single" => TraceConfig::default(),
+            "packet" => TraceConfig::packet(Reduction::best(&ctx), args.packet_size),
+            "packet-wg" => TraceConfig::packet(Reduction::Workgroup, args.packet_size),
+            other => bail!("unknown kernel '{other}': use single, packet or packet-wg"),
+        }
+        .with_options(opts);
+        let name = match (config.kernel, config.reduction) {
+            (Kernel::Single, _) => "single".to_owned(),
+            (Kernel::Packet, Reduction::Subgroup) => format!("packet{}-subgroup", args.packet_size),
+            (Kernel::Packet, Reduction::Workgroup) => {
+                format!("packet{}-workgroup", args.packet_size)
+            }
+        };
+        kernels.push((name, Tracer::new(&ctx, config)?));
+    }
+
+    // The secondary ray sets are made once, on the CPU, from the CPU reference's primary hits,
+    // so that every kernel traces identical rays.
+    let pb = common::spinner("CPU reference: primary rays");
+    let primary_ref = intersect(&p.bvh, &p.tris, &primary_cpu, &opts);
+    let light = ShadingLight::for_scene(&p, &cam);
+    let ao_len = AO_RADIUS * p.diagonal();
+    let mut sets: Vec<(String, Query, Vec<Ray>)> = Vec::new();
+    for t in &args.rays {
+        let rays: Vec<Ray> = match t.as_str() {
+            "primary" => {
+                sets.push(("primary".into(), Query::Closest, Vec::new()));
+                continue;
+            }
+            "shadow" | "ao" | "diffuse" => primary_cpu
+                .iter()
+                .zip(&primary_ref)
+                .enumerate()
+                .filter(|(_, (_, h))| h.is_hit())
+                .map(|(i, (r, h))| {
+                    let s = surface(&p, r, h);
+                    let (u1, u2) = hash2(i as u32, 0);
+                    match t.as_str() {
+                        "shadow" => shadow_ray(&s, &light),
+                        "ao" => Ray::new(s.position, cosine_direction(s.ns, u1, u2), 0.0, ao_len),
+                        _ => Ray::infinite(s.position, cosine_direction(s.ns, u1, u2)),
+                    }
+                })
+                .collect(),
+            other => bail!("unknown ray type '{other}': use primary, shadow, ao or diffuse"),
+        };
+        let query = if t == "diffuse" {
+            Query::Closest
+        } else {
+            Query::Any
+        };
+        sets.push((t.clone(), query, rays));
+    }
+    pb.finish_and_clear();
+
+    let mut results = Vec::new();
+    let bar = common::bar((kernels.len() * sets.len()) as u64, "benchmarking");
+    for (ray_type, query, rays) in &sets {
+        // CPU reference answers for this set (checked against every kernel).
+        let reference: Vec<Hit> = match (ray_type.as_str(), query) {
+            ("primary", _) => primary_ref.clone(),
+            (_, Query::Closest) => intersect(&p.bvh, &p.tris, rays, &opts),
+            (_, Query::Any) => raypack::bvh::traverse::occluded(&p.bvh, &p.tris, rays, &opts)
+                .iter()
+                .map(|&b| {
+                    if b {
+                        Hit {
+                            t: 0.0,
+                            prim: 0,
+                            u: 0.0,
+                            v: 0.0,
+                        }
+                    } else {
+                        Hit::MISS
+                    }
+                })
+                .collect(),
+        };
+        for (name, tracer) in &kernels {
+            bar.set_message(format!("{name} / {ray_type}"));
+            let work = match (ray_type.as_str(), &dump_rays) {
+                ("primary", Some(r)) => TimedWork::Rays(r),
+                ("primary", None) => TimedWork::Camera(camera),
+                _ => TimedWork::Rays(rays),
+            };
+            let run = tracer.trace_timed(&gscene, *query, work, args.warmup, args.repeats)?;
+            let (hits, sum_t) = stats(&run.hits);
+            let in_rays = if ray_type == "primary" {
+                &primary_cpu
+            } else {
+                rays
+            };
+            let mismatches = match query {
+                Query::Closest => compare_hits(in_rays, &run.hits, &reference, &p.tris).mismatches,
+                Query::Any => run
+                    .hits
+                    .iter()
+                    .zip(&reference)
+                    .filter(|(a, b)| a.is_hit() != b.is_hit())
+                    .count(),
+            };
+            results.push(BenchResult {
+                kernel: name.clone(),
+                ray_type: ray_type.clone(),
+                rays: run.rays,
+                mrays_per_s: run.mrays_per_s(),
+                gpu_ms: run.median_ms,
+                runs_ms: run.runs_ms.clone(),
+                hits,
+                sum_t: if *query == Query::Closest { sum_t } else { 0.0 },
+                mismatches_vs_cpu: mismatches,
+            });
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+
+    let baseline = if args.no_baseline {
+        None
+    } else {
+        let pb = common::spinner("baseline: obvhs on all cores");
+        let r = ObvhsReference::build(&p.tris, ObvhsPreset::Medium);
+        let _ = r.intersect(&primary_cpu[..primary_cpu.len().min(65_536)]);
+        let t0 = Instant::now();
+        let _ = r.intersect(&primary_cpu);
+        let s = t0.elapsed().as_secs_f64();
+        pb.finish_and_clear();
+        Some(Baseline {
+            name: format!("obvhs 0.4 BVH2 ({}), CPU", ObvhsPreset::Medium.name()),
+            threads: rayon::current_num_threads(),
+            rays: primary_cpu.len() as u64,
+            mrays_per_s: primary_cpu.len() as f64 / s / 1e6,
+            build_ms: r.build_ms,
+        })
+    };
+
+    let report = BenchReport {
+        device: info.name.clone(),
+        driver: format!("{} {}", info.driver, info.driver_info),
+        date: today(),
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        scene: p.scene.name.clone(),
+        triangles: p.tris.len(),
+        width,
+        height,
+        build_ms: p.build_ms,
+        gpu_bytes: gscene.bytes(),
+        bytes_per_triangle: gscene.bytes_per_triangle(),
+        timing: if ctx.has_timestamps() {
+            "GPU timestamps".into()
+        } else {
+            "wall clock".into()
+        },
+        results,
+        baseline,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "{} — {} triangles, {}x{} on {} ({})",
+            report.scene, report.triangles, width, height, report.device, report.timing
+        );
+        println!(
+            "{:<22} {:<8} {:>9} {:>11} {:>9} {:>9} {:>14} {:>6}",
+            "kernel", "rays", "count", "Mrays/s", "ms", "hits", "sum t", "bad"
+        );
+        for r in &report.results {
+            println!(
+                "{:<22} {:<8} {:>9} {:>11.1} {:>9.3} {:>9} {:>14.3} {:>6}",
+                r.kernel,
+                r.ray_type,
+                r.rays,
+                r.mrays_per_s,
+                r.gpu_ms,
+                r.hits,
+                r.sum_t,
+                r.mismatches_vs_cpu
+            );
+        }
+        if let Some(b) = &report.baseline {
+            println!(
+                "baseline {}: {} threads, {:.1} Mrays/s (primary)",
+                b.name, b.threads, b.mrays_per_s
+            );
+        }
+    }
+    let bad: usize = report.results.iter().map(|r| r.mismatches_vs_cpu).sum();
+    Ok(if bad > 0 { 1 } else { 0 })
+}

@@ -1,0 +1,389 @@
+//! The GPU renderer: camera rays traced by `raypack_gpu` (single-ray or packet kernel), then
+//! the shading stages of `shaders/shade.wgsl` — secondary rays (shadow or AO) generated on the
+//! GPU, traced with the any-hit kernel on buffers that never leave the GPU, accumulated, and
+//! resolved to colour, depth and normal. Only the final pixels are read back.
+//!
+//! It mirrors [`crate::render::render_cpu`] stage for stage, and the GPU images are tested
+//! against the CPU ones.
+
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+use raypack_bvh::INVALID_PRIM;
+use raypack_gpu::{GpuContext, GpuScene, TraceOptions};
+use raypack_gpu::{Kernel, Query, Reduction, TraceConfig, Tracer};
+use wgpu::util::DeviceExt as _;
+
+use crate::Error;
+use crate::camera::PinholeCamera;
+use crate::output::Image;
+use crate::render::{
+    AMBIENT, AO_RADIUS, BACKGROUND, DEFAULT_ALBEDO, Prepared, RenderOptions, Shading, ShadingLight,
+};
+use crate::shade_compose::{
+    self, SHADE_AO, SHADE_EYELIGHT, SHADE_LAMBERT, SHADE_WG_SIZE, ShadeConstants,
+};
+
+/// Uniform of the shading kernels. `repr(C)`, `Pod`, 64 bytes. WGSL twin: `ShadeParams` in
+/// `shaders/shade.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ShadeParams {
+    pub light_pos: [f32; 3],
+    pub mode: u32,
+    pub light_color: [f32; 3],
+    pub directional: u32,
+    pub ao_len: f32,
+    pub sample: u32,
+    pub samples: u32,
+    pub pad0: u32,
+    pub pad1: [u32; 4],
+}
+const _: () = assert!(size_of::<ShadeParams>() == 64);
+
+/// Per-triangle shading data in the scene's original order: the unit geometric normal and
+/// the material index. `repr(C)`, `Pod`, 16 bytes. WGSL twin: `ShadeTri`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ShadeTri {
+    pub ng: [f32; 3],
+    pub material: u32,
+}
+const _: () = assert!(size_of::<ShadeTri>() == 16);
+
+/// A material as the shading kernels read it. `repr(C)`, `Pod`, 32 bytes. WGSL twin: `Material`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuMaterial {
+    pub base_color: [f32; 4],
+    pub emission: [f32; 4],
+}
+const _: () = assert!(size_of::<GpuMaterial>() == 32);
+
+/// One rendered pixel as read back. `repr(C)`, `Pod`, 32 bytes. WGSL twin: `Pixel`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuPixel {
+    pub color: [f32; 3],
+    pub depth: f32,
+    pub normal: [f32; 3],
+    pub pad: f32,
+}
+const _: () = assert!(size_of::<GpuPixel>() == 32);
+
+/// The constants the shading WGSL is composed with, from their Rust homes.
+pub fn shade_constants() -> ShadeConstants {
+    ShadeConstants {
+        invalid_prim: INVALID_PRIM,
+        ambient: AMBIENT,
+        background: BACKGROUND,
+        offset_origin: raypack_bvh::OFFSET_ORIGIN,
+        offset_float_scale: raypack_bvh::OFFSET_FLOAT_SCALE,
+        offset_int_scale: raypack_bvh::OFFSET_INT_SCALE,
+    }
+}
+
+/// Per-triangle shading data (unit geometric normal, material index): the same values the CPU
+/// renderer computes in [`crate::render::surface`].
+pub fn shade_tris(p: &Prepared) -> Vec<ShadeTri> {
+    let nmat = p.scene.materials.len();
+    p.tris
+        .iter()
+        .enumerate()
+        .map(|(i, [v0, v1, v2])| ShadeTri {
+            ng: (*v1 - *v0).cross(*v2 - *v0).normalize_or_zero().to_array(),
+            material: match (&p.scene.material_ids, nmat) {
+                (Some(ids), n) if n > 0 => ids[i].min(n as u32 - 1),
+                _ => 0,
+            },
+        })
+        .collect()
+}
+
+/// The material table (one default material when the scene has none).
+pub fn gpu_materials(p: &Prepared) -> Vec<GpuMaterial> {
+    let four = |v: Vec3| [v.x, v.y, v.z, 0.0];
+    if p.scene.materials.is_empty() || p.scene.material_ids.is_none() {
+        return vec![GpuMaterial {
+            base_color: four(Vec3::splat(DEFAULT_ALBEDO)),
+            emission: [0.0; 4],
+        }];
+    }
+    p.scene
+        .materials
+        .iter()
+        .map(|m| GpuMaterial {
+            base_color: four(m.base_color),
+            emission: four(m.emission),
+        })
+        .collect()
+}
+
+/// A scene on the GPU with everything needed to render frames of it; buffers and pipelines
+/// are reused from frame to frame.
+#[derive(Debug)]
+pub struct GpuRenderer {
+    ctx: GpuContext,
+    pub scene: GpuScene,
+    tracer: Tracer,
+    shade_tris: wgpu::Buffer,
+    materials: wgpu::Buffer,
+    normals: Option<(wgpu::Buffer, wgpu::Buffer)>,
+    rays_pipe: wgpu::ComputePipeline,
+    accumulate_pipe: wgpu::ComputePipeline,
+    resolve_pipe: wgpu::ComputePipeline,
+}
+
+fn storage_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+    // A zero-length storage binding is invalid; bind at least 16 bytes.
+    let padded;
+    let contents = if bytes.len() < 16 {
+        padded = [bytes, &[0u8; 16][..16 - bytes.len()]].concat();
+        &padded[..]
+    } else {
+        bytes
+    };
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+    })
+}
+
+impl GpuRenderer {
+    /// Uploads the scene (BVH, leaf-ordered triangles, shading data) and compiles the kernels.
+    pub fn new(
+        ctx: &GpuContext,
+        p: &Prepared,
+        kernel: Kernel,
+        options: TraceOptions,
+    ) -> Result<Self, Error> {
+        let scene = GpuScene::new(ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
+        let config = match kernel {
+            Kernel::Single => TraceConfig::default(),
+            Kernel::Packet => TraceConfig::packet(Reduction::best(ctx), 64),
+        }
+        .with_options(options);
+        let tracer = Tracer::new(ctx, config)?;
+        let device = ctx.device();
+        let smooth = p.scene.normals.is_some();
+        let shade_tris = storage_init(
+            device,
+            "raypack shade tris",
+            bytemuck::cast_slice(&shade_tris(p)),
+        );
+        let materials = storage_init(
+            device,
+            "raypack materials",
+            bytemuck::cast_slice(&gpu_materials(p)),
+        );
+        let normals = p.scene.normals.as_ref().map(|n| {
+            let idx: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
+            let nrm: Vec<[f32; 4]> = n.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
+            (
+                storage_init(device, "raypack indices", bytemuck::cast_slice(&idx)),
+                storage_init(device, "raypack vertex normals", bytemuck::cast_slice(&nrm)),
+            )
+        });
+        let src = shade_compose::compose_shade(&shade_constants(), smooth);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("raypack shade"),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        });
+        let pipe = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: None,
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        Ok(Self {
+            ctx: ctx.clone(),
+            scene,
+            tracer,
+            shade_tris,
+            materials,
+            normals,
+            rays_pipe: pipe("shade_rays"),
+            accumulate_pipe: pipe("shade_accumulate"),
+            resolve_pipe: pipe("shade_resolve"),
+        })
+    }
+
+    /// GPU bytes of the scene: BVH + triangles + shading data (normals only when present).
+    pub fn bytes(&self) -> u64 {
+        self.scene.bytes()
+            + self.shade_tris.size()
+            + self.materials.size()
+            + self
+                .normals
+                .as_ref()
+                .map_or(0, |(a, b)| a.size() + b.size())
+    }
+
+    fn dispatch(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        pipe: &wgpu::ComputePipeline,
+        bg: &wgpu::BindGroup,
+        n: u32,
+    ) {
+        let groups = n.div_ceil(SHADE_WG_SIZE);
+        let max = self
+            .ctx
+            .device()
+            .limits()
+            .max_compute_workgroups_per_dimension;
+        let (gx, gy) = if groups <= max {
+            (groups, 1)
+        } else {
+            (max, groups.div_ceil(max))
+        };
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("raypack shade"),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(pipe);
+        pass.set_bind_group(0, bg, &[]);
+        pass.dispatch_workgroups(gx, gy, 1);
+    }
+
+    fn bind(
+        &self,
+        pipe: &wgpu::ComputePipeline,
+        entries: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry<'_>> = entries
+            .iter()
+            .map(|(b, buf)| wgpu::BindGroupEntry {
+                binding: *b,
+                resource: buf.as_entire_binding(),
+            })
+            .collect();
+        self.ctx
+            .device()
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("raypack shade"),
+                layout: &pipe.get_bind_group_layout(0),
+                entries: &entries,
+            })
+    }
+
+    /// Renders one frame and reads it back.
+    pub fn render(&self, p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
+        if opts.width == 0 || opts.height == 0 {
+            return Err(Error::InvalidOption(
+                "image size must be at least 1x1".into(),
+            ));
+        }
+        if opts.shading == Shading::Ao && opts.ao_samples == 0 {
+            return Err(Error::InvalidOption(
+                "--ao-samples must be at least 1".into(),
+            ));
+        }
+        let device = self.ctx.device();
+        let queue = self.ctx.queue();
+        let cam = PinholeCamera::for_scene(&p.scene, &opts.camera);
+        let camera = cam.params(opts.width, opts.height);
+        let n = u32::try_from(camera.pixel_count())
+            .map_err(|_| Error::InvalidOption("image has more than 2^32 pixels".into()))?;
+        let light = ShadingLight::for_scene(p, &cam);
+        let (mode, samples) = match opts.shading {
+            Shading::EyeLight => (SHADE_EYELIGHT, 0),
+            Shading::Lambert => (SHADE_LAMBERT, 1),
+            Shading::Ao => (SHADE_AO, opts.ao_samples),
+        };
+        let mut params = ShadeParams {
+            light_pos: light.position.to_array(),
+            mode,
+            light_color: light.color.to_array(),
+            directional: u32::from(light.directional),
+            ao_len: AO_RADIUS * p.diagonal(),
+            sample: 0,
+            samples: samples.max(1),
+            ..Default::default()
+        };
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let buffer = |label: &str, size: u64| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size.max(16),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let n64 = u64::from(n);
+        let hits = buffer("raypack hits", n64 * 16);
+        let secondary = buffer("raypack secondary rays", n64 * 32);
+        let bits = buffer("raypack occlusion bits", n64.div_ceil(32) * 4);
+        let open = buffer("raypack open counts", n64 * 4);
+        let pixels = buffer("raypack pixels", n64 * 32);
+        let cam_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("raypack shade camera"),
+            contents: bytemuck::bytes_of(&camera),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let par_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("raypack shade params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let mut shared: Vec<(u32, &wgpu::Buffer)> = vec![
+            (0, &cam_buf),
+            (1, &par_buf),
+            (2, &hits),
+            (3, &self.shade_tris),
+            (4, &self.materials),
+        ];
+        if let Some((idx, nrm)) = &self.normals {
+            shared.push((9, idx));
+            shared.push((10, nrm));
+        }
+        let rays_bg = self.bind(
+            &self.rays_pipe,
+            &[shared.as_slice(), &[(5, &secondary)]].concat(),
+        );
+        let acc_bg = self.bind(
+            &self.accumulate_pipe,
+            &[(0, &cam_buf), (1, &par_buf), (6, &bits), (7, &open)],
+        );
+        let res_bg = self.bind(
+            &self.resolve_pipe,
+            &[shared.as_slice(), &[(7, &open), (8, &pixels)]].concat(),
+        );
+
+        // Primary rays.
+        let mut enc = device.create_command_encoder(&Default::default());
+        self.tracer
+            .trace_camera(&self.scene, &camera, Query::Closest, &hits, &mut enc)?;
+        queue.submit([enc.finish()]);
+        // Secondary rays, one sample per pass (the uniform's `sample` changes between passes).
+        for k in 0..samples {
+            params.sample = k;
+            queue.write_buffer(&par_buf, 0, bytemuck::bytes_of(&params));
+            let mut enc = device.create_command_encoder(&Default::default());
+            self.dispatch(&mut enc, &self.rays_pipe, &rays_bg, n);
+            self.tracer
+                .occluded_buffers(&self.scene, &secondary, &bits, n, &mut enc)?;
+            self.dispatch(&mut enc, &self.accumulate_pipe, &acc_bg, n);
+            queue.submit([enc.finish()]);
+        }
+        let mut enc = device.create_command_encoder(&Default::default());
+        self.dispatch(&mut enc, &self.resolve_pipe, &res_bg, n);
+        queue.submit([enc.finish()]);
+        let data = self.ctx.read_buffer(&pixels, n64 * 32)?;
+        self.tracer.check_status(&self.scene)?;
+        let px: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&data);
+        let mut image = Image::new(opts.width, opts.height);
+        for (i, q) in px.iter().enumerate() {
+            image.color[i] = q.color;
+            image.depth[i] = q.depth;
+            image.normal[i] = q.normal;
+        }
+        Ok(image)
+    }
+}
