@@ -9,9 +9,17 @@ use crate::common;
 pub struct InfoArgs {
     /// The scene (see `raypack --help`); without one, only the GPU adapter is described.
     pub scene: Option<String>,
+    /// Use the first GPU adapter whose name contains this.
+    #[arg(long)]
+    pub adapter: Option<String>,
 }
 
 pub fn run(args: &InfoArgs) -> Result<i32> {
+    let ctx = common::gpu_context(false, false, args.adapter.as_deref())?;
+    match &ctx {
+        Some(c) => print!("{}", c.info()),
+        None => println!("GPU: none (the CPU backend will be used)"),
+    }
     if let Some(spec) = &args.scene {
         let s = common::load_scene(spec)?;
         let (lo, hi) = s.bounds().unwrap_or_default();
