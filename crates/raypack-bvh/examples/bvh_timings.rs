@@ -61,6 +61,89 @@ fn main() {
         );
         return;
     }
+    // `--scale N...`: binned 3D (balanced) and sweep build times on random soups of N triangles,
+    // 1 and 2 threads.
+    if let Some(i) = args.iter().position(|a| a == "--scale") {
+        for n in args[i + 1..].iter().filter_map(|s| s.parse::<usize>().ok()) {
+            let mut rng = common::Rng::new(7);
+            let tris = common::soup(n, 2.0 / (n as f32).cbrt(), &mut rng);
+            for cfg in [BuildConfig::balanced(), BuildConfig::quality()] {
+                for threads in [1, 2] {
+                    let c = cfg.clone().with_threads(threads);
+                    let t = Instant::now();
+                    let bvh = build_triangles(&tris, &c);
+                    let ms = t.elapsed().as_secs_f64() * 1e3;
+                    println!(
+                        "soup {n:>9} {:<10} threads {threads}: {ms:>9.1} ms  SAH {:.3}  depth {}",
+                        c.strategy.name(),
+                        bvh.sah_cost_default(),
+                        bvh.depth()
+                    );
+                }
+            }
+        }
+        return;
+    }
+    // `--quality-all`: SAH quality of the binned builders on every shared scene.
+    if args.iter().any(|a| a == "--quality-all") {
+        let dir = common::shared_dir().join("scenes");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .map(|d| d.flatten().map(|e| e.path()).collect())
+            .unwrap_or_default();
+        files.sort();
+        for sub in files.into_iter().filter(|p| p.is_dir()) {
+            let mut entries: Vec<_> = std::fs::read_dir(&sub)
+                .map(|d| d.flatten().map(|e| e.path()).collect())
+                .unwrap_or_default();
+            entries.sort();
+            let Some(f) = entries.into_iter().find(|p| {
+                matches!(
+                    p.extension().and_then(|e| e.to_str()),
+                    Some("obj" | "gltf" | "glb")
+                )
+            }) else {
+                continue;
+            };
+            let tris = if f.extension().is_some_and(|e| e == "obj") {
+                common::load_obj(&f)
+            } else {
+                common::load_gltf(&f)
+            };
+            let tris = match tris {
+                Ok(t) if !t.is_empty() => t,
+                Ok(_) => continue,
+                Err(e) => {
+                    println!("{}: {e}", f.display());
+                    continue;
+                }
+            };
+            let exact = build_triangles(&tris, &BuildConfig::quality()).sah_cost_default();
+            let mut line = format!(
+                "{:<28} {:>8} tris  exact {exact:>8.3}",
+                sub.file_name().and_then(|n| n.to_str()).unwrap_or("?"),
+                tris.len()
+            );
+            for (s, bins) in [
+                (Strategy::Binned1d, 16),
+                (Strategy::Binned3d, 8),
+                (Strategy::Binned3d, 16),
+                (Strategy::Binned3d, 32),
+            ] {
+                let c = build_triangles(
+                    &tris,
+                    &BuildConfig::balanced().with_strategy(s).with_bins(bins),
+                )
+                .sah_cost_default();
+                line += &format!(
+                    "  {}/{bins} {:.2}%",
+                    if s == Strategy::Binned1d { "1d" } else { "3d" },
+                    quality_pct(exact, c)
+                );
+            }
+            println!("{line}");
+        }
+        return;
+    }
     let mut scenes: Vec<(&str, Vec<[Vec3; 3]>)> = vec![("stanford_bunny", common::bunny())];
     match common::load_gltf(&common::shared_scene("flight_helmet/FlightHelmet.gltf")) {
         Ok(t) => scenes.push(("flight_helmet", t)),
