@@ -242,6 +242,9 @@ impl AnimatedScene {
             path: path.to_path_buf(),
             source,
         })?;
+        if let Some(reason) = crate::gltf_load::gltf_precheck(&bytes) {
+            return Err(bad(reason));
+        }
         let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| bad(format!("glTF: {e}")))?;
         let base = path.parent().unwrap_or(Path::new("."));
         let buffers = gltf::import_buffers(&gltf.document, Some(base), gltf.blob.clone())

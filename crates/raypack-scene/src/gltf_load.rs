@@ -125,6 +125,9 @@ pub fn open(path: &Path) -> Result<GltfFile, SceneError> {
         path: path.to_path_buf(),
         reason,
     };
+    if let Some(reason) = gltf_precheck(&bytes) {
+        return Err(malformed(reason));
+    }
     let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| {
         malformed(match e {
             gltf::Error::Deserialize(e) => format!("invalid glTF JSON: {e}"),
@@ -188,6 +191,44 @@ pub fn open(path: &Path) -> Result<GltfFile, SceneError> {
         document,
         buffers,
     })
+}
+
+/// What would make gltf 1.4.1 panic on these bytes, as a reason; `None` otherwise (also when
+/// the bytes do not parse: `Gltf::from_slice` reports that). Runs before every
+/// `Gltf::from_slice`. Both cases were found by the `gltf_loader` fuzz target (reproducers in
+/// `assets/fuzz-corpus/gltf_loader/crash-*`):
+/// - a GLB header whose total `length` is below the 12-byte header: `gltf::binary` computes
+///   `length - 12` unchecked (an overflow panic with overflow checks, as in debug builds);
+/// - a mesh primitive whose `POSITION` attribute names an accessor that does not exist:
+///   gltf-json's validation indexes `accessors[POSITION]` without a bounds check.
+pub(crate) fn gltf_precheck(bytes: &[u8]) -> Option<String> {
+    if let Some(len) = bytes.get(8..12)
+        && bytes.starts_with(b"glTF")
+    {
+        let length = u32::from_le_bytes([len[0], len[1], len[2], len[3]]);
+        if length < 12 {
+            return Some(format!(
+                "invalid GLB container: total length {length} is shorter than its 12-byte header"
+            ));
+        }
+    }
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes).ok()?;
+    let json = gltf.document.as_json();
+    let positions = gltf::json::validation::Checked::Valid(gltf::Semantic::Positions);
+    for (m, mesh) in json.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            if let Some(index) = prim.attributes.get(&positions)
+                && index.value() >= json.accessors.len()
+            {
+                return Some(format!(
+                    "mesh {m} primitive {p}: POSITION accessor {} does not exist ({} accessors)",
+                    index.value(),
+                    json.accessors.len()
+                ));
+            }
+        }
+    }
+    None
 }
 
 /// `%XX` decoding of a relative URI; `None` when the result is not UTF-8 or an escape is bad.
