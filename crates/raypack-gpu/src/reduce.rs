@@ -26,7 +26,7 @@ pub fn run_packet_reduce(
     lanes: &[LaneVote],
 ) -> Result<Vec<[[i32; 3]; 2]>> {
     let wg = workgroup_size as usize;
-    if wg == 0 || lanes.len() % wg != 0 || workgroup_size > compose::MAX_WG_SIZE {
+    if wg == 0 || !lanes.len().is_multiple_of(wg) || workgroup_size > compose::MAX_WG_SIZE {
         return Err(GpuError::InvalidConfig {
             reason: format!("{} lanes are not whole workgroups of {wg}", lanes.len()),
         });

@@ -247,7 +247,7 @@ impl Tracer {
                 ),
             });
         }
-        if config.tile_width == 0 || wg % config.tile_width != 0 {
+        if config.tile_width == 0 || !wg.is_multiple_of(config.tile_width) {
             return Err(GpuError::InvalidConfig {
                 reason: format!(
                     "tile width {} must divide the workgroup size {wg}",

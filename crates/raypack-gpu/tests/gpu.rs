@@ -25,12 +25,29 @@ use raypack_gpu::{
 // ---------------------------------------------------------------------------------------------
 // Context
 
-/// The shared context, or `None` (with a notice) when GPU tests are turned off.
-fn gpu() -> Option<&'static GpuContext> {
+/// The shared context and a lock that runs the GPU tests one at a time (lavapipe and the CPU
+/// reference share 2 cores; interleaving them only thrashes), or `None` (with a notice) when
+/// GPU tests are turned off.
+fn gpu() -> Option<(&'static GpuContext, std::sync::MutexGuard<'static, ()>)> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let ctx = context()?;
+    Some((
+        ctx,
+        LOCK.lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner),
+    ))
+}
+
+fn context() -> Option<&'static GpuContext> {
     static CTX: OnceLock<Option<GpuContext>> = OnceLock::new();
     CTX.get_or_init(|| {
         if std::env::var("RAYPACK_GPU_TESTS").is_ok_and(|v| v == "off") {
-            eprintln!("RAYPACK_GPU_TESTS=off: skipping GPU tests");
+            // Written past the test harness's capture so the skip is visible in every run.
+            use std::io::Write as _;
+            let _ = writeln!(
+                std::io::stderr(),
+                "RAYPACK_GPU_TESTS=off: skipping the GPU tests"
+            );
             return None;
         }
         match GpuContext::new(&ContextOptions::default()) {
@@ -266,7 +283,6 @@ fn make_scene(name: &'static str, tris: Vec<[Vec3; 3]>) -> TestScene {
         bvh,
         gpu_tris,
         rays,
-        camera,
     }
 }
 
@@ -372,7 +388,7 @@ fn assert_occlusion_agrees(
 }
 
 fn check_scene(s: &TestScene) {
-    let Some(ctx) = gpu() else { return };
+    let Some((ctx, _serial)) = gpu() else { return };
     let scene = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
     for opts in OPTIONS {
         let cpu_hits = traverse::intersect(&s.bvh, &s.tris, &s.rays, &opts);
@@ -416,7 +432,7 @@ fn bunny_matches_cpu_reference() {
 #[test]
 fn watertight_icosphere_has_no_holes() {
     // Every ray from the centre of a closed mesh hits it with the watertight test.
-    let Some(ctx) = gpu() else { return };
+    let Some((ctx, _serial)) = gpu() else { return };
     let s = &scenes()[1];
     let scene = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
     let mut r = Rng(3);
@@ -440,7 +456,7 @@ fn watertight_icosphere_has_no_holes() {
 
 #[test]
 fn camera_rays_on_gpu_match_cpu_reference() {
-    let Some(ctx) = gpu() else { return };
+    let Some((ctx, _serial)) = gpu() else { return };
     let s = &scenes()[2];
     let scene = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
     // 37 × 29 pixels: tiles hang over both image edges.
@@ -481,7 +497,7 @@ fn camera_rays_on_gpu_match_cpu_reference() {
 fn packet_sizes_and_split_bindings() {
     // Packet sizes that are not the subgroup size, not powers of two, and a scene split over
     // several storage bindings per array.
-    let Some(ctx) = gpu() else { return };
+    let Some((ctx, _serial)) = gpu() else { return };
     let s = &scenes()[0];
     let cpu = traverse::intersect(&s.bvh, &s.tris, &s.rays, &TraceOptions::default());
     let opts = SceneOptions {
@@ -521,7 +537,7 @@ fn packet_sizes_and_split_bindings() {
 #[test]
 fn caller_owned_buffers_need_no_round_trip() {
     use wgpu::util::DeviceExt as _;
-    let Some(ctx) = gpu() else { return };
+    let Some((ctx, _serial)) = gpu() else { return };
     let s = &scenes()[1];
     let scene = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
     let tracer = Tracer::new(ctx, TraceConfig::packet(Reduction::Workgroup, 64)).expect("tracer");
@@ -582,7 +598,7 @@ fn expected(lanes: &[LaneVote]) -> [[i32; 3]; 2] {
 
 #[test]
 fn reductions_on_crafted_patterns() {
-    let Some(ctx) = gpu() else { return };
+    let Some((ctx, _serial)) = gpu() else { return };
     let mut paths = vec![Reduction::Workgroup];
     if ctx.has_subgroups() {
         paths.push(Reduction::Subgroup);
@@ -662,8 +678,8 @@ fn reductions_on_crafted_patterns() {
 
 #[test]
 fn corrupt_and_deep_trees_are_errors_not_hangs() {
-    let Some(ctx) = gpu() else { return };
-    let tris = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; 2];
+    let Some((ctx, _serial)) = gpu() else { return };
+    let tris = [[Vec3::ZERO, Vec3::X, Vec3::Y]; 2];
     let gt: Vec<GpuTriangle> = tris
         .iter()
         .enumerate()
@@ -730,7 +746,7 @@ fn corrupt_and_deep_trees_are_errors_not_hangs() {
 
 #[test]
 fn too_large_scene_names_the_limit() {
-    let Some(ctx) = gpu() else { return };
+    let Some((ctx, _serial)) = gpu() else { return };
     let s = &scenes()[0];
     // 1 KiB bindings cannot hold 3000 triangles in MAX_CHUNKS bindings.
     let opts = SceneOptions {
@@ -765,7 +781,7 @@ fn too_large_scene_names_the_limit() {
 
 #[test]
 fn timed_runs_report_gpu_time() {
-    let Some(ctx) = gpu() else { return };
+    let Some((ctx, _serial)) = gpu() else { return };
     let s = &scenes()[2];
     let scene = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
     let b = bounds(&s.tris);

@@ -25,14 +25,14 @@ fn module() -> Module {
 /// (size, [(member, offset)]) of the WGSL struct `name`.
 fn wgsl_layout(m: &Module, name: &str) -> (u32, Vec<(String, u32)>) {
     for (_, ty) in m.types.iter() {
-        if ty.name.as_deref() == Some(name) {
-            if let TypeInner::Struct { members, span } = &ty.inner {
-                let ms = members
-                    .iter()
-                    .map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset))
-                    .collect();
-                return (*span, ms);
-            }
+        if ty.name.as_deref() == Some(name)
+            && let TypeInner::Struct { members, span } = &ty.inner
+        {
+            let ms = members
+                .iter()
+                .map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset))
+                .collect();
+            return (*span, ms);
         }
     }
     panic!("struct {name} not found in the composed WGSL");
