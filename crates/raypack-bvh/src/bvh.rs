@@ -101,6 +101,9 @@ impl GpuTriangle {
 impl Bvh {
     /// The triangles in leaf order, ready for upload.
     pub fn gpu_triangles(&self, tris: &[[Vec3; 3]]) -> Vec<GpuTriangle> {
-        self.prim_indices.iter().map(|&p| GpuTriangle::new(&tris[p as usize], p)).collect()
+        self.prim_indices
+            .iter()
+            .map(|&p| GpuTriangle::new(&tris[p as usize], p))
+            .collect()
     }
 }
