@@ -1,7 +1,7 @@
 //! The extremes suite at full size (issue 5, item 5): millions of rays per case, in release.
 //!
 //! ```text
-//! cargo run --release -p raypack-bvh --example extremes [-- --rays N]
+//! cargo run --release -p raypack-bvh --example extremes [-- --rays N] [--only sphere|plane|beyond|bunny|self|cost]
 //! ```
 //!
 //! Prints, per precision mode: leak rates of the watertightness cases (sphere and plane at
@@ -13,11 +13,11 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 #[path = "../tests/extremes/harness.rs"]
+#[expect(dead_code, reason = "the example runs a subset of the suite's cases")]
 mod harness;
 
 use std::time::Instant;
 
-use glam::Vec3;
 use harness::{CPU_MODES, Case, Offset};
 use raypack_bvh::traverse::{self, TraceOptions};
 use raypack_bvh::{Hit, Ray, reference64};
@@ -249,11 +249,14 @@ fn invalid_ray_cost(n: usize) {
             }),
         ),
         (
-            "finite, denormal direction",
+            "finite, denormal direction (every 4096th ray)",
             variant(&|r, _| Ray {
                 dir: (r.d() * 1e-40).to_array(),
                 ..*r
-            }),
+            })
+            .into_iter()
+            .step_by(4096)
+            .collect(),
         ),
     ];
     println!("\n## Cost of invalid and extreme rays (bunny, {n} rays each, best of 5)\n");
@@ -286,30 +289,48 @@ fn main() {
     {
         rays = v;
     }
+    let only = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1))
+        .cloned();
+    let run = |name: &str| only.as_deref().is_none_or(|o| o == name);
     println!(
         "# raypack extremes (rays per watertightness case ≈ {rays}; {} rayon threads)",
         rayon::current_num_threads()
     );
     let t0 = Instant::now();
-    watertight_table(
-        "Watertightness: closed icosphere (subdiv 6, 81,920 triangles), rays from inside",
-        harness::SCALES.iter().flat_map(|&s| {
-            harness::OFFSETS
-                .iter()
-                .map(move |&o| harness::sphere_case(s, o, 6, rays * 3 / 4, rays / 4, 0x5EED))
-        }),
-    );
-    watertight_table(
-        "Watertightness: plane (64 × 64 quads), rays from above at interior points, vertices, edges",
-        harness::SCALES.iter().flat_map(|&s| {
-            harness::OFFSETS
-                .iter()
-                .map(move |&o| harness::plane_case(s, o, 64, rays, 0x91A7E))
-        }),
-    );
-    beyond_range(rays / 4);
-    bunny(rays / 2);
-    self_hits(rays / 2);
-    invalid_ray_cost(1 << 20);
+    if run("sphere") {
+        watertight_table(
+            "Watertightness: closed icosphere (subdiv 6, 81,920 triangles), rays from inside",
+            harness::SCALES.iter().flat_map(|&s| {
+                harness::OFFSETS
+                    .iter()
+                    .map(move |&o| harness::sphere_case(s, o, 6, rays * 3 / 4, rays / 4, 0x5EED))
+            }),
+        );
+    }
+    if run("plane") {
+        watertight_table(
+            "Watertightness: plane (64 × 64 quads), rays from above at interior points, vertices, edges",
+            harness::SCALES.iter().flat_map(|&s| {
+                harness::OFFSETS
+                    .iter()
+                    .map(move |&o| harness::plane_case(s, o, 64, rays, 0x91A7E))
+            }),
+        );
+    }
+    if run("beyond") {
+        beyond_range(rays / 4);
+    }
+    if run("bunny") {
+        bunny(rays / 2);
+    }
+    if run("self") {
+        self_hits(rays / 2);
+    }
+    if run("cost") {
+        invalid_ray_cost(1 << 20);
+    }
     println!("\n(total {:.1} s)", t0.elapsed().as_secs_f64());
 }

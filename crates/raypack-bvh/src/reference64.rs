@@ -8,18 +8,23 @@
 //! - **Vertices relative to the origin** `A = a − o` are exact whenever the exponents of `a`
 //!   and `o` differ by at most 29 (true for every scene in the test suite: at an offset of
 //!   2·10⁵ radii, a sphere of radius 1e-12 still spans only ~18 binary orders).
-//! - **Edge functions** are scalar triple products `d · (B × C)` (Plücker coordinates; the
-//!   form Möller–Trumbore and Woop et al. compute in a sheared frame). `B × C` multiplies pairs
-//!   of 24-bit values, exact in 48 bits; each component then rounds once. No division by a
-//!   direction component, no shear: nothing is lost for axis-parallel or grazing rays.
+//! - **Edge functions**: the f64 version of Woop, Benthin & Wald, *Watertight Ray/Triangle
+//!   Intersection* (JCGT 2013): vertices sheared into ray space (dominant axis `kz`, shear
+//!   `d[kx]/d[kz]`, `d[ky]/d[kz]`), then 2D edge functions `cx·by − cy·bx`. Each vertex's
+//!   sheared coordinates are computed once per ray from the vertex alone, so all triangles
+//!   sharing it see the same values.
 //! - **Watertight by construction**: the edge shared by two triangles is evaluated as
-//!   `d · (B × C)` in one and `d · (C × B)` in the other, and IEEE round-to-nearest gives
+//!   `cx·by − cy·bx` in one and `bx·cy − by·cx` in the other, and IEEE round-to-nearest gives
 //!   `fl(x − y) = −fl(y − x)`, so the two values are exact negatives — a ray through an edge's
-//!   interior is inside exactly one of the two (or on the edge, value 0, inside both). The same
-//!   argument as Woop, Benthin & Wald (JCGT 2013) §3, without their f32 range limit: the f32
-//!   watertight test multiplies coordinates to the third power (`t·det`) and overflows beyond
-//!   about 1e±12 relative to the origin; here the third power stays inside f64's 1e±308 for
-//!   coordinates up to 1e±100, so the reference is valid at every scale the suite uses.
+//!   interior is inside exactly one of the two (or on the edge, value 0, inside both). At a
+//!   vertex, the ray's 2D point is within rounding of the shared sheared vertex, and the edge
+//!   functions around it are products of those tiny coordinates, accurate to f64 relative
+//!   precision. (A first version used scalar triple products `d · (B × C)` without the shear;
+//!   it leaked rays aimed exactly at vertices — `d ∥ A` makes every edge function around the
+//!   vertex rounding noise of one sign — 8 to 16 of 40,962 vertex rays at some scales.) Unlike
+//!   the f32 test, which multiplies coordinates to the third power (`t·det`) and over- or
+//!   underflows beyond about 1e±12 relative to the origin, the third power stays inside f64's
+//!   1e±308 for coordinates up to 1e±100: the reference is valid at every scale the suite uses.
 //! - **Boxes never cull wrongly**: each f32 node box is widened outward by one f32 ulp and the
 //!   slab distances `(b − o) / d` (two roundings, ≤ 2·2⁻⁵³ relative) are widened by 4·2⁻⁵³ of
 //!   their magnitude, in the spirit of Ize, *Robust BVH Ray Traversal* (JCGT 2013). A hit point
@@ -55,6 +60,15 @@ struct Ray64 {
     d: DVec3,
     tmin: f64,
     tmax: f64,
+    /// Ray-space axes: `kz` the dominant direction axis, `kx`/`ky` swapped when `d[kz] < 0`
+    /// (keeps the winding).
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    /// Shear and scale: `d[kx]/d[kz]`, `d[ky]/d[kz]`, `1/d[kz]`.
+    sx: f64,
+    sy: f64,
+    sz: f64,
 }
 
 impl Ray64 {
@@ -64,11 +78,29 @@ impl Ray64 {
         if !(o.is_finite() && d.is_finite() && ray.tmin < ray.tmax) || d == DVec3::ZERO {
             return None;
         }
+        let da = d.abs();
+        let kz = if da.x >= da.y && da.x >= da.z {
+            0
+        } else if da.y >= da.z {
+            1
+        } else {
+            2
+        };
+        let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
         Some(Self {
             o,
             d,
             tmin: f64::from(ray.tmin),
             tmax: f64::from(ray.tmax),
+            kx,
+            ky,
+            kz,
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
         })
     }
 }
@@ -111,10 +143,16 @@ fn tri_f64(r: &Ray64, tri: &[Vec3; 3], t_far: f64) -> Option<(f64, f64, f64)> {
     if (b - a).cross(c - a) == DVec3::ZERO {
         return None;
     }
-    // Edge functions: the weight of each vertex, as the triple product of the opposite edge.
-    let wa = r.d.dot(b.cross(c));
-    let wb = r.d.dot(c.cross(a));
-    let wc = r.d.dot(a.cross(b));
+    // Shear into ray space (Woop et al. 2013, §3), in f64.
+    let (kx, ky, kz) = (r.kx, r.ky, r.kz);
+    let (sx, sy, sz) = (r.sx, r.sy, r.sz);
+    let (ax, ay) = (a[kx] - sx * a[kz], a[ky] - sy * a[kz]);
+    let (bx, by) = (b[kx] - sx * b[kz], b[ky] - sy * b[kz]);
+    let (cx, cy) = (c[kx] - sx * c[kz], c[ky] - sy * c[kz]);
+    // 2D edge functions: the weight of each vertex from the opposite edge.
+    let wa = cx * by - cy * bx;
+    let wb = ax * cy - ay * cx;
+    let wc = bx * ay - by * ax;
     // Two-sided, edges inclusive: all of one sign (a NaN fails both branches).
     let all_pos = wa >= 0.0 && wb >= 0.0 && wc >= 0.0;
     let all_neg = wa <= 0.0 && wb <= 0.0 && wc <= 0.0;
@@ -123,15 +161,13 @@ fn tri_f64(r: &Ray64, tri: &[Vec3; 3], t_far: f64) -> Option<(f64, f64, f64)> {
     }
     let det = wa + wb + wc;
     if det == 0.0 || !det.is_finite() {
-        return None; // The ray lies in the triangle's plane, or the triangle is degenerate.
+        return None; // The ray lies in the triangle's plane.
     }
-    // Hit point (origin-relative) from the barycentrics, then t = (p · d) / |d|².
+    let t_scaled = wa * (sz * a[kz]) + wb * (sz * b[kz]) + wc * (sz * c[kz]);
     let inv = 1.0 / det;
-    let (u, v) = (wb * inv, wc * inv);
-    let p = a * (wa * inv) + b * u + c * v;
-    let t = p.dot(r.d) / r.d.length_squared();
+    let t = t_scaled * inv;
     if t > r.tmin && t < t_far {
-        Some((t, u, v))
+        Some((t, wb * inv, wc * inv))
     } else {
         None
     }
