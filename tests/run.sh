@@ -13,4 +13,4 @@ fi
 
 # The GPU tests run on whatever Vulkan adapter exists; on CI that is lavapipe.
 export RAYPACK_SHARED="${RAYPACK_SHARED:-$(cd .. && pwd)/shared}"
-cargo test --workspace --locked "$@"
+cargo test --workspace --locked --no-fail-fast "$@"

@@ -8,7 +8,13 @@
 //!   misses;
 //! - **mismatch**: anything else.
 //!
-//! `t` in the tolerance is the larger of the two distances. The smallest barycentric of a hit is
+//! `t` in the tolerance is the larger of the two distances. One refinement of the rule:
+//! `Δt` is also accepted up to [`T_ULP_FLOOR`] f32 ulps of the coordinates involved,
+//! `8·ε·(|o|∞ + |p|∞)/|d|` (o the origin, p the hit point, ε = 2⁻²³). For a ray that starts
+//! within a few ulps of the surface (random origins land there, secondary rays always do) `t` is
+//! itself below the f32 resolution of the scene, so two correct f32 tracers — one with fused
+//! multiply-adds, one without — legitimately differ by more than `1e-5·t` there (seen: t = 2.4e-5
+//! with |Δt| = 3e-9 at coordinates ~0.3, i.e. 0.03 ulp of the coordinates). The smallest barycentric of a hit is
 //! recomputed from the triangle and the hit point `origin + t·dir`, so answers from tracers that
 //! report no barycentrics (obvhs) are judged the same way.
 //!
@@ -23,6 +29,8 @@ use crate::{Hit, Ray};
 
 /// Relative `t` tolerance of "same distance".
 pub const T_REL_TOL: f64 = 1e-5;
+/// Absolute floor of "same distance", in f32 ulps of the coordinates of origin and hit point.
+pub const T_ULP_FLOOR: f64 = 8.0;
 /// Barycentric threshold of "at an edge or vertex".
 pub const EDGE_BARY_TOL: f64 = 1e-5;
 /// Hit count tolerance of a batch checksum (0.01 %).
@@ -58,6 +66,21 @@ pub fn min_barycentric(tri: &[Vec3; 3], ray: &Ray, t: f32) -> Option<f64> {
     Some(wa.min(wb).min(wc))
 }
 
+/// The largest `|Δt|` accepted as "the same distance" at distance `t` (see the module docs).
+pub fn t_tolerance(ray: &Ray, t: f64) -> f64 {
+    let o = ray.o().as_dvec3();
+    let d = ray.d().as_dvec3();
+    let p = o + d * t;
+    let dlen = d.length();
+    let floor = if dlen > 0.0 && p.is_finite() {
+        T_ULP_FLOOR * f64::from(f32::EPSILON) * (o.abs().max_element() + p.abs().max_element())
+            / dlen
+    } else {
+        0.0
+    };
+    (T_REL_TOL * t).max(floor)
+}
+
 /// Classifies two answers for one ray (see the module docs). `tris` are in original order; a
 /// hit naming a primitive outside `tris` can only agree with an identical hit.
 pub fn classify(ray: &Ray, a: &Hit, b: &Hit, tris: &[[Vec3; 3]]) -> Agreement {
@@ -65,7 +88,7 @@ pub fn classify(ray: &Ray, a: &Hit, b: &Hit, tris: &[[Vec3; 3]]) -> Agreement {
         (false, false) => Agreement::Agree,
         (true, true) => {
             let (ta, tb) = (f64::from(a.t), f64::from(b.t));
-            let close = (ta - tb).abs() <= T_REL_TOL * ta.abs().max(tb.abs());
+            let close = (ta - tb).abs() <= t_tolerance(ray, ta.abs().max(tb.abs()));
             match (close, a.prim == b.prim) {
                 (true, true) => Agreement::Agree,
                 (true, false) => Agreement::Tie,

@@ -6,6 +6,7 @@ use raypack::bvh::build::BuildConfig;
 use raypack::bvh::compare::compare_hits;
 use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Aabb, Ray};
+use raypack::gpu::{GpuScene, Reduction, TraceConfig, Tracer};
 use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 
@@ -22,6 +23,12 @@ pub struct VerifyArgs {
     /// Seed of the random rays.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Skip the GPU kernels (by default both are compared when an adapter exists).
+    #[arg(long)]
+    pub no_gpu: bool,
+    /// Use the first GPU adapter whose name contains this.
+    #[arg(long)]
+    pub adapter: Option<String>,
 }
 
 /// The rays `verify` compares: the dump's own rays if it has them, else camera rays (a square
@@ -70,5 +77,37 @@ pub fn run(args: &VerifyArgs) -> Result<i32> {
         ObvhsPreset::Medium.name()
     );
     println!("{cmp}");
-    Ok(if cmp.mismatches > 0 { 1 } else { 0 })
+    let mut bad = cmp.mismatches;
+
+    // Both GPU kernels (each reduction path of the packet kernel) against the CPU reference:
+    // closest hits, and any-hit answers against closest-hit existence.
+    if let Some(ctx) = common::gpu_context(false, args.no_gpu, args.adapter.as_deref())? {
+        let gscene = GpuScene::new(&ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
+        let mut configs = vec![("single", TraceConfig::default())];
+        configs.push((
+            "packet/workgroup",
+            TraceConfig::packet(Reduction::Workgroup, 64),
+        ));
+        if ctx.has_subgroups() {
+            configs.push((
+                "packet/subgroup",
+                TraceConfig::packet(Reduction::Subgroup, 64),
+            ));
+        }
+        for (name, config) in configs {
+            let tracer = Tracer::new(&ctx, config)?;
+            let pb = common::spinner(&format!("tracing: GPU {name}"));
+            let gpu = tracer.intersect(&gscene, &rays)?;
+            let occ = tracer.occluded(&gscene, &rays)?;
+            pb.finish_and_clear();
+            let c = compare_hits(&rays, &gpu, &ours, &p.tris);
+            let any_bad = (0..rays.len())
+                .filter(|&i| (occ[i / 32] >> (i % 32) & 1 == 1) != gpu[i].is_hit())
+                .count();
+            println!("GPU {name} on {} vs raypack CPU: {c}", ctx.name());
+            println!("GPU {name} any-hit vs its closest hit: {any_bad} rays differ");
+            bad += c.mismatches + any_bad;
+        }
+    }
+    Ok(if bad > 0 { 1 } else { 0 })
 }

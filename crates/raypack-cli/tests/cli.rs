@@ -168,3 +168,22 @@ fn verify_passes_on_a_generated_scene() {
         stderr(&o)
     );
 }
+
+#[test]
+fn verify_compares_both_gpu_kernels_when_an_adapter_exists() {
+    if std::env::var("RAYPACK_GPU_TESTS").is_ok_and(|v| v == "off") {
+        eprintln!("RAYPACK_GPU_TESTS=off: skipping");
+        return;
+    }
+    let dir = temp("verify-gpu");
+    let o = Command::new(env!("CARGO_BIN_EXE_raypack"))
+        .args(["verify", "gen:sphere:subdiv=4", "--rays", "8000"])
+        .current_dir(&dir)
+        .output()
+        .expect("run raypack");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "stdout: {out}\nstderr: {}", stderr(&o));
+    for k in ["GPU single", "GPU packet/workgroup"] {
+        assert!(out.contains(&format!("{k} on")), "no '{k}' comparison in: {out}");
+    }
+}

@@ -112,8 +112,8 @@ pub fn check_not_input(path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
 
 /// Writes `image` to `path` (format from the extension), never replacing one of `inputs`.
 pub fn write_image(image: &Image, path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
-    let format = Format::from_path(path)?;
     check_not_input(path, inputs)?;
+    let format = Format::from_path(path)?;
     let err = |reason: String| Error::Output {
         path: path.to_owned(),
         reason,
