@@ -103,3 +103,31 @@ fn glb_length_shorter_than_header_is_malformed() {
     assert!(raypack_scene::AnimatedScene::load(&path).is_err());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The third crash of the `gltf_loader` target (fuzz artifact `crash-e9e64c2f…`, a 162 KB
+/// mutated GLB; committed as a hand-reduced .gltf): an animation channel whose target path is
+/// not a known property. gltf-json does not validate channel targets and `gltf`'s
+/// `Target::property` unwraps it. It must now be a typed error.
+#[test]
+fn animation_channel_with_invalid_target_path_is_malformed() {
+    let src = corpus_dir("gltf_loader").join("crash-e9e64c2f-animation-target-path.gltf");
+    let dir = std::env::temp_dir().join(format!(
+        "raypack-fuzz-regression-anim-{}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("crash.gltf");
+    std::fs::copy(&src, &path).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
+    match raypack_scene::AnimatedScene::load(&path) {
+        Err(raypack_scene::SceneError::Malformed { reason, .. }) => {
+            assert!(
+                reason.contains("target path"),
+                "unexpected reason: {reason}"
+            );
+        }
+        Err(other) => panic!("expected a Malformed error, got {other:?}"),
+        Ok(_) => panic!("expected a Malformed error, got a scene"),
+    }
+    assert!(raypack_scene::load(path.to_str().expect("utf-8 temp path")).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}

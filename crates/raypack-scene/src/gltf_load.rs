@@ -200,7 +200,9 @@ pub fn open(path: &Path) -> Result<GltfFile, SceneError> {
 /// - a GLB header whose total `length` is below the 12-byte header: `gltf::binary` computes
 ///   `length - 12` unchecked (an overflow panic with overflow checks, as in debug builds);
 /// - a mesh primitive whose `POSITION` attribute names an accessor that does not exist:
-///   gltf-json's validation indexes `accessors[POSITION]` without a bounds check.
+///   gltf-json's validation indexes `accessors[POSITION]` without a bounds check;
+/// - an animation channel whose target path is not a known property, or whose target node
+///   does not exist: gltf-json leaves targets unvalidated and `gltf` unwraps them.
 pub(crate) fn gltf_precheck(bytes: &[u8]) -> Option<String> {
     if let Some(len) = bytes.get(8..12)
         && bytes.starts_with(b"glTF")
@@ -224,6 +226,22 @@ pub(crate) fn gltf_precheck(bytes: &[u8]) -> Option<String> {
                     "mesh {m} primitive {p}: POSITION accessor {} does not exist ({} accessors)",
                     index.value(),
                     json.accessors.len()
+                ));
+            }
+        }
+    }
+    // gltf-json does not validate animation channel targets; `Target::property` and
+    // `Target::node` unwrap them.
+    for (a, anim) in json.animations.iter().enumerate() {
+        for (c, ch) in anim.channels.iter().enumerate() {
+            if ch.target.path == gltf::json::validation::Checked::Invalid {
+                return Some(format!("animation {a} channel {c}: invalid target path"));
+            }
+            if ch.target.node.value() >= json.nodes.len() {
+                return Some(format!(
+                    "animation {a} channel {c}: target node {} does not exist ({} nodes)",
+                    ch.target.node.value(),
+                    json.nodes.len()
                 ));
             }
         }
