@@ -35,6 +35,23 @@ pub struct GpuScene {
     pub(crate) tri_chunk_len: u32,
     pub(crate) depth: u32,
     pub(crate) stack_size: u32,
+    /// Bytes one binding may hold (the adapter's limit or [`SceneOptions::max_chunk_bytes`]).
+    pub(crate) chunk_limit: u64,
+    /// Nodes and triangles the current buffers can hold without being recreated.
+    pub(crate) node_capacity: usize,
+    pub(crate) tri_capacity: usize,
+}
+
+/// What [`GpuScene::update`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SceneUpdate {
+    /// The new nodes and triangles were written into the existing buffers
+    /// (`queue.write_buffer`); bind group and pipelines kept.
+    InPlace,
+    /// An array outgrew its buffers (or its chunk plan changed): buffers, bind group layout and
+    /// bind group were recreated, with 1/8 headroom so that a rebuilt tree whose node count
+    /// wobbles from frame to frame does not recreate them again.
+    Recreated,
 }
 
 /// Levels of the deepest leaf (a lone root leaf is 1), checking every index on the way; an
@@ -99,7 +116,7 @@ fn split_upload(
                 ctx.device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some(label),
                     size: elem as u64,
-                    usage: wgpu::BufferUsages::STORAGE,
+                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 })
             } else {
@@ -107,11 +124,122 @@ fn split_upload(
                     .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                         label: Some(label),
                         contents: c,
-                        usage: wgpu::BufferUsages::STORAGE,
+                        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                     })
             }
         })
         .collect()
+}
+
+/// The bind group layout and bind group (group 1) over the node and triangle chunks.
+fn scene_bind_group(
+    ctx: &GpuContext,
+    node_buffers: &[wgpu::Buffer],
+    tri_buffers: &[wgpu::Buffer],
+) -> Result<(wgpu::BindGroupLayout, wgpu::BindGroup)> {
+    let entry = |binding: u32| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let bindings: Vec<(u32, &wgpu::Buffer)> = node_buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| (i as u32, b))
+        .chain(
+            tri_buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| (TRI_BINDING_BASE + i as u32, b)),
+        )
+        .collect();
+    ctx.scoped("scene bind group", || {
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("raypack scene"),
+                entries: &bindings.iter().map(|(b, _)| entry(*b)).collect::<Vec<_>>(),
+            });
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("raypack scene"),
+            layout: &layout,
+            entries: &bindings
+                .iter()
+                .map(|(b, buf)| wgpu::BindGroupEntry {
+                    binding: *b,
+                    resource: buf.as_entire_binding(),
+                })
+                .collect::<Vec<_>>(),
+        });
+        (layout, bind_group)
+    })
+}
+
+/// Elements per chunk for `count` elements of `elem` bytes under `chunk_limit` bytes a
+/// binding; an error when they need more bindings than the kernels have.
+fn plan_chunks(
+    ctx: &GpuContext,
+    chunk_limit: u64,
+    what: &'static str,
+    elem: usize,
+    count: usize,
+) -> Result<usize> {
+    let limits = ctx.device.limits();
+    let free_bindings = limits
+        .max_storage_buffers_per_shader_stage
+        .saturating_sub(DISPATCH_STORAGE_BINDINGS);
+    let max_bindings = MAX_CHUNKS.min(free_bindings / 2).max(1);
+    // Elements per chunk: whole elements, a multiple of 4 bytes by construction.
+    let per = (chunk_limit / elem as u64).max(1);
+    let chunks = (count as u64).div_ceil(per).max(1);
+    if chunks > u64::from(max_bindings) || per > u64::from(u32::MAX) {
+        return Err(GpuError::SceneTooLarge {
+            adapter: ctx.info.name.clone(),
+            what,
+            bytes: (count * elem) as u64,
+            limit: "max_storage_buffer_binding_size",
+            limit_bytes: chunk_limit,
+            max_bindings,
+        });
+    }
+    Ok(per as usize)
+}
+
+/// Empty chunk buffers (`STORAGE | COPY_DST`) for `capacity` elements, `chunk_elems` a chunk
+/// (the last one holds the rest; at least one element each, as bindings cannot be empty).
+fn alloc_chunks(
+    ctx: &GpuContext,
+    label: &'static str,
+    elem: usize,
+    chunk_elems: usize,
+    capacity: usize,
+) -> Vec<wgpu::Buffer> {
+    let capacity = capacity.max(1);
+    (0..capacity.div_ceil(chunk_elems))
+        .map(|i| {
+            let n = chunk_elems.min(capacity - i * chunk_elems);
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (n * elem) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        })
+        .collect()
+}
+
+/// Writes `bytes` into consecutive chunk buffers of `chunk_bytes` each (the caller checked
+/// that they fit). Bytes past the data keep their old contents: traversal reaches only nodes
+/// and triangles the new tree references.
+fn write_chunks(ctx: &GpuContext, buffers: &[wgpu::Buffer], bytes: &[u8], chunk_bytes: usize) {
+    for (buf, data) in buffers.iter().zip(bytes.chunks(chunk_bytes)) {
+        ctx.queue.write_buffer(buf, 0, data);
+    }
 }
 
 impl GpuScene {
@@ -152,26 +280,7 @@ impl GpuScene {
         let chunk_limit = opts
             .max_chunk_bytes
             .map_or(adapter_chunk, |b| b.min(adapter_chunk));
-        let free_bindings = limits
-            .max_storage_buffers_per_shader_stage
-            .saturating_sub(DISPATCH_STORAGE_BINDINGS);
-        let max_bindings = MAX_CHUNKS.min(free_bindings / 2).max(1);
-        let plan = |what: &'static str, elem: usize, count: usize| -> Result<usize> {
-            // Elements per chunk: whole elements, a multiple of 4 bytes by construction.
-            let per = (chunk_limit / elem as u64).max(1);
-            let chunks = (count as u64).div_ceil(per).max(1);
-            if chunks > u64::from(max_bindings) || per > u64::from(u32::MAX) {
-                return Err(GpuError::SceneTooLarge {
-                    adapter: ctx.info.name.clone(),
-                    what,
-                    bytes: (count * elem) as u64,
-                    limit: "max_storage_buffer_binding_size",
-                    limit_bytes: chunk_limit,
-                    max_bindings,
-                });
-            }
-            Ok(per as usize)
-        };
+        let plan = |what, elem, count| plan_chunks(ctx, chunk_limit, what, elem, count);
         let node_chunk_len = plan("BVH nodes", size_of::<BvhNode>(), bvh.nodes.len())?;
         let tri_chunk_len = plan("triangles", size_of::<GpuTriangle>(), tris.len())?;
 
@@ -192,47 +301,7 @@ impl GpuScene {
             );
             (n, t)
         })?;
-        let entry = |binding: u32| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: true },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let bindings: Vec<(u32, &wgpu::Buffer)> = node_buffers
-            .iter()
-            .enumerate()
-            .map(|(i, b)| (i as u32, b))
-            .chain(
-                tri_buffers
-                    .iter()
-                    .enumerate()
-                    .map(|(i, b)| (TRI_BINDING_BASE + i as u32, b)),
-            )
-            .collect();
-        let (layout, bind_group) = ctx.scoped("scene bind group", || {
-            let layout = ctx
-                .device
-                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                    label: Some("raypack scene"),
-                    entries: &bindings.iter().map(|(b, _)| entry(*b)).collect::<Vec<_>>(),
-                });
-            let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("raypack scene"),
-                layout: &layout,
-                entries: &bindings
-                    .iter()
-                    .map(|(b, buf)| wgpu::BindGroupEntry {
-                        binding: *b,
-                        resource: buf.as_entire_binding(),
-                    })
-                    .collect::<Vec<_>>(),
-            });
-            (layout, bind_group)
-        })?;
+        let (layout, bind_group) = scene_bind_group(ctx, &node_buffers, &tri_buffers)?;
         log::debug!(
             "GPU scene: {node_count} nodes in {} chunk(s), {tri_count} triangles in {} chunk(s), \
              depth {depth}, stack {stack_size}",
@@ -250,7 +319,135 @@ impl GpuScene {
             tri_chunk_len: tri_chunk_len as u32,
             depth,
             stack_size,
+            chunk_limit,
+            node_capacity: bvh.nodes.len().max(1),
+            tri_capacity: tris.len().max(1),
         })
+    }
+
+    /// Brings the scene up to date with a refitted or rebuilt tree over the same scene:
+    /// `tris` are `bvh`'s leaf-ordered triangles ([`Bvh::gpu_triangles`]).
+    ///
+    /// - Both arrays fit the current buffers (always after a refit — same topology, same
+    ///   counts — and after a rebuild whose node count stays within the capacity): they are
+    ///   written whole with `queue.write_buffer` into the existing buffers; bind group and
+    ///   pipelines are kept. Returns [`SceneUpdate::InPlace`].
+    /// - An array outgrew its buffers: they are recreated with 1/8 headroom, together with the
+    ///   bind group layout and bind group. The traversal pipelines are cached by variant
+    ///   (stack size, chunk counts) in the [`Tracer`](crate::Tracer) and need no rebuild
+    ///   unless the chunk count changed, in which case the tracer compiles that variant once.
+    ///   Returns [`SceneUpdate::Recreated`].
+    ///
+    /// Stack size: the kernels' traversal stack is chosen from the tree depth. A rebuild that
+    /// makes the tree deeper than the current stack switches to the next larger stack size
+    /// (the tracer compiles and caches that variant on first use); a shallower tree keeps the
+    /// larger stack, so a depth that wobbles between frames never recompiles anything. A tree
+    /// deeper than every stack size is [`GpuError::BvhTooDeep`] and leaves the scene as it was.
+    ///
+    /// The structure is always checked (as in [`GpuScene::new`]); a corrupt tree is
+    /// [`GpuError::CorruptBvh`] and leaves the scene as it was.
+    pub fn update(
+        &mut self,
+        ctx: &GpuContext,
+        bvh: &Bvh,
+        tris: &[GpuTriangle],
+    ) -> Result<SceneUpdate> {
+        let depth = checked_depth(bvh, tris.len())?;
+        let capacity = *STACK_SIZES.last().unwrap_or(&0);
+        let Some(&needed) = STACK_SIZES.iter().find(|&&s| s >= depth) else {
+            return Err(GpuError::BvhTooDeep { depth, capacity });
+        };
+        let node_count = u32::try_from(bvh.nodes.len()).map_err(|_| GpuError::InvalidConfig {
+            reason: "more than 2^32 nodes".into(),
+        })?;
+        let tri_count = u32::try_from(tris.len()).map_err(|_| GpuError::InvalidConfig {
+            reason: "more than 2^32 triangles".into(),
+        })?;
+        let node_bytes: &[u8] = bytemuck::cast_slice(&bvh.nodes);
+        let tri_bytes: &[u8] = bytemuck::cast_slice(tris);
+        let fits = bvh.nodes.len() <= self.node_capacity && tris.len() <= self.tri_capacity;
+        let kind = if fits {
+            ctx.scoped("scene update", || {
+                write_chunks(
+                    ctx,
+                    &self.node_buffers,
+                    node_bytes,
+                    self.node_chunk_len as usize * size_of::<BvhNode>(),
+                );
+                write_chunks(
+                    ctx,
+                    &self.tri_buffers,
+                    tri_bytes,
+                    self.tri_chunk_len as usize * size_of::<GpuTriangle>(),
+                );
+            })?;
+            SceneUpdate::InPlace
+        } else {
+            // Grow: capacity with headroom, falling back to the exact size at the limit.
+            let grow = |n: usize| n + n / 8;
+            let node_cap = grow(bvh.nodes.len()).max(self.node_capacity);
+            let tri_cap = grow(tris.len()).max(self.tri_capacity);
+            let node_el = size_of::<BvhNode>();
+            let tri_el = size_of::<GpuTriangle>();
+            let (node_cap, node_chunk_len) =
+                match plan_chunks(ctx, self.chunk_limit, "BVH nodes", node_el, node_cap) {
+                    Ok(per) => (node_cap, per),
+                    Err(_) => (
+                        bvh.nodes.len(),
+                        plan_chunks(ctx, self.chunk_limit, "BVH nodes", node_el, bvh.nodes.len())?,
+                    ),
+                };
+            let (tri_cap, tri_chunk_len) =
+                match plan_chunks(ctx, self.chunk_limit, "triangles", tri_el, tri_cap) {
+                    Ok(per) => (tri_cap, per),
+                    Err(_) => (
+                        tris.len(),
+                        plan_chunks(ctx, self.chunk_limit, "triangles", tri_el, tris.len())?,
+                    ),
+                };
+            let (node_buffers, tri_buffers) = ctx.scoped("scene reallocation", || {
+                let n = alloc_chunks(ctx, "raypack nodes", node_el, node_chunk_len, node_cap);
+                let t = alloc_chunks(ctx, "raypack triangles", tri_el, tri_chunk_len, tri_cap);
+                write_chunks(ctx, &n, node_bytes, node_chunk_len * node_el);
+                write_chunks(ctx, &t, tri_bytes, tri_chunk_len * tri_el);
+                (n, t)
+            })?;
+            let (layout, bind_group) = scene_bind_group(ctx, &node_buffers, &tri_buffers)?;
+            log::info!(
+                "GPU scene outgrew its buffers ({} -> {} nodes, {} -> {} triangles): \
+                 recreated buffers and bind group",
+                self.node_capacity,
+                node_cap.max(1),
+                self.tri_capacity,
+                tri_cap.max(1)
+            );
+            self.node_buffers = node_buffers;
+            self.tri_buffers = tri_buffers;
+            self.layout = layout;
+            self.bind_group = bind_group;
+            self.node_chunk_len = node_chunk_len as u32;
+            self.tri_chunk_len = tri_chunk_len as u32;
+            self.node_capacity = node_cap.max(1);
+            self.tri_capacity = tri_cap.max(1);
+            SceneUpdate::Recreated
+        };
+        if needed > self.stack_size {
+            log::info!(
+                "GPU scene: tree depth {depth} needs a {needed}-entry stack (was {})",
+                self.stack_size
+            );
+            self.stack_size = needed;
+        }
+        self.depth = depth;
+        self.node_count = node_count;
+        self.tri_count = tri_count;
+        Ok(kind)
+    }
+
+    /// Nodes and triangles the current buffers hold without being recreated by
+    /// [`GpuScene::update`].
+    pub fn capacity(&self) -> (usize, usize) {
+        (self.node_capacity, self.tri_capacity)
     }
 
     pub fn node_count(&self) -> u32 {

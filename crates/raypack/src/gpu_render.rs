@@ -212,6 +212,69 @@ impl GpuRenderer {
         })
     }
 
+    /// Brings the GPU copy up to date after `p`'s triangles moved and its tree was refitted or
+    /// rebuilt (same scene topology: same triangles, indices and materials; new positions,
+    /// normals and BVH). The BVH and leaf-ordered triangles go through
+    /// [`GpuScene::update`] (in place unless a buffer must grow); the per-triangle shading data
+    /// ([`ShadeTri`]: geometric normals change under animation) and the vertex normals are
+    /// rewritten in place with `queue.write_buffer`. Materials and vertex indices do not
+    /// change and are not uploaded. No pipeline is rebuilt; the shading bind groups are made
+    /// per frame by [`render`](Self::render) anyway, so recreated buffers need nothing else.
+    ///
+    /// A changed triangle or vertex count recreates the shading buffers too (and the index
+    /// buffer); the returned [`raypack_gpu::SceneUpdate`] is `Recreated` if anything was.
+    pub fn update(&mut self, p: &Prepared) -> Result<raypack_gpu::SceneUpdate, Error> {
+        use raypack_gpu::SceneUpdate;
+        let mut kind = self
+            .scene
+            .update(&self.ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
+        let device = self.ctx.device();
+        let queue = self.ctx.queue();
+        let st = shade_tris(p);
+        let st_bytes: &[u8] = bytemuck::cast_slice(&st);
+        if st_bytes.len() as u64 == self.shade_tris.size()
+            || (st_bytes.len() < 16 && self.shade_tris.size() == 16)
+        {
+            if !st_bytes.is_empty() {
+                queue.write_buffer(&self.shade_tris, 0, st_bytes);
+            }
+        } else {
+            self.shade_tris = storage_init(device, "raypack shade tris", st_bytes);
+            kind = SceneUpdate::Recreated;
+        }
+        match (&p.scene.normals, &mut self.normals) {
+            (Some(n), Some((idx, nrm))) if (n.len() * 16) as u64 == nrm.size() => {
+                let v: Vec<[f32; 4]> = n.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
+                queue.write_buffer(nrm, 0, bytemuck::cast_slice(&v));
+                let nidx = (p.scene.indices.len() * 12) as u64;
+                if nidx != idx.size() && !(nidx < 16 && idx.size() == 16) {
+                    let i: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
+                    *idx = storage_init(device, "raypack indices", bytemuck::cast_slice(&i));
+                    kind = SceneUpdate::Recreated;
+                }
+            }
+            (Some(n), Some(pair)) => {
+                let i: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
+                let v: Vec<[f32; 4]> = n.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
+                *pair = (
+                    storage_init(device, "raypack indices", bytemuck::cast_slice(&i)),
+                    storage_init(device, "raypack vertex normals", bytemuck::cast_slice(&v)),
+                );
+                kind = SceneUpdate::Recreated;
+            }
+            (None, None) => {}
+            // The shading pipelines are composed with or without smooth normals.
+            _ => {
+                return Err(Error::InvalidOption(
+                    "GpuRenderer::update: the scene gained or lost vertex normals; \
+                     make a new renderer"
+                        .into(),
+                ));
+            }
+        }
+        Ok(kind)
+    }
+
     /// GPU bytes of the scene: BVH + triangles + shading data (normals only when present).
     pub fn bytes(&self) -> u64 {
         self.scene.bytes()
