@@ -1,5 +1,6 @@
 //! `raypack`: render, build, verify and benchmark from the command line.
 
+mod animate_cmd;
 mod bench_cmd;
 mod bvh_cmd;
 mod common;
@@ -39,6 +40,8 @@ enum Command {
     Bench(bench_cmd::BenchArgs),
     /// Scene statistics, and the GPU adapter.
     Info(info_cmd::InfoArgs),
+    /// Render an animated glTF to a PNG sequence with a per-frame time breakdown.
+    Animate(animate_cmd::AnimateArgs),
 }
 
 fn main() {
@@ -51,6 +54,7 @@ fn main() {
         Some(Command::Verify(a)) => verify_cmd::run(&a),
         Some(Command::Bench(a)) => bench_cmd::run(&a),
         Some(Command::Info(a)) => info_cmd::run(&a),
+        Some(Command::Animate(a)) => animate_cmd::run(&a),
     };
     match result {
         Ok(code) => std::process::exit(code),

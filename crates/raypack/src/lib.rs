@@ -20,6 +20,7 @@ pub use raypack_bvh as bvh;
 pub use raypack_gpu as gpu;
 pub use raypack_scene as scene;
 
+pub mod animate;
 pub mod camera;
 pub mod gpu_render;
 pub mod output;

@@ -1,0 +1,275 @@
+//! The dynamic-scene frame loop: pose an animated glTF on the CPU, bring the BVH up to date
+//! (refit, rebuild, or the automatic policy of [`UpdatePolicy`]), upload what changed to the
+//! GPU, ray trace and shade there, hand the image to the caller — the split of work of
+//! Günther, Popov, Seidel & Slusallek, *Realtime Ray Tracing on GPU with BVH-based Packet
+//! Traversal* (RT 2007), §dynamic scenes: geometry and tree updated on the CPU every frame,
+//! traversal on the GPU. Refitting and its rebuild trigger follow Wald, Boulos & Shirley,
+//! *Ray Tracing Deformable Scenes using Dynamic Bounding Volume Hierarchies* (ACM TOG 2007).
+//!
+//! Every frame is timed stage by stage ([`FrameTiming`]). Without a GPU the frames are
+//! rendered by [`render_cpu`](crate::render_cpu) and `upload_ms` is 0.
+//!
+//! ```no_run
+//! use raypack::animate::{AnimateOptions, animate};
+//! let anim = raypack::scene::AnimatedScene::load("cesium_man.glb")?;
+//! let opts = AnimateOptions { frames: 10, ..Default::default() };
+//! let timings = animate(&anim, &opts, None, |_i, _image| Ok(()))?;
+//! assert_eq!(timings.len(), 10);
+//! # Ok::<(), raypack::Error>(())
+//! ```
+
+use std::time::Instant;
+
+use raypack_bvh::build::{BuildConfig, build_triangles};
+use raypack_bvh::refit::{BvhUpdater, UpdateKind, UpdatePolicy};
+use raypack_gpu::{GpuContext, Kernel, SceneUpdate};
+use raypack_scene::AnimatedScene;
+
+use crate::Error;
+use crate::camera::PinholeCamera;
+use crate::gpu_render::GpuRenderer;
+use crate::output::Image;
+use crate::render::{Prepared, RenderOptions, render_cpu};
+
+/// What to render.
+#[derive(Clone, Debug)]
+pub struct AnimateOptions {
+    /// Animation index (see [`AnimatedScene::select`]).
+    pub animation: usize,
+    /// Frames per second: frame `i` shows time `i / fps`.
+    pub fps: f32,
+    /// Number of frames.
+    pub frames: usize,
+    /// How the tree is brought up to date each frame.
+    pub policy: UpdatePolicy,
+    /// Builder used for the first tree and for every rebuild.
+    pub build: BuildConfig,
+    /// Image size, shading, trace precision. The camera is framed once, on the first frame's
+    /// pose (unless given explicitly), and kept for the whole sequence.
+    pub render: RenderOptions,
+    /// GPU traversal kernel.
+    pub kernel: Kernel,
+}
+
+impl Default for AnimateOptions {
+    fn default() -> Self {
+        Self {
+            animation: 0,
+            fps: 30.0,
+            frames: 30,
+            policy: UpdatePolicy::AUTO,
+            build: BuildConfig::balanced(),
+            render: RenderOptions {
+                width: 256,
+                height: 256,
+                ..Default::default()
+            },
+            kernel: Kernel::Single,
+        }
+    }
+}
+
+impl AnimateOptions {
+    /// Checks values a user can get wrong.
+    pub fn check(&self) -> Result<(), Error> {
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return Err(Error::InvalidOption(format!(
+                "--fps must be a positive number, got {}",
+                self.fps
+            )));
+        }
+        if self.frames == 0 {
+            return Err(Error::InvalidOption("at least one frame is needed".into()));
+        }
+        if self.render.width == 0 || self.render.height == 0 {
+            return Err(Error::InvalidOption(
+                "image size must be at least 1x1".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Where one frame's time went, in milliseconds of wall time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameTiming {
+    pub frame: usize,
+    /// Animation time of the frame, seconds.
+    pub time_s: f32,
+    /// Posing the scene ([`AnimatedScene::pose_at`]) and gathering its triangles.
+    pub sample_ms: f64,
+    /// Refit or rebuild (for `auto`, the refit and, when triggered, the rebuild), plus
+    /// handing the tree to the renderer.
+    pub update_bvh_ms: f64,
+    /// CPU side of the GPU upload: leaf-ordering the triangles, shading data, and
+    /// `queue.write_buffer` staging (the copy itself runs with the frame's first submit, so
+    /// it lands in `trace_shade_ms`). 0 on the CPU path.
+    pub upload_ms: f64,
+    /// Rendering: primary rays, shading rays and resolve, including readback of the pixels.
+    pub trace_shade_ms: f64,
+    /// The caller's sink (writing the PNG).
+    pub write_ms: f64,
+    /// Whether the tree was refitted or rebuilt.
+    pub kind: UpdateKind,
+    /// SAH cost of the tree after the update ([`raypack_bvh::Bvh::sah_cost_default`]).
+    pub sah_cost: f32,
+    /// The GPU buffers had to be recreated this frame (a rebuilt tree outgrew them).
+    pub gpu_recreated: bool,
+}
+
+impl FrameTiming {
+    /// All stages together.
+    pub fn total_ms(&self) -> f64 {
+        self.sample_ms + self.update_bvh_ms + self.upload_ms + self.trace_shade_ms + self.write_ms
+    }
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+/// Renders `opts.frames` frames of `anim` and passes each to `sink(frame_index, image)`;
+/// returns every frame's [`FrameTiming`]. `gpu`: the context to render on, or `None` for the
+/// CPU renderer. The first tree is built before frame 0 (not counted in any frame); frame 0
+/// then goes through the same update as every other frame.
+///
+/// Errors: [`Error::InvalidOption`] for bad options or an animation index out of range, GPU
+/// errors, and whatever `sink` returns (which stops the loop).
+pub fn animate(
+    anim: &AnimatedScene,
+    opts: &AnimateOptions,
+    gpu: Option<&GpuContext>,
+    mut sink: impl FnMut(usize, &Image) -> Result<(), Error>,
+) -> Result<Vec<FrameTiming>, Error> {
+    opts.check()?;
+    if opts.animation >= anim.animations.len() {
+        return Err(Error::InvalidOption(format!(
+            "animation {} out of range: {} has {} animation(s)",
+            opts.animation,
+            anim.name,
+            anim.animations.len()
+        )));
+    }
+    let build = |t: &[[glam::Vec3; 3]]| build_triangles(t, &opts.build);
+
+    // Pose frame 0, build the first tree, frame the camera once.
+    let mut scene = anim.scene();
+    anim.pose_at(opts.animation, 0.0, &mut scene);
+    let tris = scene.triangles();
+    let mut updater = BvhUpdater::new(opts.policy, &tris, build);
+    let mut render = opts.render.clone();
+    let cam = PinholeCamera::for_scene(&scene, &render.camera);
+    render.camera.eye = Some(cam.eye);
+    render.camera.look_at = Some(cam.eye + cam.forward);
+    render.camera.up = Some(cam.up);
+    render.camera.fov_deg = Some(2.0 * cam.tan_half_fov.atan().to_degrees());
+    render.camera.fill = false;
+    let mut p = Prepared {
+        scene,
+        tris,
+        bvh: updater.bvh().clone(),
+        build_ms: 0.0,
+    };
+    let mut renderer = match gpu {
+        Some(ctx) => Some(GpuRenderer::new(ctx, &p, opts.kernel, render.trace)?),
+        None => None,
+    };
+
+    let mut out = Vec::with_capacity(opts.frames);
+    for i in 0..opts.frames {
+        let t = i as f32 / opts.fps;
+
+        let t0 = Instant::now();
+        anim.pose_at(opts.animation, t, &mut p.scene);
+        p.tris = p.scene.triangles();
+        let sample_ms = ms(t0);
+
+        let t0 = Instant::now();
+        let kind = updater.update(&p.tris, build);
+        // The renderer reads the tree from `Prepared`; `clone_from` reuses its allocations.
+        p.bvh.clone_from(updater.bvh());
+        let update_bvh_ms = ms(t0);
+        let sah_cost = updater.stats().cost;
+
+        let t0 = Instant::now();
+        let gpu_recreated = match renderer.as_mut() {
+            Some(r) => r.update(&p)? == SceneUpdate::Recreated,
+            None => false,
+        };
+        let upload_ms = if renderer.is_some() { ms(t0) } else { 0.0 };
+
+        let t0 = Instant::now();
+        let image = match &renderer {
+            Some(r) => r.render(&p, &render)?,
+            None => render_cpu(&p, &render)?,
+        };
+        let trace_shade_ms = ms(t0);
+
+        let t0 = Instant::now();
+        sink(i, &image)?;
+        let write_ms = ms(t0);
+
+        out.push(FrameTiming {
+            frame: i,
+            time_s: t,
+            sample_ms,
+            update_bvh_ms,
+            upload_ms,
+            trace_shade_ms,
+            write_ms,
+            kind,
+            sah_cost,
+            gpu_recreated,
+        });
+    }
+    Ok(out)
+}
+
+/// Mean and median of one stage over the frames.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StageSummary {
+    pub mean_ms: f64,
+    pub median_ms: f64,
+}
+
+impl StageSummary {
+    /// Summary of `values` (NaN for an empty list).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Self {
+        let mut v: Vec<f64> = values.into_iter().collect();
+        if v.is_empty() {
+            return Self {
+                mean_ms: f64::NAN,
+                median_ms: f64::NAN,
+            };
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median_ms = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        Self {
+            mean_ms: v.iter().sum::<f64>() / n as f64,
+            median_ms,
+        }
+    }
+}
+
+/// The stages of [`FrameTiming`] by name, in order, with a function reading each.
+pub const STAGES: [(&str, fn(&FrameTiming) -> f64); 6] = [
+    ("sample", |f| f.sample_ms),
+    ("update_bvh", |f| f.update_bvh_ms),
+    ("upload", |f| f.upload_ms),
+    ("trace_shade", |f| f.trace_shade_ms),
+    ("write", |f| f.write_ms),
+    ("total", FrameTiming::total_ms),
+];
+
+/// Per-stage summaries of a run, in the order of [`STAGES`].
+pub fn summarize(frames: &[FrameTiming]) -> Vec<(&'static str, StageSummary)> {
+    STAGES
+        .iter()
+        .map(|(name, f)| (*name, StageSummary::of(frames.iter().map(f))))
+        .collect()
+}
