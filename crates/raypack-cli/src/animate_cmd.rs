@@ -103,8 +103,6 @@ fn check_output_dir(out: &Path, scene: &Path) -> Result<()> {
         }
         bail!("output folder {} exists and is not a folder", out.display());
     }
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create output folder {}", out.display()))?;
     Ok(())
 }
 
@@ -149,8 +147,13 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         loaded.with_context(|| format!("cannot load scene '{}'", args.scene.display()))?;
     let index = match &args.animation {
         Some(a) => anim.select(a)?,
-        None => anim.select("0")?,
+        None if anim.animations.is_empty() => {
+            bail!("{} has no animations", args.scene.display())
+        }
+        None => 0,
     };
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create output folder {}", args.output.display()))?;
     if args.copies > 1 {
         anim = anim.copies(args.copies, args.seed);
     }

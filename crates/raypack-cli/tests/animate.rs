@@ -1,0 +1,211 @@
+//! `raypack animate` end to end: a PNG sequence and valid JSON from rigged_simple; bad input
+//! (not a glTF, a missing file, no animations, an unknown animation, an output folder that is
+//! a file or the input itself, an uncreatable folder, bad options) gives a clear message and
+//! exit 2, never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn shared() -> PathBuf {
+    let dir = std::env::var_os("RAYPACK_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
+    assert!(
+        dir.join("scenes").is_dir(),
+        "shared scenes not found at {} (set RAYPACK_SHARED to the folder holding scenes/)",
+        dir.display()
+    );
+    dir
+}
+
+fn scene(rel: &str) -> String {
+    let p = shared().join("scenes").join(rel);
+    assert!(p.is_file(), "missing shared scene {}", p.display());
+    p.to_string_lossy().into_owned()
+}
+
+fn raypack(dir: &Path, gpu: bool, args: &[&str]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_raypack"));
+    c.args(args).current_dir(dir);
+    if !gpu {
+        c.env("RAYPACK_GPU", "off");
+    }
+    c.output().expect("run raypack")
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("raypack-anim-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_user_error(o: &Output, needle: &str) {
+    let err = stderr(o);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "expected exit 2, got {:?}; stderr: {err}",
+        o.status
+    );
+    assert!(
+        err.contains(needle),
+        "stderr should mention '{needle}': {err}"
+    );
+    assert!(!err.contains("panicked"), "panic: {err}");
+}
+
+/// Width and height from a PNG's IHDR chunk, after checking the signature.
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        b.len() > 24 && b.starts_with(b"\x89PNG\r\n\x1a\n") && &b[12..16] == b"IHDR",
+        "{} is not a PNG",
+        path.display()
+    );
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+fn check_sequence(dir: &Path, gpu: bool, update: &str) {
+    let rigged = scene("rigged_simple/RiggedSimple.gltf");
+    let frames = dir.join("frames");
+    let json = dir.join("t.json");
+    let o = raypack(
+        dir,
+        gpu,
+        &[
+            "animate",
+            &rigged,
+            "-o",
+            frames.to_str().expect("utf-8 path"),
+            "--frames",
+            "3",
+            "--size",
+            "32x32",
+            "--update",
+            update,
+            "--json",
+            json.to_str().expect("utf-8 path"),
+        ],
+    );
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("update_bvh") && stdout.contains("trace_shade"),
+        "no per-stage summary in: {stdout}"
+    );
+    for i in 0..3 {
+        let png = frames.join(format!("{i:04}.png"));
+        assert_eq!(png_size(&png), (32, 32), "{}", png.display());
+    }
+    assert!(
+        !frames.join("0003.png").exists(),
+        "a fourth frame was written"
+    );
+    let text = std::fs::read_to_string(&json).expect("json written");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");
+    let fr = v["frames"].as_array().expect("frames array");
+    assert_eq!(fr.len(), 3);
+    for (i, f) in fr.iter().enumerate() {
+        assert_eq!(f["frame"].as_u64(), Some(i as u64));
+        for k in [
+            "sample_ms",
+            "update_bvh_ms",
+            "upload_ms",
+            "trace_shade_ms",
+            "write_ms",
+            "sah_cost",
+        ] {
+            let x = f[k]
+                .as_f64()
+                .unwrap_or_else(|| panic!("frame {i}: no number '{k}' in {f}"));
+            assert!(x.is_finite() && x >= 0.0, "frame {i}: {k} = {x}");
+        }
+        let kind = f["kind"].as_str().expect("kind");
+        match update {
+            "refit" => assert_eq!(kind, "refit"),
+            "rebuild" => assert_eq!(kind, "rebuild"),
+            _ => assert!(kind == "refit" || kind == "rebuild"),
+        }
+    }
+    assert!(v["summary"]["total_ms"]["median"].as_f64().is_some());
+}
+
+#[test]
+fn animate_writes_a_png_sequence_and_json() {
+    check_sequence(&temp("cpu"), false, "refit");
+    // With an adapter when one exists (else the CPU, with a notice).
+    check_sequence(&temp("auto"), true, "rebuild");
+    check_sequence(&temp("auto2"), true, "auto:0.1");
+}
+
+#[test]
+fn animate_bad_inputs_give_clear_errors() {
+    let dir = temp("bad");
+    let rigged = scene("rigged_simple/RiggedSimple.gltf");
+    let out = dir.join("out");
+    let out = out.to_str().expect("utf-8 path");
+    let run = |args: &[&str]| raypack(&dir, false, args);
+    let bunny = scene("stanford_bunny/stanford-bunny.obj");
+    assert_user_error(&run(&["animate", &bunny, "-o", out]), ".gltf or .glb");
+    assert_user_error(&run(&["animate", "nope.gltf", "-o", out]), "nope.gltf");
+    let helmet = scene("flight_helmet/FlightHelmet.gltf");
+    assert_user_error(&run(&["animate", &helmet, "-o", out]), "no animations");
+    assert_user_error(
+        &run(&["animate", &rigged, "-o", out, "--animation", "walk"]),
+        "no such animation",
+    );
+    assert_user_error(
+        &run(&["animate", &rigged, "-o", out, "--animation", "7"]),
+        "no such animation",
+    );
+    // The output folder is the input scene itself, or some other file.
+    assert_user_error(&run(&["animate", &rigged, "-o", &rigged]), "input scene");
+    let file = dir.join("a-file");
+    std::fs::write(&file, b"x").expect("write");
+    let file_s = file.to_str().expect("utf-8 path");
+    assert_user_error(&run(&["animate", &rigged, "-o", file_s]), "not a folder");
+    // A folder that cannot be created (its parent is a file).
+    let under = file.join("frames");
+    assert_user_error(
+        &run(&[
+            "animate",
+            &rigged,
+            "-o",
+            under.to_str().expect("utf-8 path"),
+        ]),
+        "cannot create output folder",
+    );
+    assert_user_error(
+        &run(&["animate", &rigged, "-o", out, "--update", "sometimes"]),
+        "update policy",
+    );
+    assert_user_error(
+        &run(&["animate", &rigged, "-o", out, "--fps", "0"]),
+        "--fps",
+    );
+    assert_user_error(
+        &run(&["animate", &rigged, "-o", out, "--frames", "0"]),
+        "--frames",
+    );
+    assert_user_error(
+        &run(&["animate", &rigged, "-o", out, "--copies", "0"]),
+        "--copies",
+    );
+    // A truncated glTF.
+    let broken = dir.join("broken.gltf");
+    std::fs::write(&broken, b"{\"asset\": {\"version\": \"2.0\"").expect("write");
+    assert_user_error(
+        &run(&["animate", broken.to_str().expect("utf-8 path"), "-o", out]),
+        "broken.gltf",
+    );
+    assert!(
+        !Path::new(out).exists(),
+        "a failed run created the output folder"
+    );
+}
