@@ -256,8 +256,11 @@ impl StageSummary {
     }
 }
 
+/// Reads one stage's milliseconds from a [`FrameTiming`].
+pub type StageFn = fn(&FrameTiming) -> f64;
+
 /// The stages of [`FrameTiming`] by name, in order, with a function reading each.
-pub const STAGES: [(&str, fn(&FrameTiming) -> f64); 6] = [
+pub const STAGES: [(&str, StageFn); 6] = [
     ("sample", |f| f.sample_ms),
     ("update_bvh", |f| f.update_bvh_ms),
     ("upload", |f| f.upload_ms),
