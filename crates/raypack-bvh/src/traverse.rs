@@ -209,7 +209,14 @@ fn ray_box(r: &RayData, node: &BvhNode, t_far: f32) -> Option<f32> {
     let far = Vec3A::select(far.cmplt(hi), far, hi);
     let tn = near.max_element();
     let tf = far.min_element();
-    if tn <= tf { Some(tn) } else { None }
+    // `tn == +inf` only when 1/dir overflowed (a subnormal direction): nothing can be hit at
+    // t = inf (a hit needs t < tmax), and accepting it would visit every box in front of the
+    // ray (measured 30,000x the cost of a normal ray). The WGSL twin returns +inf = miss too.
+    if tn <= tf && tn < f32::INFINITY {
+        Some(tn)
+    } else {
+        None
+    }
 }
 
 /// Möller–Trumbore, in the arrangement of madmann91's *An introduction to BVHs* (2021) that

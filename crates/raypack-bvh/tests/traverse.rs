@@ -465,3 +465,24 @@ fn classify_rules() {
     assert!(!raypack_bvh::checksum_agrees(10_000, 10_002, 100.0, 100.0));
     assert!(!raypack_bvh::checksum_agrees(10_000, 10_000, 100.0, 100.01));
 }
+
+/// A subnormal direction overflows 1/dir to infinity; the box test must then reject the box
+/// (entry at t = inf) instead of accepting every box in front of the ray, which made such rays
+/// cost ~30,000x a normal one. Counted in node visits, not time.
+#[test]
+fn subnormal_directions_visit_no_boxes() {
+    let tris = soup(4000, 0.05, &mut Rng::new(3));
+    let bvh = build_triangles(&tris, &BuildConfig::balanced());
+    let opts = TraceOptions::default();
+    for dir in [Vec3::splat(1e-40), Vec3::new(1e-42, -1e-41, 1e-39)] {
+        let ray = Ray::infinite(Vec3::splat(-2.0), dir);
+        let mut stats = traverse::TraceStats::default();
+        let hit = traverse::intersect_ray_stats(&bvh, &tris, &ray, &opts, &mut stats);
+        assert!(!hit.is_hit() || hit.t.is_finite(), "{hit:?}");
+        assert!(
+            stats.nodes_visited <= 1,
+            "dir {dir}: visited {} nodes",
+            stats.nodes_visited
+        );
+    }
+}
