@@ -184,6 +184,9 @@ fn verify_compares_both_gpu_kernels_when_an_adapter_exists() {
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "stdout: {out}\nstderr: {}", stderr(&o));
     for k in ["GPU single", "GPU packet/workgroup"] {
-        assert!(out.contains(&format!("{k} on")), "no '{k}' comparison in: {out}");
+        assert!(
+            out.contains(&format!("{k} on")),
+            "no '{k}' comparison in: {out}"
+        );
     }
 }
