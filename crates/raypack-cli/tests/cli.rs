@@ -190,3 +190,19 @@ fn verify_compares_both_gpu_kernels_when_an_adapter_exists() {
         );
     }
 }
+
+#[test]
+fn backend_gpu_without_a_usable_adapter_is_a_clear_error() {
+    let dir = temp("no-adapter");
+    let o = Command::new(env!("CARGO_BIN_EXE_raypack"))
+        .args(["render", "gen:cornell", "--size", "8x8", "--backend", "gpu"])
+        .env("RAYPACK_ADAPTER", "no-such-adapter-anywhere")
+        .current_dir(&dir)
+        .output()
+        .expect("run raypack");
+    assert_user_error(&o, "--backend gpu");
+    assert!(
+        !dir.join("raypack.png").exists(),
+        "an image was written anyway"
+    );
+}
