@@ -1,7 +1,11 @@
 //! Validates the GPU renderer's composed WGSL with naga, so a broken shading shader fails
-//! `cargo build` with `line: message`.
+//! `cargo build` with `shaders/file.wgsl:line: message`.
 
 #[path = "src/shade_compose.rs"]
+#[expect(
+    dead_code,
+    reason = "the build script uses only part of the composition API"
+)]
 mod shade_compose;
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
@@ -22,18 +26,36 @@ fn main() {
     };
     let mut failed = false;
     for smooth in [false, true] {
-        let src = shade_compose::compose_shade(&c, smooth);
-        let result = naga::front::wgsl::parse_str(&src)
-            .map_err(|e| e.emit_to_string(&src))
-            .and_then(|m| {
-                Validator::new(ValidationFlags::all(), Capabilities::empty())
-                    .validate(&m)
-                    .map(|_| ())
-                    .map_err(|e| e.emit_to_string(&src))
-            });
-        if let Err(e) = result {
-            eprintln!("shade variant smooth={smooth}:\n{e}");
-            println!("cargo:warning=shading WGSL (smooth={smooth}) failed naga validation");
+        let (src, map) = shade_compose::compose_shade_mapped(&c, smooth);
+        let at = |line: Option<u32>| {
+            line.map_or_else(
+                || "<unknown>".to_owned(),
+                |l| {
+                    let (file, line) = shade_compose::locate(&map, l);
+                    format!("{file}:{line}")
+                },
+            )
+        };
+        let result = match naga::front::wgsl::parse_str(&src) {
+            Err(e) => Err((
+                at(e.location(&src).map(|l| l.line_number)),
+                e.message().to_owned(),
+                e.emit_to_string(&src),
+            )),
+            Ok(m) => Validator::new(ValidationFlags::all(), Capabilities::empty())
+                .validate(&m)
+                .map(|_| ())
+                .map_err(|e| {
+                    (
+                        at(e.location(&src).map(|l| l.line_number)),
+                        e.to_string(),
+                        e.emit_to_string(&src),
+                    )
+                }),
+        };
+        if let Err((place, msg, full)) = result {
+            eprintln!("{place}: {msg} (shade variant smooth={smooth})\n{full}");
+            println!("cargo:warning={place}: {msg} (shade variant smooth={smooth})");
             failed = true;
         }
     }
