@@ -338,6 +338,13 @@ impl BvhUpdater {
         &self.bvh
     }
 
+    /// Swaps the updater's tree with `other`. A caller that keeps the current tree elsewhere
+    /// between updates (the renderer's `Prepared`) swaps it in before [`BvhUpdater::update`] and
+    /// out after, so no frame copies the tree.
+    pub fn exchange(&mut self, other: &mut Bvh) {
+        std::mem::swap(&mut self.bvh, other);
+    }
+
     pub fn into_bvh(self) -> Bvh {
         self.bvh
     }

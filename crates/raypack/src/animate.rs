@@ -20,6 +20,7 @@
 
 use std::time::Instant;
 
+use raypack_bvh::Bvh;
 use raypack_bvh::build::{BuildConfig, build_triangles};
 use raypack_bvh::refit::{BvhUpdater, UpdateKind, UpdatePolicy};
 use raypack_gpu::{GpuContext, Kernel, SceneUpdate};
@@ -167,9 +168,11 @@ pub fn animate(
     let mut p = Prepared {
         scene,
         tris,
-        bvh: updater.bvh().clone(),
+        bvh: Bvh::default(),
         build_ms: 0.0,
     };
+    // The current tree lives in `p` between updates (see `BvhUpdater::exchange`).
+    updater.exchange(&mut p.bvh);
     let mut renderer = match gpu {
         Some(ctx) => Some(GpuRenderer::new(ctx, &p, opts.kernel, render.trace)?),
         None => None,
@@ -185,9 +188,9 @@ pub fn animate(
         let sample_ms = ms(t0);
 
         let t0 = Instant::now();
+        updater.exchange(&mut p.bvh);
         let kind = updater.update(&p.tris, build);
-        // The renderer reads the tree from `Prepared`; `clone_from` reuses its allocations.
-        p.bvh.clone_from(updater.bvh());
+        updater.exchange(&mut p.bvh);
         let update_bvh_ms = ms(t0);
         let sah_cost = updater.stats().cost;
 
