@@ -131,6 +131,43 @@ pub struct GpuRenderer {
     rays_pipe: wgpu::ComputePipeline,
     accumulate_pipe: wgpu::ComputePipeline,
     resolve_pipe: wgpu::ComputePipeline,
+    frame: std::sync::Mutex<Option<FrameBuffers>>,
+}
+
+/// The buffers of one image size: hits, secondary rays, occlusion bits, open-sample counts and
+/// the resolved pixels.
+#[derive(Debug)]
+struct FrameBuffers {
+    count: u64,
+    hits: wgpu::Buffer,
+    secondary: wgpu::Buffer,
+    bits: wgpu::Buffer,
+    open: wgpu::Buffer,
+    image: wgpu::Buffer,
+}
+
+impl FrameBuffers {
+    fn new(device: &wgpu::Device, n: u64) -> Self {
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let buffer = |label: &str, size: u64| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size.max(16),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        Self {
+            count: n,
+            hits: buffer("raypack hits", n * 16),
+            secondary: buffer("raypack secondary rays", n * 32),
+            bits: buffer("raypack occlusion bits", n.div_ceil(32) * 4),
+            open: buffer("raypack open counts", n * 4),
+            image: buffer("raypack pixels", n * 32),
+        }
+    }
 }
 
 fn storage_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
@@ -209,6 +246,7 @@ impl GpuRenderer {
             rays_pipe: pipe("shade_rays"),
             accumulate_pipe: pipe("shade_accumulate"),
             resolve_pipe: pipe("shade_resolve"),
+            frame: std::sync::Mutex::new(None),
         })
     }
 
@@ -368,23 +406,26 @@ impl GpuRenderer {
             samples: samples.max(1),
             ..Default::default()
         };
-        let usage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
-        let buffer = |label: &str, size: u64| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: size.max(16),
-                usage,
-                mapped_at_creation: false,
-            })
-        };
         let n64 = u64::from(n);
-        let hits = buffer("raypack hits", n64 * 16);
-        let secondary = buffer("raypack secondary rays", n64 * 32);
-        let bits = buffer("raypack occlusion bits", n64.div_ceil(32) * 4);
-        let open = buffer("raypack open counts", n64 * 4);
-        let pixels = buffer("raypack pixels", n64 * 32);
+        // Per-image buffers are kept from frame to frame and remade only when the size changes.
+        let mut cache = self
+            .frame
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if cache.as_ref().is_none_or(|f| f.count != n64) {
+            *cache = Some(FrameBuffers::new(device, n64));
+        }
+        let Some(FrameBuffers {
+            hits,
+            secondary,
+            bits,
+            open,
+            image: pixels,
+            ..
+        }) = cache.as_ref()
+        else {
+            unreachable!("filled above")
+        };
         let cam_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("raypack shade camera"),
             contents: bytemuck::bytes_of(&camera),
