@@ -65,6 +65,14 @@ pub struct TraceConfig {
     /// Width of the pixel tile a workgroup covers for camera rays; must divide
     /// `workgroup_size` (tile height = `workgroup_size / tile_width`).
     pub tile_width: u32,
+    /// wgpu's shader runtime checks (buffer bounds clamping, loop bounding, integer-division
+    /// guards). `false` creates the modules with `create_shader_module_trusted` and
+    /// [`wgpu::ShaderRuntimeChecks::unchecked`]: sound because every index the kernels read
+    /// through comes from a tree that passed `validate()` before upload (child and triangle
+    /// ranges in bounds), ray indices are checked against the ray count, and every loop is
+    /// bounded by `params.iteration_cap` or a constant. A speed/safety knob: measured in
+    /// benches/NOTES.md.
+    pub bounds_checks: bool,
 }
 
 impl Default for TraceConfig {
@@ -76,6 +84,7 @@ impl Default for TraceConfig {
             options: TraceOptions::default(),
             workgroup_size: 64,
             tile_width: 8,
+            bounds_checks: true,
         }
     }
 }
@@ -425,13 +434,22 @@ impl Tracer {
             return Ok(m.clone());
         }
         let composed = compose::compose(variant);
+        let desc = wgpu::ShaderModuleDescriptor {
+            label: Some(&variant.label()),
+            source: wgpu::ShaderSource::Wgsl(composed.source.into()),
+        };
         let module = self.ctx.scoped("shader module creation", || {
-            self.ctx
-                .device
-                .create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some(&variant.label()),
-                    source: wgpu::ShaderSource::Wgsl(composed.source.into()),
-                })
+            if self.config.bounds_checks {
+                self.ctx.device.create_shader_module(desc)
+            } else {
+                // SAFETY: see `TraceConfig::bounds_checks`: indices come from a validated tree
+                // and checked ray counts, and every loop has a bound.
+                unsafe {
+                    self.ctx
+                        .device
+                        .create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked())
+                }
+            }
         })?;
         modules.insert(*variant, module.clone());
         Ok(module)
