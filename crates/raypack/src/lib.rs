@@ -24,6 +24,7 @@ pub mod animate;
 pub mod camera;
 pub mod gpu_render;
 pub mod output;
+pub mod plot;
 pub mod rays;
 pub mod reference;
 pub mod render;
