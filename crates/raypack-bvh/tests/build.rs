@@ -90,6 +90,119 @@ fn bunny_all_strategies_and_quality() {
     let q3 = quality_pct(exact, costs[2].1);
     assert!(q3 >= 98.0, "binned 3D quality {q3:.2} % < 98 %");
     assert!(costs[1].1 >= costs[2].1, "1D binning should not beat 3D");
+    assert_eq!(costs[3].0, Strategy::Binned3dSweep);
+    let qh = quality_pct(exact, costs[3].1);
+    assert!(qh >= 99.0, "hybrid quality {qh:.2} % < 99 %");
+    assert!(
+        costs[3].1 <= costs[2].1,
+        "the hybrid should not lose to plain 3D binning"
+    );
+}
+
+// ------------------------------------------------------------------------------------------
+// The hybrid (binned 3D above, exact sweep below `sweep_below`)
+
+/// A threshold covering the root hands the whole build to the exact sweep: the tree, leaf
+/// order included, equals the sweep's (both break centroid ties by input position).
+#[test]
+fn hybrid_with_threshold_above_n_is_the_sweep() {
+    let mut rng = Rng::new(11);
+    for n in [2usize, 9, 300, 3000] {
+        let tris = soup(n, 0.05, &mut rng);
+        let boxes = boxes_of(&tris);
+        let c = centroids(&boxes);
+        let sweep = built(&boxes, &c, &BuildConfig::quality().with_threads(1));
+        let cfg = BuildConfig {
+            sweep_below: 4096,
+            ..BuildConfig::balanced().with_threads(1)
+        };
+        assert_eq!(cfg.strategy, Strategy::Binned3dSweep);
+        assert_eq!(built(&boxes, &c, &cfg), sweep, "n = {n}");
+    }
+}
+
+/// With the hand-over and the adaptive bins both off the hybrid is plain 3D binning.
+#[test]
+fn hybrid_with_both_knobs_off_is_plain_binning() {
+    let mut rng = Rng::new(12);
+    let tris = soup(5000, 0.05, &mut rng);
+    let boxes = boxes_of(&tris);
+    let c = centroids(&boxes);
+    let plain = built(
+        &boxes,
+        &c,
+        &BuildConfig::balanced()
+            .with_strategy(Strategy::Binned3d)
+            .with_threads(1),
+    );
+    let cfg = BuildConfig {
+        sweep_below: 0,
+        prims_per_bin: 0,
+        ..BuildConfig::balanced().with_threads(1)
+    };
+    assert_eq!(built(&boxes, &c, &cfg), plain);
+}
+
+/// Hand-overs below the fork threshold, forks above it: the same tree for 1, 2 and the
+/// ambient threads, at several thresholds (the subtree handed over is built on one thread).
+#[test]
+fn hybrid_same_tree_for_any_thread_count() {
+    let mut rng = Rng::new(13);
+    let tris = soup(30_000, 0.02, &mut rng);
+    let boxes = boxes_of(&tris);
+    for (sweep_below, prims_per_bin) in [(64, 4), (256, 4), (1024, 16), (4096, 1)] {
+        let cfg = BuildConfig {
+            sweep_below,
+            prims_per_bin,
+            ..BuildConfig::balanced()
+        };
+        let one = build_triangles(&tris, &cfg.clone().with_threads(1));
+        one.validate(&boxes).expect("valid");
+        assert_eq!(one, build_triangles(&tris, &cfg.clone().with_threads(2)));
+        assert_eq!(one, build_triangles(&tris, &cfg.clone().with_threads(0)));
+    }
+}
+
+/// The default builder reaches ≥ 98 % of the exact sweep's SAH quality on every shared scene
+/// (issue 2's target; plain 16-bin binning misses it on three of them).
+#[test]
+fn default_quality_on_every_shared_scene() {
+    let dir = common::shared_dir().join("scenes");
+    let mut files = Vec::new();
+    let entries = std::fs::read_dir(&dir).unwrap_or_else(|e| {
+        panic!(
+            "shared scenes not found at {} ({e}); set RAYPACK_SHARED",
+            dir.display()
+        )
+    });
+    for e in entries.flatten() {
+        if let Ok(inner) = std::fs::read_dir(e.path()) {
+            for f in inner.flatten() {
+                let p = f.path();
+                let ext = p.extension().and_then(|x| x.to_str()).unwrap_or("");
+                if ["obj", "gltf", "glb"].contains(&ext) {
+                    files.push(p);
+                }
+            }
+        }
+    }
+    files.sort();
+    assert!(files.len() >= 10, "only {} shared scenes", files.len());
+    for f in &files {
+        let scene = raypack_scene::load(&f.to_string_lossy())
+            .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        let tris = scene.triangles();
+        let exact = build_triangles(&tris, &BuildConfig::quality()).sah_cost_default();
+        let bvh = build_triangles(&tris, &BuildConfig::default());
+        bvh.validate(&boxes_of(&tris)).expect("valid");
+        let q = quality_pct(exact, bvh.sah_cost_default());
+        println!("{}: {} tris, quality {q:.2} %", scene.name, tris.len());
+        assert!(
+            q >= 98.0,
+            "{}: default quality {q:.2} % < 98 %",
+            f.display()
+        );
+    }
 }
 
 #[test]
@@ -213,6 +326,8 @@ fn out_of_range_config_is_clamped() {
         let cfg = BuildConfig {
             strategy: s,
             bins: 0,
+            sweep_below: u32::MAX,
+            prims_per_bin: 0,
             max_leaf_size: 0,
             min_leaf_size: 99,
             traversal_cost: f32::NAN,
@@ -250,6 +365,11 @@ fn presets() {
     assert_eq!(BuildConfig::default(), BuildConfig::balanced());
     assert_eq!(BuildConfig::quality().strategy, Strategy::SweepSah);
     assert_eq!(BuildConfig::fast().strategy, Strategy::Binned3d);
+    assert_eq!(BuildConfig::balanced().strategy, Strategy::Binned3dSweep);
+    for s in Strategy::ALL {
+        assert_eq!(Strategy::from_name(s.name()), Some(s));
+    }
+    assert_eq!(Strategy::from_name("nope"), None);
     assert_eq!(BuildConfig::preset("fast"), Some(BuildConfig::fast()));
     assert_eq!(BuildConfig::preset("nope"), None);
 }

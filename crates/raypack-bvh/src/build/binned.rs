@@ -17,7 +17,8 @@ use std::cmp::Ordering;
 
 use glam::Vec3A;
 
-use super::{Box3A, Ctx, Decision, NodeTask, Strategy, decide};
+use super::{Box3A, Ctx, Decision, NodeTask, Strategy, decide, sweep};
+use crate::BvhNode;
 
 /// A primitive reference: its box and centroid (48 bytes). Its index travels in a parallel
 /// `ids` array permuted in lockstep.
@@ -27,29 +28,30 @@ pub(crate) struct PrimRef {
     c: Vec3A,
 }
 
-#[derive(Clone, Copy, Debug)]
-struct Bin {
-    bounds: Box3A,
-    count: u32,
-}
+const MAX_BINS: usize = super::MAX_BINS as usize;
 
-impl Bin {
-    const EMPTY: Self = Self {
-        bounds: Box3A::EMPTY,
-        count: 0,
-    };
-}
-
-/// Per-thread scratch space, reused across nodes so no node allocates.
-#[derive(Debug, Default)]
+/// Per-thread scratch space, reused across nodes so no node allocates: the bins of all three
+/// axes as separate arrays of boxes and counts (structure of arrays; only the first `nb` of
+/// each are reset and read per node), and `A(R)·|R|` of the right side of each boundary.
+#[derive(Debug)]
 struct Scratch {
-    bins: Vec<Bin>,
-    /// `A(R)·|R|` of the right side of boundary `k`, for one axis.
-    right: Vec<f32>,
+    bounds: [[Box3A; MAX_BINS]; 3],
+    counts: [[u32; MAX_BINS]; 3],
+    right: [f32; MAX_BINS],
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Self {
+            bounds: [[Box3A::EMPTY; MAX_BINS]; 3],
+            counts: [[0; MAX_BINS]; 3],
+            right: [0.0; MAX_BINS],
+        }
+    }
 }
 
 thread_local! {
-    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+    static SCRATCH: RefCell<Box<Scratch>> = RefCell::new(Box::default());
 }
 
 /// The references of all primitives, in input order.
@@ -95,15 +97,15 @@ fn bounds_of(refs: &[PrimRef]) -> (Box3A, Box3A) {
 }
 
 /// Bin indices of a centroid on all three axes: `min(last, floor((c - cmin) · scale))`
-/// (a NaN product, impossible with sanitized input, lands in bin 0).
+/// (a NaN product, impossible with sanitized input, lands in bin 0). Clamping in float to
+/// `[0, last]` before truncating gives exactly the saturating `as u32` then `min(last)` of
+/// [`bin_of`], with the clamps done once in SIMD for the three axes.
 #[inline(always)]
-fn bins_of(c: Vec3A, cmin: Vec3A, scale: Vec3A, last: u32) -> [u32; 3] {
-    let k = ((c - cmin) * scale).to_array();
-    [
-        (k[0] as u32).min(last),
-        (k[1] as u32).min(last),
-        (k[2] as u32).min(last),
-    ]
+fn bins_of(c: Vec3A, cmin: Vec3A, scale: Vec3A, last: Vec3A) -> [u32; 3] {
+    // `max` returns its argument for a NaN lane (SSE `maxps` semantics, as glam documents).
+    let x = ((c - cmin) * scale).max(Vec3A::ZERO).min(last);
+    let k = x.to_array();
+    [k[0] as u32, k[1] as u32, k[2] as u32]
 }
 
 /// [`bins_of`] on one axis (the same arithmetic, so partition and binning agree).
@@ -132,13 +134,39 @@ impl NodeTask for BinnedTask<'_> {
         self.refs.len()
     }
 
+    fn hand_over(
+        self,
+        ctx: &Ctx<'_>,
+        node: usize,
+        depth: u32,
+        out: &mut Vec<BvhNode>,
+    ) -> Result<(), Self> {
+        let n = self.refs.len();
+        if ctx.config.strategy != Strategy::Binned3dSweep
+            || n > ctx.config.sweep_below as usize
+            || n <= ctx.config.min_leaf_size as usize
+        {
+            return Err(self);
+        }
+        let items = self.refs.iter().map(|r| (r.b, r.c));
+        sweep::build_local(ctx, items, self.ids, self.first, node, depth, out);
+        Ok(())
+    }
+
     fn split(self, ctx: &Ctx<'_>, depth: u32) -> Decision<Self> {
         let n = self.refs.len();
         let area = self.bounds.half_area();
         if n <= ctx.config.min_leaf_size as usize || n <= 1 {
             return Decision::Leaf;
         }
-        let nb = ctx.config.bins.min(n as u32).max(2);
+        // A node that is a leaf whatever its best split costs needs no binning.
+        if n <= ctx.config.max_leaf_size as usize {
+            let prim_areas: f32 = self.refs.iter().map(|r| r.b.half_area()).sum();
+            if ctx.leaf_wins_anyway(depth, n, area, prim_areas) {
+                return Decision::Leaf;
+            }
+        }
+        let nb = ctx.bins_for(n);
         let cmin = self.centroid_bounds.min;
         let cext = (self.centroid_bounds.max - cmin).max(Vec3A::ZERO);
         let scale = Vec3A::splat(nb as f32) / cext;
@@ -235,7 +263,8 @@ pub(crate) fn cmp_key(a: (f32, u32), b: (f32, u32)) -> Ordering {
     a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
 }
 
-/// Bins the node's centroids on the enabled axes and returns the cheapest boundary.
+/// Bins the node's centroids on the enabled axes and returns the cheapest boundary (the
+/// smallest `A(L)·|L| + A(R)·|R|`; the first one on ties, axes in x, y, z order).
 #[expect(
     clippy::too_many_arguments,
     reason = "one hot helper, all arguments are plain data"
@@ -250,65 +279,70 @@ fn find_best_split(
     scale: Vec3A,
     area: f32,
 ) -> Option<Best> {
-    let last = nb - 1;
+    let last_v = Vec3A::splat((nb - 1) as f32);
     let nb = nb as usize;
-    s.bins.clear();
-    s.bins.resize(3 * nb, Bin::EMPTY);
-    s.right.resize(nb, 0.0);
+    for a in 0..3 {
+        s.bounds[a][..nb].fill(Box3A::EMPTY);
+        s.counts[a][..nb].fill(0);
+    }
 
     // Project every centroid into its bin: on the one enabled axis, or on all three (cheaper
-    // than branching per axis).
-    let bins = &mut s.bins;
+    // than branching per axis). `k < nb <= MAX_BINS`, so the masks only drop bounds checks.
     if let [true, false, false] | [false, true, false] | [false, false, true] = axes {
         let a = axes.iter().position(|&x| x).unwrap_or(0);
+        let (bounds, counts) = (&mut s.bounds[a], &mut s.counts[a]);
         for r in refs {
-            let bin = &mut bins[a * nb + bins_of(r.c, cmin, scale, last)[a] as usize];
-            bin.bounds = bin.bounds.union(r.b);
-            bin.count += 1;
+            let k = bins_of(r.c, cmin, scale, last_v)[a] as usize & (MAX_BINS - 1);
+            bounds[k] = bounds[k].union(r.b);
+            counts[k] += 1;
         }
     } else {
+        let [b0, b1, b2] = &mut s.bounds;
+        let [n0, n1, n2] = &mut s.counts;
         for r in refs {
-            let k = bins_of(r.c, cmin, scale, last);
-            for a in 0..3 {
-                let bin = &mut bins[a * nb + k[a] as usize];
-                bin.bounds = bin.bounds.union(r.b);
-                bin.count += 1;
-            }
+            let [k0, k1, k2] =
+                bins_of(r.c, cmin, scale, last_v).map(|k| k as usize & (MAX_BINS - 1));
+            b0[k0] = b0[k0].union(r.b);
+            n0[k0] += 1;
+            b1[k1] = b1[k1].union(r.b);
+            n1[k1] += 1;
+            b2[k2] = b2[k2].union(r.b);
+            n2[k2] += 1;
         }
     }
 
-    let total = refs.len() as u32;
     let mut best: Option<Best> = None;
-    for a in 0..3 {
-        if !axes[a] {
-            continue;
-        }
-        let bins = &s.bins[a * nb..(a + 1) * nb];
+    for (a, _) in axes.iter().enumerate().filter(|&(_, &on)| on) {
+        let (bounds, counts) = (&s.bounds[a][..nb], &s.counts[a][..nb]);
+        let right = &mut s.right[..nb];
         // Sweep right to left: A(R)·|R| for boundary k (bins k.. on the right).
         let (mut rb, mut rn) = (Box3A::EMPTY, 0u32);
-        for k in (1..nb).rev() {
-            rb = rb.union(bins[k].bounds);
-            rn += bins[k].count;
-            s.right[k] = rb.half_area() * rn as f32;
+        for ((r, b), &c) in right.iter_mut().zip(bounds).zip(counts).skip(1).rev() {
+            rb = rb.union(*b);
+            rn += c;
+            *r = rb.half_area() * rn as f32;
         }
-        // Sweep left to right; evaluate every boundary with both sides non-empty.
+        // Sweep left to right over boundaries 1..nb. Bins 0 and nb - 1 hold the extreme
+        // centroids, so both sides of every boundary are non-empty (the partition falls back
+        // to a median split should rounding ever leave one empty).
         let (mut lb, mut ln) = (Box3A::EMPTY, 0u32);
-        for k in 1..nb {
-            lb = lb.union(bins[k - 1].bounds);
-            ln += bins[k - 1].count;
-            if ln == 0 || ln == total {
-                continue;
+        let (mut min_children, mut min_k) = (f32::INFINITY, 0);
+        for (k, ((b, &c), &r)) in bounds.iter().zip(counts).zip(&right[1..]).enumerate() {
+            lb = lb.union(*b);
+            ln += c;
+            let children = lb.half_area() * ln as f32 + r;
+            if children < min_children {
+                min_children = children;
+                min_k = k + 1;
             }
-            let children = lb.half_area() * ln as f32 + s.right[k];
-            let cost = ctx.split_cost(area, children);
-            if best.as_ref().is_none_or(|b| cost < b.cost) {
-                best = Some(Best {
-                    cost,
-                    children,
-                    axis: a,
-                    boundary: k as u32,
-                });
-            }
+        }
+        if min_k > 0 && best.as_ref().is_none_or(|b| min_children < b.children) {
+            best = Some(Best {
+                cost: ctx.split_cost(area, min_children),
+                children: min_children,
+                axis: a,
+                boundary: min_k as u32,
+            });
         }
     }
     best

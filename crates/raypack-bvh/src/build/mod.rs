@@ -1,4 +1,5 @@
-//! BVH builders: exact SAH by full sweep, and binned SAH in 1D and 3D.
+//! BVH builders: exact SAH by full sweep, binned SAH in 1D and 3D, and a hybrid of binned 3D
+//! (large nodes) and the exact sweep (small nodes).
 //!
 //! A builder takes only primitive boxes and centroids plus a [`BuildConfig`] (after
 //! madmann91/bvh v2); [`build_triangles`] is the triangle layer on top.
@@ -49,19 +50,36 @@ pub enum Strategy {
     Binned1d,
     /// Binned SAH along all three axes (Wald 2007; the "3D" variant of Günther et al. 2007).
     Binned3d,
+    /// Hybrid: binned SAH along all three axes for the large nodes, and the exact sweep for
+    /// every node of at most [`BuildConfig::sweep_below`] primitives (its whole subtree). The
+    /// sweep runs where binning loses most and costs least: near the leaves, where a few bins
+    /// are coarse compared with the node's primitive count but `n log n` is small (Wald 2007
+    /// §4 notes the same trade-off; tinybvh and Embree switch builders for small nodes).
+    Binned3dSweep,
 }
 
 impl Strategy {
-    /// Every strategy, fastest-to-build last.
-    pub const ALL: [Strategy; 3] = [Strategy::SweepSah, Strategy::Binned1d, Strategy::Binned3d];
+    /// Every strategy: the paper's three (exact, 1D, 3D), then the hybrid.
+    pub const ALL: [Strategy; 4] = [
+        Strategy::SweepSah,
+        Strategy::Binned1d,
+        Strategy::Binned3d,
+        Strategy::Binned3dSweep,
+    ];
 
-    /// A short snake_case name (`sweep_sah`, `binned_1d`, `binned_3d`).
+    /// A short snake_case name (`sweep_sah`, `binned_1d`, `binned_3d`, `binned_3d_sweep`).
     pub fn name(self) -> &'static str {
         match self {
             Strategy::SweepSah => "sweep_sah",
             Strategy::Binned1d => "binned_1d",
             Strategy::Binned3d => "binned_3d",
+            Strategy::Binned3dSweep => "binned_3d_sweep",
         }
+    }
+
+    /// The strategy of a [`Strategy::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
     }
 }
 
@@ -77,6 +95,15 @@ pub struct BuildConfig {
     pub strategy: Strategy,
     /// Bins per axis for the binned strategies, clamped to `2..=MAX_BINS`. Ignored by the sweep.
     pub bins: u32,
+    /// [`Strategy::Binned3dSweep`] only: a node of at most this many primitives is built, with
+    /// its whole subtree, by the exact sweep (clamped to at most [`PARALLEL_MIN_PRIMS`]).
+    pub sweep_below: u32,
+    /// [`Strategy::Binned3dSweep`] only: a node of `n` primitives (above `sweep_below`) is
+    /// binned with `max(bins, min(MAX_BINS, n / prims_per_bin))` bins per axis, so the top of
+    /// the tree, where a misplaced split costs most, is split almost as finely as the exact
+    /// sweep would; `0` keeps `bins` everywhere. The binning pass is `O(n)` whatever the bin
+    /// count, so this adds only the `O(bins)` boundary sweeps.
+    pub prims_per_bin: u32,
     /// A node with more primitives than this is always split (clamped to at least 1).
     pub max_leaf_size: u32,
     /// A node with at most this many primitives is always a leaf (clamped to
@@ -92,6 +119,12 @@ pub struct BuildConfig {
     pub threads: usize,
 }
 
+/// The default [`BuildConfig::sweep_below`].
+pub const DEFAULT_SWEEP_BELOW: u32 = 256;
+
+/// The default [`BuildConfig::prims_per_bin`].
+pub const DEFAULT_PRIMS_PER_BIN: u32 = 4;
+
 /// The largest bin count a binned build accepts.
 pub const MAX_BINS: u32 = 256;
 
@@ -106,20 +139,28 @@ impl Default for BuildConfig {
 }
 
 impl BuildConfig {
-    /// Fastest build: binned SAH in 3D with 8 bins, leaves of up to 8 primitives.
+    /// Fastest build: plain binned SAH in 3D with 8 bins, leaves of up to 8 primitives.
     pub fn fast() -> Self {
         Self {
+            strategy: Strategy::Binned3d,
             bins: 8,
             ..Self::balanced()
         }
     }
 
-    /// The default: binned SAH in 3D with 16 bins (≥ 98 % of the exact SAH quality on the
-    /// shared scenes), leaves of up to 8 primitives, `C_trav = C_isect = 1`, ambient rayon pool.
+    /// The default: the hybrid [`Strategy::Binned3dSweep`] — binned SAH in 3D with at least
+    /// 16 bins and one bin per [`DEFAULT_PRIMS_PER_BIN`] primitives up to [`MAX_BINS`] for the
+    /// large nodes, the exact sweep for nodes of at most [`DEFAULT_SWEEP_BELOW`] primitives
+    /// (≥ 99 % of the exact SAH quality on every shared scene and on 1M bunny copies, where
+    /// plain 16-bin binning reaches 94.4–99.7 %; about 20 % more work than plain binning) —
+    /// leaves of up to 8 primitives, `C_trav = C_isect = 1`, ambient rayon pool. The plain
+    /// 3D-binned builder is `balanced().with_strategy(Strategy::Binned3d)`.
     pub fn balanced() -> Self {
         Self {
-            strategy: Strategy::Binned3d,
+            strategy: Strategy::Binned3dSweep,
             bins: 16,
+            sweep_below: DEFAULT_SWEEP_BELOW,
+            prims_per_bin: DEFAULT_PRIMS_PER_BIN,
             max_leaf_size: 8,
             min_leaf_size: 1,
             traversal_cost: 1.0,
@@ -173,6 +214,13 @@ impl BuildConfig {
         if !(2..=MAX_BINS).contains(&c.bins) {
             log::warn!("bins = {} out of range, clamped to 2..={MAX_BINS}", c.bins);
             c.bins = c.bins.clamp(2, MAX_BINS);
+        }
+        if c.sweep_below as usize > PARALLEL_MIN_PRIMS {
+            log::warn!(
+                "sweep_below = {} too large, clamped to {PARALLEL_MIN_PRIMS}",
+                c.sweep_below
+            );
+            c.sweep_below = PARALLEL_MIN_PRIMS as u32;
         }
         if c.max_leaf_size == 0 {
             log::warn!("max_leaf_size = 0, using 1");
@@ -258,11 +306,11 @@ fn build_prims(prims: &Prims, config: &BuildConfig) -> Bvh {
     match config.strategy {
         Strategy::SweepSah => {
             let mut sorted = sweep::SortedAxes::new(prims, ctx.parallel);
-            let task = sweep::SweepTask::root(&ctx, &mut sorted);
+            let task = sweep::SweepTask::root(prims, &mut sorted);
             grow(&ctx, task, 0, 1, &mut nodes);
             indices = sorted.into_order();
         }
-        Strategy::Binned1d | Strategy::Binned3d => {
+        Strategy::Binned1d | Strategy::Binned3d | Strategy::Binned3dSweep => {
             let (mut refs, mut ids) = binned::prim_refs(&ctx);
             grow(
                 &ctx,
@@ -446,6 +494,32 @@ impl Ctx<'_> {
         self.config.traversal_cost * area + self.config.intersection_cost * children_area_count
     }
 
+    /// Bins per axis for a node of `n` primitives (see [`BuildConfig::prims_per_bin`]): at
+    /// least 2, at most `n` (a node of `n` primitives has at most `n - 1` distinct object
+    /// splits per axis).
+    #[inline]
+    pub fn bins_for(&self, n: usize) -> u32 {
+        let c = self.config;
+        let mut nb = c.bins;
+        if c.strategy == Strategy::Binned3dSweep && c.prims_per_bin > 0 {
+            let adaptive = (n / c.prims_per_bin as usize).min(MAX_BINS as usize) as u32;
+            nb = nb.max(adaptive);
+        }
+        nb.min(u32::try_from(n).unwrap_or(u32::MAX)).max(2)
+    }
+
+    /// True when a node of `n <= max_leaf_size` primitives with half area `area` and summed
+    /// primitive half areas `prim_areas` stays a leaf whatever its best split: every split
+    /// costs at least `C_trav·A(N) + C_isect·Σ A(p)` (a child's box contains each of its
+    /// primitives' boxes, so `A(L)·|L| ≥ Σ_{p∈L} A(p)`), so when the leaf is no dearer than
+    /// that bound the SAH search can be skipped without changing the tree.
+    #[inline]
+    pub fn leaf_wins_anyway(&self, depth: u32, n: usize, area: f32, prim_areas: f32) -> bool {
+        n <= self.config.max_leaf_size as usize
+            && !self.depth_forces_median(depth, n)
+            && self.leaf_cost(area, n) <= self.split_cost(area, prim_areas)
+    }
+
     /// True when the depth budget forces median splits for a node of `n` primitives at
     /// `depth` (root = 1): an SAH split could leave `n - 1` primitives one level deeper, whose
     /// median-split subtree needs `ceil(log2(n))` more levels.
@@ -481,6 +555,17 @@ pub(crate) trait NodeTask: Sized + Send {
     /// Decide leaf or split; on split, partition the range and return both halves
     /// (left = lower positions).
     fn split(self, ctx: &Ctx<'_>, depth: u32) -> Decision<Self>;
+    /// Either builds the task's whole subtree by another builder into `out` (root at slot
+    /// `node`, the same layout [`grow`] writes) and returns `Ok`, or gives the task back.
+    fn hand_over(
+        self,
+        _ctx: &Ctx<'_>,
+        _node: usize,
+        _depth: u32,
+        _out: &mut Vec<BvhNode>,
+    ) -> Result<(), Self> {
+        Err(self)
+    }
 }
 
 /// Shared leaf/split decision. `best` = scaled cost and `A(L)|L| + A(R)|R|` of the best split
@@ -524,6 +609,9 @@ pub(crate) fn decide(
 
 /// Builds the subtree of `task` into `out`, whose slot `node` is the task's node.
 fn grow<T: NodeTask>(ctx: &Ctx<'_>, task: T, node: usize, depth: u32, out: &mut Vec<BvhNode>) {
+    let Err(task) = task.hand_over(ctx, node, depth, out) else {
+        return;
+    };
     out[node].set_aabb(task.bounds().to_aabb());
     let first = task.first();
     let count = task.len() as u32;

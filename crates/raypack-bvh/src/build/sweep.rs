@@ -8,6 +8,8 @@
 //! order). After a split the two other axis orders are stably partitioned by their rank on the
 //! split axis, so every node's three ranges stay sorted with no re-sort: O(n log n) overall.
 
+use glam::Vec3A;
+
 use super::{Box3A, Ctx, Decision, NodeTask, Prims, decide};
 
 /// The three per-axis sorted orders plus the rank of each primitive in them.
@@ -71,11 +73,17 @@ impl SortedAxes {
     }
 }
 
-/// One node's ranges of the three sorted orders (and matching scratch space).
+/// One node's ranges of the three sorted orders (and matching scratch space). The orders hold
+/// indices into `boxes` / `centroids` (the whole input for [`Strategy::SweepSah`], one node's
+/// primitives when a hybrid build hands a node over, see [`build_local`]).
+///
+/// [`Strategy::SweepSah`]: super::Strategy::SweepSah
 #[derive(Debug)]
 pub(crate) struct SweepTask<'a> {
     orders: [&'a mut [u32]; 3],
-    ranks: &'a [Vec<u32>; 3],
+    ranks: [&'a [u32]; 3],
+    boxes: &'a [Box3A],
+    centroids: &'a [Vec3A],
     scratch: &'a mut [u32],
     areas: &'a mut [f32],
     first: u32,
@@ -83,25 +91,37 @@ pub(crate) struct SweepTask<'a> {
 }
 
 impl<'a> SweepTask<'a> {
-    pub fn root(ctx: &Ctx<'_>, s: &'a mut SortedAxes) -> Self {
+    pub fn root(prims: &'a Prims, s: &'a mut SortedAxes) -> Self {
         let [o0, o1, o2] = &mut s.orders;
-        Self::new(ctx, [o0, o1, o2], &s.ranks, &mut s.scratch, &mut s.areas, 0)
+        let [r0, r1, r2] = &s.ranks;
+        Self::new(
+            [o0, o1, o2],
+            [r0, r1, r2],
+            &prims.boxes,
+            &prims.centroids,
+            &mut s.scratch,
+            &mut s.areas,
+            0,
+        )
     }
 
     fn new(
-        ctx: &Ctx<'_>,
         orders: [&'a mut [u32]; 3],
-        ranks: &'a [Vec<u32>; 3],
+        ranks: [&'a [u32]; 3],
+        boxes: &'a [Box3A],
+        centroids: &'a [Vec3A],
         scratch: &'a mut [u32],
         areas: &'a mut [f32],
         first: u32,
     ) -> Self {
         let bounds = orders[0]
             .iter()
-            .fold(Box3A::EMPTY, |b, &p| b.union(ctx.prims.boxes[p as usize]));
+            .fold(Box3A::EMPTY, |b, &p| b.union(boxes[p as usize]));
         Self {
             orders,
             ranks,
+            boxes,
+            centroids,
             scratch,
             areas,
             first,
@@ -129,33 +149,53 @@ impl NodeTask for SweepTask<'_> {
         if n <= ctx.config.min_leaf_size as usize || n <= 1 {
             return Decision::Leaf;
         }
-        let boxes = &ctx.prims.boxes;
         let Self {
             mut orders,
             ranks,
+            boxes,
+            centroids,
             scratch,
             areas,
             first,
             ..
         } = self;
 
-        // Sweep every axis; keep the cheapest split (axis, i): left = order[..i].
+        // A node that is a leaf whatever its best split costs needs no sweep.
+        if n <= ctx.config.max_leaf_size as usize {
+            let prim_areas: f32 = orders[0]
+                .iter()
+                .map(|&p| boxes[p as usize].half_area())
+                .sum();
+            if ctx.leaf_wins_anyway(depth, n, area, prim_areas) {
+                return Decision::Leaf;
+            }
+        }
+
+        // Sweep every axis; keep the cheapest split (axis, i): left = order[..i], i.e. the
+        // smallest `A(L)·|L| + A(R)·|R|` (the first on ties, axes in x, y, z order).
         let mut best: Option<(f32, f32, usize, usize)> = None;
         if !ctx.depth_forces_median(depth, n) {
             for (a, ord) in orders.iter().enumerate() {
+                // Right to left: areas[i] = A(order[i..]).
                 let mut rb = Box3A::EMPTY;
-                for i in (1..n).rev() {
-                    rb = rb.union(boxes[ord[i] as usize]);
-                    areas[i] = rb.half_area();
+                for (ar, &p) in areas[1..n].iter_mut().zip(&ord[1..n]).rev() {
+                    rb = rb.union(boxes[p as usize]);
+                    *ar = rb.half_area();
                 }
+                // Left to right: split i has order[..i] on the left.
                 let mut lb = Box3A::EMPTY;
-                for i in 1..n {
-                    lb = lb.union(boxes[ord[i - 1] as usize]);
-                    let children = lb.half_area() * i as f32 + areas[i] * (n - i) as f32;
-                    let cost = ctx.split_cost(area, children);
-                    if best.is_none_or(|b| cost < b.0) {
-                        best = Some((cost, children, a, i));
+                let (mut min_children, mut min_i) = (f32::INFINITY, 0);
+                for (i, (&p, &ar)) in ord[..n - 1].iter().zip(&areas[1..n]).enumerate() {
+                    lb = lb.union(boxes[p as usize]);
+                    let left = (i + 1) as f32;
+                    let children = lb.half_area() * left + ar * (n - 1 - i) as f32;
+                    if children < min_children {
+                        min_children = children;
+                        min_i = i + 1;
                     }
+                }
+                if min_i > 0 && best.is_none_or(|b| min_children < b.1) {
+                    best = Some((ctx.split_cost(area, min_children), min_children, a, min_i));
                 }
             }
         }
@@ -167,7 +207,7 @@ impl NodeTask for SweepTask<'_> {
             _ => {
                 // Median split on the axis of largest centroid extent (the ends of each
                 // sorted order give the centroid bounds).
-                let c = &ctx.prims.centroids;
+                let c = centroids;
                 let ext = |a: usize| c[orders[a][n - 1] as usize][a] - c[orders[a][0] as usize][a];
                 let (ex, ey, ez) = (ext(0), ext(1), ext(2));
                 let a = if ex >= ey && ex >= ez {
@@ -182,7 +222,7 @@ impl NodeTask for SweepTask<'_> {
         };
 
         // Stably partition the two other orders by rank on the split axis.
-        let rank = &ranks[axis];
+        let rank = ranks[axis];
         let pivot = rank[orders[axis][mid] as usize];
         for (b, ord) in orders.iter_mut().enumerate() {
             if b == axis {
@@ -210,8 +250,108 @@ impl NodeTask for SweepTask<'_> {
         let (ls, rs) = scratch.split_at_mut(mid);
         let (la, ra) = areas.split_at_mut(mid);
         Decision::Split(
-            SweepTask::new(ctx, [l0, l1, l2], ranks, ls, la, first),
-            SweepTask::new(ctx, [r0, r1, r2], ranks, rs, ra, first + mid as u32),
+            SweepTask::new([l0, l1, l2], ranks, boxes, centroids, ls, la, first),
+            SweepTask::new(
+                [r0, r1, r2],
+                ranks,
+                boxes,
+                centroids,
+                rs,
+                ra,
+                first + mid as u32,
+            ),
         )
     }
+}
+
+/// Reusable storage of [`build_local`] (one per thread, taken out while in use so a nested
+/// call could never alias it).
+#[derive(Debug, Default)]
+struct LocalScratch {
+    boxes: Vec<Box3A>,
+    centroids: Vec<Vec3A>,
+    ids: Vec<u32>,
+    keys: Vec<u64>,
+    orders: [Vec<u32>; 3],
+    ranks: [Vec<u32>; 3],
+    scratch: Vec<u32>,
+    areas: Vec<f32>,
+}
+
+thread_local! {
+    static LOCAL: std::cell::Cell<LocalScratch> = std::cell::Cell::new(LocalScratch::default());
+}
+
+/// Builds the whole subtree of one node by the exact sweep (the hand-over of
+/// [`Strategy::Binned3dSweep`](super::Strategy::Binned3dSweep)). `items` are the node's
+/// primitives (box, centroid) in their current order and `ids` their indices, at positions
+/// `first..first + n` of the final primitive order; on return `ids` is in the subtree's leaf
+/// order. The subtree is written into `out` with its root at slot `node`, exactly as
+/// [`super::grow`] writes one. Runs on the calling thread (no fork), so the tree does not depend
+/// on the thread count; ties in the per-axis sorts are broken by the current position, which
+/// is itself deterministic.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the hand-over point of grow(); plain data"
+)]
+pub(crate) fn build_local(
+    ctx: &Ctx<'_>,
+    items: impl ExactSizeIterator<Item = (Box3A, Vec3A)>,
+    ids: &mut [u32],
+    first: u32,
+    node: usize,
+    depth: u32,
+    out: &mut Vec<crate::BvhNode>,
+) {
+    let mut s = LOCAL.with(std::cell::Cell::take);
+    let n = items.len();
+    s.boxes.clear();
+    s.centroids.clear();
+    for (b, c) in items {
+        s.boxes.push(b);
+        s.centroids.push(c);
+    }
+    for a in 0..3 {
+        s.keys.clear();
+        s.keys
+            .extend((0..n as u32).map(|k| sort_key(s.centroids[k as usize][a], k)));
+        s.keys.sort_unstable();
+        let (order, rank) = (&mut s.orders[a], &mut s.ranks[a]);
+        order.clear();
+        order.extend(s.keys.iter().map(|&k| k as u32));
+        rank.clear();
+        rank.resize(n, 0);
+        for (r, &p) in order.iter().enumerate() {
+            rank[p as usize] = r as u32;
+        }
+    }
+    s.scratch.clear();
+    s.scratch.resize(n, 0);
+    s.areas.clear();
+    s.areas.resize(n, 0.0);
+    {
+        let local = Ctx {
+            prims: ctx.prims,
+            config: ctx.config,
+            parallel: false,
+        };
+        let [o0, o1, o2] = &mut s.orders;
+        let [r0, r1, r2] = &s.ranks;
+        let task = SweepTask::new(
+            [o0, o1, o2],
+            [r0, r1, r2],
+            &s.boxes,
+            &s.centroids,
+            &mut s.scratch,
+            &mut s.areas,
+            first,
+        );
+        super::grow(&local, task, node, depth, out);
+    }
+    s.ids.clear();
+    s.ids.extend_from_slice(ids);
+    for (dst, &k) in ids.iter_mut().zip(&s.orders[0]) {
+        *dst = s.ids[k as usize];
+    }
+    LOCAL.with(|l| l.set(s));
 }
