@@ -1,89 +1,15 @@
-// trace_single: one ray per invocation, a private stack, ordered traversal (the nearer child
-// first, the farther one pushed with its entry distance and skipped on pop when a closer hit
-// was found meanwhile). Mirrors `raypack_bvh::traverse::{intersect, occluded}`.
-// STACK_SIZE is generated from Rust (naga 30 cannot size a private array with an override).
-
+// trace_single: one ray per invocation (shaders/traverse.wgsl has the traversal and its notes).
 
 fn trace_ray(ray: Ray) -> Hit {
     var best = Hit(ray.tmax, INVALID_PRIM, 0.0, 0.0);
     if params.node_count == 0u || !ray_valid(ray) {
         return miss_hit();
     }
-    let box_pre = ray_box_pre(ray);
-    let tri_pre = watertight_pre(ray);
-    var stack_node: array<u32, STACK_SIZE>;
-    var stack_t: array<f32, STACK_SIZE>;
-    var sp = 0u;
-    var node_index = 0u;
+    let pre = ray_pre(ray);
+    var stack: RayStack;
     let root = load_node(0u);
-    var alive = ray_box(box_pre, root.min, root.max, ray.tmin, best.t) != f32_inf();
-    var iterations = 0u;
-    while alive {
-        // Bound the loop: a corrupt BVH (a cycle) ends in an error flag, not a hang.
-        iterations += 1u;
-        if iterations > params.iteration_cap {
-            report_error(STATUS_ITERATION_CAP);
-            break;
-        }
-        let node = load_node(node_index);
-        var descend = false;
-        if node.count == 0u {
-            // Inner node: test both children, go to the nearer, push the farther.
-            let li = node.left_or_first;
-            let l = load_node(li);
-            let r = load_node(li + 1u);
-            let tl = ray_box(box_pre, l.min, l.max, ray.tmin, best.t);
-            let tr = ray_box(box_pre, r.min, r.max, ray.tmin, best.t);
-            let hit_l = tl != f32_inf();
-            let hit_r = tr != f32_inf();
-            if hit_l && hit_r {
-                if sp >= STACK_SIZE {
-                    report_error(STATUS_STACK_OVERFLOW);
-                    break;
-                }
-                let left_first = tl <= tr;
-                stack_node[sp] = select(li, li + 1u, left_first);
-                stack_t[sp] = select(tl, tr, left_first);
-                sp += 1u;
-                node_index = select(li + 1u, li, left_first);
-                descend = true;
-            } else if hit_l {
-                node_index = li;
-                descend = true;
-            } else if hit_r {
-                node_index = li + 1u;
-                descend = true;
-            }
-        } else {
-            // Leaf: test its triangles against the closest hit so far.
-            for (var k = 0u; k < node.count; k += 1u) {
-                let tri = load_tri(node.left_or_first + k);
-                let h = ray_tri(ray, tri_pre, tri, best.t);
-                if h.x != f32_inf() {
-                    best = Hit(h.x, tri_prim(tri), h.y, h.z);
-                    if ANY_HIT {
-                        break;
-                    }
-                }
-            }
-            if ANY_HIT && best.prim != INVALID_PRIM {
-                break;
-            }
-        }
-        if descend {
-            continue;
-        }
-        // Pop the next node the ray still reaches before its closest hit.
-        alive = false;
-        while sp > 0u {
-            sp -= 1u;
-            if stack_t[sp] <= best.t {
-                node_index = stack_node[sp];
-                alive = true;
-                break;
-            }
-        }
-    }
+    let alive = child_box(pre, root, ray.tmin, best.t) != f32_inf();
+    traverse_single(ray, pre, &stack, vec2<u32>(root.left_or_first, root.count), alive, &best);
     if best.prim == INVALID_PRIM {
         return miss_hit();
     }

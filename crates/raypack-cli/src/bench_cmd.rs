@@ -10,7 +10,9 @@ use raypack::bvh::build::BuildConfig;
 use raypack::bvh::compare::compare_hits;
 use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Hit, Ray};
-use raypack::gpu::{GpuScene, Kernel, Query, Reduction, TimedWork, TraceConfig, Tracer};
+use raypack::gpu::{
+    GpuContext, GpuScene, Kernel, Query, Reduction, TimedWork, TraceConfig, Tracer,
+};
 use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::render::{AO_RADIUS, ShadingLight, cosine_direction, hash2, shadow_ray, surface};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
@@ -24,9 +26,17 @@ use crate::render_cmd::Precision;
 pub struct BenchArgs {
     /// The scene (see `raypack --help`); a raw: dump's own rays are the primary rays.
     pub scene: Option<String>,
-    /// Kernels, comma-separated: single, packet (subgroup reduction when available),
-    /// packet-wg (workgroup-memory reduction).
-    #[arg(long, default_value = "single,packet", value_delimiter = ',')]
+    /// Kernels, comma-separated: plain (the unoptimised baseline), single, subgroup (packets of
+    /// one subgroup, splitting on divergence), auto, packet (the paper's workgroup packets,
+    /// subgroup reduction when available), packet-wg (workgroup-memory reduction). Each may
+    /// carry tuning suffixes: +ww (while-while loop), +fastbox (fma slabs), +unchecked (no
+    /// wgpu runtime checks), +split=P (subgroup: split below P % active lanes), +wg=N
+    /// (workgroup size; packet size for packet kernels), e.g. `single+ww+unchecked`.
+    #[arg(
+        long,
+        default_value = "plain,single,subgroup,packet",
+        value_delimiter = ','
+    )]
     pub kernel: Vec<String>,
     /// Ray types, comma-separated: primary, shadow, ao, diffuse.
     #[arg(
@@ -108,6 +118,47 @@ fn stats(hits: &[Hit]) -> (u64, f64) {
         .fold((0, 0.0), |(n, s), h| (n + 1, s + f64::from(h.t)))
 }
 
+/// A `--kernel` entry: a kernel name and its `+` tuning suffixes.
+fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceConfig> {
+    let mut parts = spec.split('+');
+    let base = parts.next().unwrap_or_default();
+    let mut config = match base {
+        "plain" => TraceConfig::for_kernel(Kernel::Plain, ctx),
+        "single" => TraceConfig::for_kernel(Kernel::Single, ctx),
+        "subgroup" => TraceConfig::for_kernel(Kernel::Subgroup, ctx),
+        "auto" => TraceConfig::for_kernel(Kernel::Auto, ctx),
+        "packet" => TraceConfig::packet(Reduction::best(ctx), packet_size),
+        "packet-wg" => TraceConfig::packet(Reduction::Workgroup, packet_size),
+        other => bail!(
+            "unknown kernel '{other}': use plain, single, subgroup, auto, packet or packet-wg"
+        ),
+    };
+    for m in parts {
+        match m.split_once('=') {
+            None if m == "ww" => config.tuning.while_while = true,
+            None if m == "fastbox" => config.tuning.fast_box = true,
+            None if m == "unchecked" => config.bounds_checks = false,
+            Some(("split", v)) => {
+                config.tuning.split_percent = v
+                    .parse()
+                    .with_context(|| format!("'{spec}': split=P needs a percentage"))?;
+            }
+            Some(("wg", v)) => {
+                let n: u32 = v
+                    .parse()
+                    .with_context(|| format!("'{spec}': wg=N needs a size"))?;
+                config.workgroup_size = n;
+                config.tile_width = 8.min(n);
+            }
+            _ => bail!(
+                "unknown kernel suffix '+{m}' in '{spec}': use +ww, +fastbox, +unchecked, \
+                 +split=P or +wg=N"
+            ),
+        }
+    }
+    Ok(config)
+}
+
 pub fn run(args: &BenchArgs) -> Result<i32> {
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     let scene = common::load_scene(spec)?;
@@ -137,19 +188,23 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
 
     let mut kernels = Vec::new();
     for k in &args.kernel {
-        let config = match k.as_str() {
-            "single" => TraceConfig::default(),
-            "packet" => TraceConfig::packet(Reduction::best(&ctx), args.packet_size),
-            "packet-wg" => TraceConfig::packet(Reduction::Workgroup, args.packet_size),
-            other => bail!("unknown kernel '{other}': use single, packet or packet-wg"),
-        }
-        .with_options(opts);
+        let config = kernel_spec(k, &ctx, args.packet_size)?.with_options(opts);
         let name = match (config.kernel, config.reduction) {
-            (Kernel::Single, _) => "single".to_owned(),
-            (Kernel::Packet, Reduction::Subgroup) => format!("packet{}-subgroup", args.packet_size),
-            (Kernel::Packet, Reduction::Workgroup) => {
-                format!("packet{}-workgroup", args.packet_size)
-            }
+            (Kernel::Packet, Reduction::Subgroup) => k.replacen(
+                "packet",
+                &format!("packet{}-subgroup", config.workgroup_size),
+                1,
+            ),
+            (Kernel::Packet, Reduction::Workgroup) => k.replacen(
+                if k.starts_with("packet-wg") {
+                    "packet-wg"
+                } else {
+                    "packet"
+                },
+                &format!("packet{}-workgroup", config.workgroup_size),
+                1,
+            ),
+            _ => k.clone(),
         };
         kernels.push((name, Tracer::new(&ctx, config)?));
     }

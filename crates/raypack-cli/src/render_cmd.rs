@@ -64,18 +64,28 @@ impl Precision {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum KernelArg {
+    /// The faster kernel per ray type (packets of a subgroup for camera rays where the device
+    /// has subgroups, single rays otherwise).
+    Auto,
     /// One ray per invocation, private stack.
     #[default]
     Single,
     /// The paper's PRAM packet traversal (a workgroup = a packet, shared stack).
     Packet,
+    /// Packets of one subgroup that split into single rays when they diverge.
+    Subgroup,
+    /// The unoptimised single-ray baseline.
+    Plain,
 }
 
 impl KernelArg {
     pub fn kernel(self) -> raypack::gpu::Kernel {
         match self {
+            Self::Auto => raypack::gpu::Kernel::Auto,
             Self::Single => raypack::gpu::Kernel::Single,
             Self::Packet => raypack::gpu::Kernel::Packet,
+            Self::Subgroup => raypack::gpu::Kernel::Subgroup,
+            Self::Plain => raypack::gpu::Kernel::Plain,
         }
     }
 }

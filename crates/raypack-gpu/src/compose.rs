@@ -46,8 +46,13 @@ pub const MAX_WG_SIZE: u32 = 1024;
 /// Which entry point a variant holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ShaderKernel {
-    /// `shaders/trace_single.wgsl`, entry `trace_single`.
+    /// `shaders/trace_plain.wgsl`, entry `trace_plain`: the unoptimised baseline.
+    TracePlain,
+    /// `shaders/trace_single.wgsl` (+ `traverse.wgsl`), entry `trace_single`.
     TraceSingle,
+    /// `shaders/trace_subgroup.wgsl` (+ `traverse.wgsl`), entry `trace_subgroup`: packets of
+    /// one subgroup with a lane-replicated stack (needs `Features::SUBGROUP`).
+    TraceSubgroup,
     /// `shaders/trace_packet.wgsl`, entry `trace_packet`.
     TracePacket,
     /// `shaders/reduce_test.wgsl`, entry `reduce_test`: the packet reductions alone.
@@ -87,7 +92,9 @@ impl ShaderVariant {
     /// The entry point's name (= the kernel's file name without `.wgsl`).
     pub fn entry_point(&self) -> &'static str {
         match self.kernel {
+            ShaderKernel::TracePlain => "trace_plain",
             ShaderKernel::TraceSingle => "trace_single",
+            ShaderKernel::TraceSubgroup => "trace_subgroup",
             ShaderKernel::TracePacket => "trace_packet",
             ShaderKernel::ReduceTest => "reduce_test",
         }
@@ -95,7 +102,13 @@ impl ShaderVariant {
 
     /// True when the source uses subgroup built-ins (needs `Features::SUBGROUP`).
     pub fn uses_subgroups(&self) -> bool {
-        self.kernel != ShaderKernel::TraceSingle && self.reduction == ShaderReduction::Subgroup
+        match self.kernel {
+            ShaderKernel::TracePlain | ShaderKernel::TraceSingle => false,
+            ShaderKernel::TraceSubgroup => true,
+            ShaderKernel::TracePacket | ShaderKernel::ReduceTest => {
+                self.reduction == ShaderReduction::Subgroup
+            }
+        }
     }
 
     /// A short human-readable name, for labels and error messages.
@@ -118,9 +131,21 @@ pub fn all_variants() -> Vec<ShaderVariant> {
     let mut out = Vec::new();
     let reductions = [ShaderReduction::Workgroup, ShaderReduction::Subgroup];
     let sources = [ShaderRaySource::Buffer, ShaderRaySource::Camera];
-    for kernel in [ShaderKernel::TraceSingle, ShaderKernel::TracePacket] {
+    let kernels = [
+        ShaderKernel::TracePlain,
+        ShaderKernel::TraceSingle,
+        ShaderKernel::TraceSubgroup,
+        ShaderKernel::TracePacket,
+    ];
+    for kernel in kernels {
         for reduction in reductions {
-            if kernel == ShaderKernel::TraceSingle && reduction == ShaderReduction::Subgroup {
+            // Only the workgroup-memory packet kernel has a choice of reduction.
+            let fixed = match kernel {
+                ShaderKernel::TraceSubgroup => ShaderReduction::Subgroup,
+                ShaderKernel::TracePacket => reduction,
+                _ => ShaderReduction::Workgroup,
+            };
+            if fixed != reduction {
                 continue;
             }
             for source in sources {
@@ -228,12 +253,15 @@ const SOURCE_BUFFER: (&str, &str) = shader!("ray_source_buffer.wgsl");
 const SOURCE_CAMERA: (&str, &str) = shader!("ray_source_camera.wgsl");
 const REDUCE_WORKGROUP: (&str, &str) = shader!("reduce_workgroup.wgsl");
 const REDUCE_SUBGROUP: (&str, &str) = shader!("reduce_subgroup.wgsl");
+const TRAVERSE: (&str, &str) = shader!("traverse.wgsl");
+const TRACE_PLAIN: (&str, &str) = shader!("trace_plain.wgsl");
 const TRACE_SINGLE: (&str, &str) = shader!("trace_single.wgsl");
+const TRACE_SUBGROUP: (&str, &str) = shader!("trace_subgroup.wgsl");
 const TRACE_PACKET: (&str, &str) = shader!("trace_packet.wgsl");
 const REDUCE_TEST: (&str, &str) = shader!("reduce_test.wgsl");
 
 /// Every WGSL file composition reads (for `build.rs`'s `rerun-if-changed`).
-pub const SHADER_FILES: [&str; 12] = [
+pub const SHADER_FILES: [&str; 15] = [
     TYPES.0,
     OVERRIDES.0,
     RAY_BOX.0,
@@ -243,7 +271,10 @@ pub const SHADER_FILES: [&str; 12] = [
     SOURCE_CAMERA.0,
     REDUCE_WORKGROUP.0,
     REDUCE_SUBGROUP.0,
+    TRAVERSE.0,
+    TRACE_PLAIN.0,
     TRACE_SINGLE.0,
+    TRACE_SUBGROUP.0,
     TRACE_PACKET.0,
     REDUCE_TEST.0,
 ];
@@ -365,7 +396,15 @@ pub fn compose(v: &ShaderVariant) -> Composed {
         ShaderRaySource::Camera => c.push(SOURCE_CAMERA.0, SOURCE_CAMERA.1),
     }
     match v.kernel {
-        ShaderKernel::TraceSingle => c.push(TRACE_SINGLE.0, TRACE_SINGLE.1),
+        ShaderKernel::TracePlain => c.push(TRACE_PLAIN.0, TRACE_PLAIN.1),
+        ShaderKernel::TraceSingle => {
+            c.push(TRAVERSE.0, TRAVERSE.1);
+            c.push(TRACE_SINGLE.0, TRACE_SINGLE.1);
+        }
+        ShaderKernel::TraceSubgroup => {
+            c.push(TRAVERSE.0, TRAVERSE.1);
+            c.push(TRACE_SUBGROUP.0, TRACE_SUBGROUP.1);
+        }
         ShaderKernel::TracePacket => {
             c.push(reduce.0, &reduce.1);
             c.push(TRACE_PACKET.0, TRACE_PACKET.1);

@@ -37,7 +37,7 @@ pub use params::{CameraParams, TraceParams};
 pub use reduce::{LaneVote, run_packet_reduce};
 pub use scene::{GpuScene, SceneOptions, SceneUpdate};
 pub use tracer::{
-    Kernel, Query, Reduction, TimedRun, TimedWork, TimingSource, TraceConfig, Tracer,
+    Kernel, Query, Reduction, TimedRun, TimedWork, TimingSource, TraceConfig, Tracer, Tuning,
 };
 
 pub use raypack_bvh::traverse::{TraceOptions, TriangleTest};

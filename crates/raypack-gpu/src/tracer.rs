@@ -17,11 +17,60 @@ use crate::{CameraParams, GpuContext, GpuError, GpuScene, Result, TraceParams};
 /// Which traversal kernel runs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Kernel {
-    /// `trace_single`: one ray per invocation, private stack.
+    /// `trace_single`: one ray per invocation, private stack, child pairs read as one 64-byte
+    /// node with each child's reference carried (`shaders/traverse.wgsl`).
     #[default]
     Single,
-    /// `trace_packet`: a workgroup per packet (Günther et al. 2007).
+    /// `trace_packet`: a workgroup per packet (Günther et al. 2007), one shared stack in
+    /// workgroup memory, votes reduced by [`Reduction`].
     Packet,
+    /// `trace_plain`: the unoptimised single-ray baseline every benchmark reports next to the
+    /// others (PEERS.md's "plain kernel" floor).
+    Plain,
+    /// `trace_subgroup`: packets of one subgroup, a stack replicated in every lane (no
+    /// barriers, no workgroup memory), and a fall-back to the single-ray loop when fewer than
+    /// [`Tuning::split_percent`] of the lanes are active (needs `Features::SUBGROUP`).
+    Subgroup,
+    /// Picks per ray source, from the measurements in benches/NOTES.md: see
+    /// [`Kernel::resolve`].
+    Auto,
+}
+
+impl Kernel {
+    /// The kernel [`Kernel::Auto`] runs for camera rays (`camera`) or ray buffers on a device
+    /// with or without subgroups; other kernels return themselves.
+    pub fn resolve(self, camera: bool, has_subgroups: bool) -> Kernel {
+        match self {
+            Kernel::Auto if camera && has_subgroups => Kernel::Subgroup,
+            Kernel::Auto => Kernel::Single,
+            k => k,
+        }
+    }
+}
+
+/// Knobs of the kernels' inner loops; each one's speed and accuracy is measured in
+/// benches/NOTES.md. Defaults are the measured best that keeps results equal to the CPU
+/// reference's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Tuning {
+    /// Aila & Laine's while-while loop (inner nodes in an inner loop) in the single-ray loop.
+    pub while_while: bool,
+    /// `fma(b, 1/d, -o/d)` slabs: faster, but they round differently from the CPU reference and
+    /// skip the on-plane handling of axis-parallel rays. Ignored (off) with conservative slabs.
+    pub fast_box: bool,
+    /// [`Kernel::Subgroup`]: split the packet into single rays when fewer than this percentage
+    /// of the subgroup's lanes are active in the node it enters (0: never split).
+    pub split_percent: u32,
+}
+
+impl Default for Tuning {
+    fn default() -> Self {
+        Self {
+            while_while: false,
+            fast_box: false,
+            split_percent: 25,
+        }
+    }
 }
 
 /// How `trace_packet` reduces its votes (ignored by [`Kernel::Single`]).
@@ -73,6 +122,8 @@ pub struct TraceConfig {
     /// bounded by `params.iteration_cap` or a constant. A speed/safety knob: measured in
     /// benches/NOTES.md.
     pub bounds_checks: bool,
+    /// Inner-loop knobs.
+    pub tuning: Tuning,
 }
 
 impl Default for TraceConfig {
@@ -85,6 +136,7 @@ impl Default for TraceConfig {
             workgroup_size: 64,
             tile_width: 8,
             bounds_checks: true,
+            tuning: Tuning::default(),
         }
     }
 }
@@ -98,6 +150,18 @@ impl TraceConfig {
             workgroup_size: packet_size,
             tile_width: 8.min(packet_size.max(1)),
             ..Self::default()
+        }
+    }
+
+    /// The usual configuration of `kernel` on this device: packets of 64 (8×8 tiles) with the
+    /// best reduction for [`Kernel::Packet`], workgroups of 64 for the others.
+    pub fn for_kernel(kernel: Kernel, ctx: &GpuContext) -> Self {
+        match kernel {
+            Kernel::Packet => Self::packet(Reduction::best(ctx), 64),
+            k => Self {
+                kernel: k,
+                ..Self::default()
+            },
         }
     }
 
@@ -158,6 +222,7 @@ struct PipelineKey {
     conservative: bool,
     workgroup_size: u32,
     tile_width: u32,
+    tuning: Tuning,
 }
 
 /// Runs traversal kernels; pipelines are compiled once per variant and cached.
@@ -264,6 +329,21 @@ impl Tracer {
                 ),
             });
         }
+        if matches!(config.kernel, Kernel::Subgroup) && !ctx.has_subgroups() {
+            return Err(GpuError::MissingFeature {
+                adapter: name,
+                feature: "SUBGROUP",
+                needed_for: "the subgroup packet kernel",
+            });
+        }
+        if config.tuning.split_percent > 100 {
+            return Err(GpuError::InvalidConfig {
+                reason: format!(
+                    "split percentage {} must be in 0..=100",
+                    config.tuning.split_percent
+                ),
+            });
+        }
         if config.kernel == Kernel::Packet {
             if config.reduction == Reduction::Subgroup && !ctx.has_subgroups() {
                 return Err(GpuError::MissingFeature {
@@ -348,13 +428,21 @@ impl Tracer {
 
     fn variant(&self, scene: &GpuScene, source: ShaderRaySource) -> ShaderVariant {
         let (node_chunks, tri_chunks) = scene.chunks();
+        let kernel = self
+            .config
+            .kernel
+            .resolve(source == ShaderRaySource::Camera, self.ctx.has_subgroups());
         ShaderVariant {
-            kernel: match self.config.kernel {
-                Kernel::Single => ShaderKernel::TraceSingle,
+            kernel: match kernel {
+                Kernel::Plain => ShaderKernel::TracePlain,
+                Kernel::Single | Kernel::Auto => ShaderKernel::TraceSingle,
+                Kernel::Subgroup => ShaderKernel::TraceSubgroup,
                 Kernel::Packet => ShaderKernel::TracePacket,
             },
-            reduction: match (self.config.kernel, self.config.reduction) {
-                (Kernel::Packet, Reduction::Subgroup) => ShaderReduction::Subgroup,
+            reduction: match (kernel, self.config.reduction) {
+                (Kernel::Packet, Reduction::Subgroup) | (Kernel::Subgroup, _) => {
+                    ShaderReduction::Subgroup
+                }
                 _ => ShaderReduction::Workgroup,
             },
             source,
@@ -379,6 +467,7 @@ impl Tracer {
             conservative: self.config.options.conservative_slabs,
             workgroup_size: self.config.workgroup_size,
             tile_width: self.config.tile_width,
+            tuning: self.config.tuning,
         };
         let mut pipelines = self.pipelines.lock().map_err(|_| GpuError::Wgpu {
             during: "pipeline cache",
@@ -389,13 +478,24 @@ impl Tracer {
         }
         let module = self.module(&variant)?;
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
-        let constants = [
+        let mut constants = vec![
             ("WG_SIZE", f64::from(key.workgroup_size)),
             ("TILE_W", f64::from(key.tile_width)),
             ("ANY_HIT", flag(query == Query::Any)),
             ("WATERTIGHT", flag(key.test == TriangleTest::Watertight)),
             ("CONSERVATIVE", flag(key.conservative)),
         ];
+        // Overrides only the kernels built on shaders/traverse.wgsl declare.
+        if matches!(
+            variant.kernel,
+            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup
+        ) {
+            constants.push(("WHILE_WHILE", flag(key.tuning.while_while)));
+            constants.push(("FAST_BOX", flag(key.tuning.fast_box && !key.conservative)));
+        }
+        if variant.kernel == ShaderKernel::TraceSubgroup {
+            constants.push(("SPLIT_PERCENT", f64::from(key.tuning.split_percent)));
+        }
         let device = &self.ctx.device;
         let pipeline = self.ctx.scoped("pipeline creation", || {
             let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

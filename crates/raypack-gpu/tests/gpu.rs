@@ -18,8 +18,8 @@ use raypack_bvh::compare::{Agreement, classify, compare_hits};
 use raypack_bvh::traverse::{self, TraceOptions, TriangleTest};
 use raypack_bvh::{Aabb, Bvh, BvhNode, GpuTriangle, Hit, Ray};
 use raypack_gpu::{
-    CameraParams, ContextOptions, GpuContext, GpuError, GpuScene, LaneVote, Query, Reduction,
-    SceneOptions, TimedWork, TraceConfig, Tracer, run_packet_reduce,
+    CameraParams, ContextOptions, GpuContext, GpuError, GpuScene, Kernel, LaneVote, Query,
+    Reduction, SceneOptions, TimedWork, TraceConfig, Tracer, Tuning, run_packet_reduce,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -302,11 +302,32 @@ fn scenes() -> &'static [TestScene] {
 
 fn configs(ctx: &GpuContext) -> Vec<TraceConfig> {
     let mut c = vec![
+        TraceConfig::for_kernel(Kernel::Plain, ctx),
         TraceConfig::default(),
+        // The while-while loop without wgpu's runtime checks.
+        TraceConfig {
+            bounds_checks: false,
+            tuning: Tuning {
+                while_while: true,
+                ..Tuning::default()
+            },
+            ..TraceConfig::default()
+        },
         TraceConfig::packet(Reduction::Workgroup, 64),
     ];
     if ctx.has_subgroups() {
         c.push(TraceConfig::packet(Reduction::Subgroup, 64));
+        // Subgroup packets that never split, and that split as soon as one lane is idle
+        // (so the hand-over to the single-ray loop runs on every scene).
+        for split_percent in [0, 100] {
+            c.push(TraceConfig {
+                tuning: Tuning {
+                    split_percent,
+                    ..Tuning::default()
+                },
+                ..TraceConfig::for_kernel(Kernel::Subgroup, ctx)
+            });
+        }
     } else {
         eprintln!("adapter lacks SUBGROUP: the subgroup packet path is not tested here");
     }

@@ -10,7 +10,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use raypack_bvh::INVALID_PRIM;
 use raypack_gpu::{GpuContext, GpuScene, TraceOptions};
-use raypack_gpu::{Kernel, Query, Reduction, TraceConfig, Tracer};
+use raypack_gpu::{Kernel, Query, TraceConfig, Tracer};
 use wgpu::util::DeviceExt as _;
 
 use crate::Error;
@@ -195,11 +195,7 @@ impl GpuRenderer {
         options: TraceOptions,
     ) -> Result<Self, Error> {
         let scene = GpuScene::new(ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
-        let config = match kernel {
-            Kernel::Single => TraceConfig::default(),
-            Kernel::Packet => TraceConfig::packet(Reduction::best(ctx), 64),
-        }
-        .with_options(options);
+        let config = TraceConfig::for_kernel(kernel, ctx).with_options(options);
         let tracer = Tracer::new(ctx, config)?;
         let device = ctx.device();
         let smooth = p.scene.normals.is_some();
