@@ -13,8 +13,11 @@ use raypack::bvh::{Hit, Ray};
 use raypack::gpu::{
     GpuContext, GpuScene, Kernel, Query, Reduction, TimedWork, TraceConfig, Tracer,
 };
+use raypack::gpu_render::GpuRenderer;
 use raypack::reference::{ObvhsPreset, ObvhsReference};
-use raypack::render::{AO_RADIUS, ShadingLight, cosine_direction, hash2, shadow_ray, surface};
+use raypack::render::{
+    AO_RADIUS, RenderOptions, Shading, ShadingLight, cosine_direction, hash2, shadow_ray, surface,
+};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 use serde::Serialize;
 
@@ -66,9 +69,28 @@ pub struct BenchArgs {
     /// Use the first GPU adapter whose name contains this.
     #[arg(long)]
     pub adapter: Option<String>,
+    /// Also time whole rendered frames per kernel at --size (GPU timestamps around every pass,
+    /// no read-back): eye-light shading (primary rays only) and Lambert with one hard shadow
+    /// ray per pixel — the paper's results table.
+    #[arg(long)]
+    pub frames: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// One row of `--frames`.
+#[derive(Serialize, Debug)]
+pub struct FrameResult {
+    pub kernel: String,
+    /// `primary` (eye-light) or `shaded` (Lambert + one shadow ray per pixel).
+    pub shading: String,
+    pub fps_gpu: Option<f64>,
+    pub gpu_ms: Option<f64>,
+    pub wall_ms: f64,
+    pub fps_wall: f64,
+    /// Share of pixels whose primary ray hits (camera framing check).
+    pub hit_fraction: f64,
 }
 
 #[derive(Serialize, Debug)]
@@ -109,6 +131,8 @@ pub struct BenchReport {
     pub bytes_per_triangle: f64,
     pub timing: String,
     pub results: Vec<BenchResult>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub frames: Vec<FrameResult>,
     pub baseline: Option<Baseline>,
 }
 
@@ -170,13 +194,11 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     let opts: TraceOptions = args.precision.trace_options();
 
     // Primary rays: the dump's own, else camera rays generated on the GPU.
-    let cam = PinholeCamera::for_scene(
-        &p.scene,
-        &CameraOverrides {
-            fill: args.fill,
-            ..Default::default()
-        },
-    );
+    let overrides = CameraOverrides {
+        fill: args.fill,
+        ..Default::default()
+    };
+    let cam = PinholeCamera::for_scene(&p.scene, &overrides);
     let (w, h) = args.size;
     let camera = cam.params(w, h);
     let dump_rays = p.scene.rays.as_ref().map(raypack::rays::dump_rays);
@@ -310,6 +332,40 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     }
     bar.finish_and_clear();
 
+    let mut frames = Vec::new();
+    if args.frames {
+        let hit_fraction = primary_ref.iter().filter(|h| h.is_hit()).count() as f64
+            / primary_ref.len().max(1) as f64;
+        let bar = common::bar((args.kernel.len() * 2) as u64, "timing frames");
+        for k in &args.kernel {
+            let config = kernel_spec(k, &ctx, args.packet_size)?.with_options(opts);
+            let renderer = GpuRenderer::with_config(&ctx, &p, config)?;
+            for (shading, mode) in [("primary", Shading::EyeLight), ("shaded", Shading::Lambert)] {
+                bar.set_message(format!("{k} / {shading}"));
+                let ropts = RenderOptions {
+                    width: w,
+                    height: h,
+                    shading: mode,
+                    camera: overrides.clone(),
+                    trace: opts,
+                    ..RenderOptions::default()
+                };
+                let t = renderer.time_frames(&p, &ropts, args.warmup, args.repeats)?;
+                frames.push(FrameResult {
+                    kernel: k.clone(),
+                    shading: shading.into(),
+                    fps_gpu: t.median_gpu_ms.map(|ms| 1e3 / ms),
+                    gpu_ms: t.median_gpu_ms,
+                    wall_ms: t.median_wall_ms,
+                    fps_wall: 1e3 / t.median_wall_ms,
+                    hit_fraction,
+                });
+                bar.inc(1);
+            }
+        }
+        bar.finish_and_clear();
+    }
+
     let baseline = if args.no_baseline {
         None
     } else {
@@ -347,6 +403,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
             "wall clock".into()
         },
         results,
+        frames,
         baseline,
     };
     if args.json {
@@ -371,6 +428,16 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 r.hits,
                 r.sum_t,
                 r.mismatches_vs_cpu
+            );
+        }
+        for f in &report.frames {
+            println!(
+                "frame {:<22} {:<8} {:>9.1} FPS (GPU {:.3} ms, wall {:.3} ms)",
+                f.kernel,
+                f.shading,
+                f.fps_gpu.unwrap_or(f.fps_wall),
+                f.gpu_ms.unwrap_or(f.wall_ms),
+                f.wall_ms
             );
         }
         if let Some(b) = &report.baseline {

@@ -194,8 +194,16 @@ impl GpuRenderer {
         kernel: Kernel,
         options: TraceOptions,
     ) -> Result<Self, Error> {
+        Self::with_config(
+            ctx,
+            p,
+            TraceConfig::for_kernel(kernel, ctx).with_options(options),
+        )
+    }
+
+    /// As [`GpuRenderer::new`] with a full traversal configuration (tuning knobs included).
+    pub fn with_config(ctx: &GpuContext, p: &Prepared, config: TraceConfig) -> Result<Self, Error> {
         let scene = GpuScene::new(ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
-        let config = TraceConfig::for_kernel(kernel, ctx).with_options(options);
         let tracer = Tracer::new(ctx, config)?;
         let device = ctx.device();
         let smooth = p.scene.normals.is_some();
@@ -370,6 +378,42 @@ impl GpuRenderer {
 
     /// Renders one frame and reads it back.
     pub fn render(&self, p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
+        self.run_frame(p, opts, None)?;
+        let cache = self
+            .frame
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let Some(FrameBuffers {
+            count: n64,
+            image: pixels,
+            ..
+        }) = cache.as_ref()
+        else {
+            unreachable!("run_frame made the buffers")
+        };
+        let n64 = *n64;
+        let data = self.ctx.read_buffer(pixels, n64 * 32)?;
+        self.tracer.check_status(&self.scene)?;
+        let px: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&data);
+        let mut image = Image::new(opts.width, opts.height);
+        for (i, q) in px.iter().enumerate() {
+            image.color[i] = q.color;
+            image.depth[i] = q.depth;
+            image.normal[i] = q.normal;
+        }
+        Ok(image)
+    }
+
+    /// Records and submits every pass of one frame (primary rays, per sample: secondary rays,
+    /// their any-hit trace and accumulation, then the resolve); the pixels stay in the cached
+    /// frame buffers. `timestamps`: a two-entry query set written before the first pass and
+    /// after the last.
+    fn run_frame(
+        &self,
+        p: &Prepared,
+        opts: &RenderOptions,
+        timestamps: Option<&wgpu::QuerySet>,
+    ) -> Result<(), Error> {
         if opts.width == 0 || opts.height == 0 {
             return Err(Error::InvalidOption(
                 "image size must be at least 1x1".into(),
@@ -458,6 +502,9 @@ impl GpuRenderer {
 
         // Primary rays.
         let mut enc = device.create_command_encoder(&Default::default());
+        if let Some(qs) = timestamps {
+            timestamp_pass(&mut enc, qs, 0);
+        }
         self.tracer
             .trace_camera(&self.scene, &camera, Query::Closest, &hits, &mut enc)?;
         queue.submit([enc.finish()]);
@@ -474,16 +521,97 @@ impl GpuRenderer {
         }
         let mut enc = device.create_command_encoder(&Default::default());
         self.dispatch(&mut enc, &self.resolve_pipe, &res_bg, n);
-        queue.submit([enc.finish()]);
-        let data = self.ctx.read_buffer(&pixels, n64 * 32)?;
-        self.tracer.check_status(&self.scene)?;
-        let px: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&data);
-        let mut image = Image::new(opts.width, opts.height);
-        for (i, q) in px.iter().enumerate() {
-            image.color[i] = q.color;
-            image.depth[i] = q.depth;
-            image.normal[i] = q.normal;
+        if let Some(qs) = timestamps {
+            timestamp_pass(&mut enc, qs, 1);
         }
-        Ok(image)
+        queue.submit([enc.finish()]);
+        Ok(())
     }
+
+    /// Times whole frames on the GPU (timestamps before the first pass and after the last; no
+    /// read-back): `warmup` frames, then the median of `repeats`. Also the wall-clock time of
+    /// each frame from its first submit to the GPU going idle (CPU recording included).
+    pub fn time_frames(
+        &self,
+        p: &Prepared,
+        opts: &RenderOptions,
+        warmup: u32,
+        repeats: u32,
+    ) -> Result<FrameTiming, Error> {
+        let device = self.ctx.device();
+        let ts = self.ctx.has_timestamps();
+        let query_set = ts.then(|| {
+            device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("raypack frame timing"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            })
+        });
+        let resolve = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raypack frame timing resolve"),
+            size: 16,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let period_ns = f64::from(self.ctx.queue().get_timestamp_period());
+        let mut gpu_ms = Vec::new();
+        let mut wall_ms = Vec::new();
+        for i in 0..warmup + repeats.max(1) {
+            let t0 = std::time::Instant::now();
+            self.run_frame(p, opts, query_set.as_ref())?;
+            if let Some(qs) = &query_set {
+                let mut enc = device.create_command_encoder(&Default::default());
+                enc.resolve_query_set(qs, 0..2, &resolve, 0);
+                self.ctx.queue().submit([enc.finish()]);
+            }
+            self.ctx.wait()?;
+            let wall = t0.elapsed().as_secs_f64() * 1e3;
+            if i < warmup {
+                continue;
+            }
+            wall_ms.push(wall);
+            if ts {
+                let t: Vec<u64> =
+                    bytemuck::pod_collect_to_vec(&self.ctx.read_buffer(&resolve, 16)?);
+                gpu_ms.push(t[1].saturating_sub(t[0]) as f64 * period_ns / 1e6);
+            }
+        }
+        self.tracer.check_status(&self.scene)?;
+        Ok(FrameTiming {
+            median_gpu_ms: (!gpu_ms.is_empty()).then(|| median(&gpu_ms)),
+            median_wall_ms: median(&wall_ms),
+            gpu_ms,
+            wall_ms,
+        })
+    }
+}
+
+/// What [`GpuRenderer::time_frames`] measured, in milliseconds per frame.
+#[derive(Clone, Debug)]
+pub struct FrameTiming {
+    /// Median GPU time (`None` without `TIMESTAMP_QUERY`).
+    pub median_gpu_ms: Option<f64>,
+    /// Median wall-clock time, submit to idle.
+    pub median_wall_ms: f64,
+    pub gpu_ms: Vec<f64>,
+    pub wall_ms: Vec<f64>,
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[s.len() / 2]
+}
+
+/// An empty compute pass that writes timestamp `index` of `qs` (at its start for 0, its end
+/// otherwise).
+fn timestamp_pass(enc: &mut wgpu::CommandEncoder, qs: &wgpu::QuerySet, index: u32) {
+    let _ = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some("raypack frame timestamp"),
+        timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+            query_set: qs,
+            beginning_of_pass_write_index: (index == 0).then_some(index),
+            end_of_pass_write_index: (index != 0).then_some(index),
+        }),
+    });
 }
