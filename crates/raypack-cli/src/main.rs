@@ -6,6 +6,7 @@ mod bvh_cmd;
 mod common;
 mod info_cmd;
 mod render_cmd;
+mod tradeoff_cmd;
 mod verify_cmd;
 
 use clap::{Parser, Subcommand};
@@ -42,6 +43,8 @@ enum Command {
     Info(info_cmd::InfoArgs),
     /// Render an animated glTF to a PNG sequence with a per-frame time breakdown.
     Animate(animate_cmd::AnimateArgs),
+    /// Speed against accuracy, one knob at a time: tradeoff.md, tradeoff.png, tradeoff.json.
+    Tradeoff(tradeoff_cmd::TradeoffArgs),
 }
 
 fn main() {
@@ -55,6 +58,7 @@ fn main() {
         Some(Command::Bench(a)) => bench_cmd::run(&a),
         Some(Command::Info(a)) => info_cmd::run(&a),
         Some(Command::Animate(a)) => animate_cmd::run(&a),
+        Some(Command::Tradeoff(a)) => tradeoff_cmd::run(&a),
     };
     match result {
         Ok(code) => std::process::exit(code),

@@ -275,8 +275,13 @@ fn padded(lo: f64, hi: f64, log: bool) -> Range<f64> {
 
 fn tick_label(v: f64, log: bool) -> String {
     if log {
+        // Whole decades as `1e-4`; ticks between decades (short ranges) with two digits.
         let p = 10f64.powf(v);
-        format!("{p:.0e}")
+        if (v - v.round()).abs() < 1e-6 {
+            format!("{p:.0e}")
+        } else {
+            format!("{p:.1e}")
+        }
     } else if v != 0.0 && (v.abs() >= 1e5 || v.abs() < 1e-2) {
         format!("{v:.1e}")
     } else {

@@ -1,0 +1,142 @@
+//! `raypack tradeoff`: speed against accuracy, one knob at a time around the defaults
+//! (the engine is [`raypack::tradeoff`]); writes `tradeoff.md`, `tradeoff.png` and
+//! `tradeoff.json` into the output folder.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use raypack::tradeoff::{self, Backend, TradeoffOptions};
+
+use crate::bvh_cmd::today;
+use crate::common::{self, DEFAULT_SCENE};
+use crate::render_cmd::Backend as BackendArg;
+
+#[derive(Args, Debug, Clone)]
+pub struct TradeoffArgs {
+    /// The scene (see `raypack --help`).
+    pub scene: Option<String>,
+    /// Output folder (created if missing).
+    #[arg(short, long, default_value = "report")]
+    pub output: PathBuf,
+    /// Camera image size WxH or N: the primary rays and the eye-light/AO images
+    /// (default 512x512; 48x48 with --quick).
+    #[arg(long, value_parser = common::parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Diffuse rays from the primary hit points (default 262144; 2048 with --quick).
+    #[arg(long)]
+    pub rays: Option<usize>,
+    /// Samples per pixel of the AO reference image (default 256; 64 with --quick).
+    #[arg(long)]
+    pub reference_spp: Option<u32>,
+    /// Timed runs per row, median reported (default 5; 1 with --quick).
+    #[arg(long)]
+    pub repeats: Option<u32>,
+    /// Tiny sizes, one timed run: for tests and a first look.
+    #[arg(long)]
+    pub quick: bool,
+    /// Where rays are traced: the GPU when an adapter exists, else the CPU (auto).
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+    /// Use the first GPU adapter whose name contains this.
+    #[arg(long)]
+    pub adapter: Option<String>,
+    /// Also print the report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: &TradeoffArgs) -> Result<i32> {
+    let mut opts = if args.quick {
+        TradeoffOptions::quick()
+    } else {
+        TradeoffOptions::default()
+    };
+    if let Some((w, h)) = args.size {
+        opts.width = w;
+        opts.height = h;
+    }
+    if let Some(n) = args.rays {
+        opts.secondary_rays = n;
+    }
+    if let Some(s) = args.reference_spp {
+        if s == 0 {
+            bail!("--reference-spp must be at least 1");
+        }
+        opts.reference_spp = s;
+    }
+    if let Some(r) = args.repeats {
+        if r == 0 {
+            bail!("--repeats must be at least 1");
+        }
+        opts.repeats = r;
+    }
+
+    let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
+    let scene = common::load_scene(spec)?;
+    // Refuse a bad output folder before minutes of measuring.
+    tradeoff::prepare_dir(&args.output, &scene.source)?;
+    let inputs = scene.source.clone();
+    let ctx = common::gpu_context(
+        args.backend == BackendArg::Gpu,
+        args.backend == BackendArg::Cpu,
+        args.adapter.as_deref(),
+    )?;
+    let backend = match &ctx {
+        Some(c) => Backend::Gpu(c),
+        None => Backend::Cpu,
+    };
+
+    let bar = common::bar(1, "tradeoff");
+    let mut progress = |done: usize, total: usize, what: &str| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(what.to_owned());
+    };
+    let mut report = tradeoff::run(scene, &opts, backend, &mut progress)?;
+    bar.finish_and_clear();
+    report.date = today();
+    report.command = std::env::args().collect::<Vec<_>>().join(" ");
+    let files = tradeoff::write_report(&report, &args.output, &inputs)?;
+
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "{}: {} triangles, {} + {} rays on {} ({})",
+            report.scene,
+            report.triangles,
+            report.primary_rays,
+            report.secondary_rays,
+            report.backend,
+            report.device
+        );
+        println!(
+            "{:<15} {:<24} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>3}",
+            "knob", "value", "build ms", "Mrays/s", "SAH", "mismatch", "t>1e-6", "RMSE", "P"
+        );
+        let rate = |v: Option<f64>| v.map_or("—".to_owned(), |x| format!("{x:.2e}"));
+        for r in &report.rows {
+            let value: String = r.value.chars().take(24).collect();
+            println!(
+                "{:<15} {:<24} {:>9.2} {:>9.2} {:>9.2} {:>10} {:>10} {:>10.3e} {:>3}",
+                r.knob,
+                value,
+                r.build_ms,
+                r.mrays_per_s,
+                r.sah_cost,
+                rate(r.mismatch_rate),
+                rate(r.t_diff_rate),
+                r.rmse,
+                if r.pareto { "*" } else { "" }
+            );
+        }
+        println!(
+            "wrote {}, {}, {}",
+            files.markdown.display(),
+            files.png.display(),
+            files.json.display()
+        );
+    }
+    Ok(0)
+}
