@@ -5,7 +5,7 @@
 //   whether the packet visits it; when it visits both, subgroupAdd of the rays' votes (+1: this
 //   ray wants the left child first — it hits only the left one, or the left one nearer; -1 the
 //   other way) picks the first child;
-// - the packet's stack is the same in every lane (the node references are uniform), and each
+// - the packet's stack is the same in every lane (the node indices are uniform), and each
 //   lane keeps its own entry distance next to them (+inf where its ray missed that child), so a
 //   popped node needs no box re-test: a ray is active in it when that distance is still before
 //   its closest hit, and the packet skips nodes no ray is active in;
@@ -69,7 +69,7 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
                     report_error(STATUS_STACK_OVERFLOW);
                     break;
                 }
-                stack.node[sp] = select(ref_l, ref_r, left_first);
+                stack.node[sp] = select(cur.x, cur.x + 1u, left_first);
                 stack.t[sp] = select(tl, tr, left_first);
                 stack.sp = sp + 1u;
                 cur = select(ref_r, ref_l, left_first);
@@ -98,7 +98,8 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
                 stack.sp -= 1u;
                 lane_on = !done && stack.t[stack.sp] <= best.t;
                 if subgroupAny(lane_on) {
-                    cur = stack.node[stack.sp];
+                    let n = load_node(stack.node[stack.sp]);
+                    cur = vec2<u32>(n.left_or_first, n.count);
                     packet = true;
                     break;
                 }

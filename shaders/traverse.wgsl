@@ -8,17 +8,16 @@
 // bytes of the pair are one node of Aila & Laine's layout ("Understanding the Efficiency of
 // Ray Traversal on GPUs", HPG 2009): the traversal carries each child's (left_or_first, count)
 // from the pair it was tested in — down the tree and through the stack — and a step reads only
-// the pair it tests (64 bytes instead of 96, and no dependent load of the node before it).
+// the pair it tests (64 bytes instead of 96, and no dependent load of the node before it);
+// only a pop reads the popped node.
 //
-// Tuning overrides (measured in benches/NOTES.md):
-// - WHILE_WHILE: Aila & Laine's loop structure: an inner loop that walks inner nodes until the
-//   ray reaches a leaf, then a loop over leaves, instead of one if/else per step;
+// Tuning override (measured in benches/NOTES.md; Aila & Laine's while-while loop was tried too
+// and was 1.4–2.6× slower under naga + the NVIDIA driver, so it is gone):
 // - FAST_BOX: slabs as fma(b, 1/d, -o/d) (one fma per plane instead of sub + mul, no handling
 //   of origins exactly on a slab plane of an axis the ray is parallel to). Rounds differently
 //   from the CPU reference, so only for the `standard` precision mode.
 // STACK_SIZE is generated from Rust (naga 30 cannot size a private array with an override).
 
-override WHILE_WHILE: bool = false;
 override FAST_BOX: bool = false;
 
 // Per-ray values of the FAST_BOX slab test.
@@ -44,10 +43,12 @@ fn fast_box(pre: FastBoxPre, bmin: vec3<f32>, bmax: vec3<f32>, tmin: f32, t_far:
 
 
 
-// A ray's private stack. An entry: the node's (left_or_first, count) and the ray's entry
-// distance into it (+inf: the ray does not enter it; trace_subgroup pushes for the packet).
+// A ray's private stack: node indices and the ray's entry distance into each (+inf: the ray
+// does not enter it; trace_subgroup pushes for the whole packet). Entries are indices, as in
+// trace_plain: a first version carried each child's (left_or_first, count) through the stack
+// (12-byte entries) and was 4–13 % slower on the H100 (benches/NOTES.md).
 struct RayStack {
-    node: array<vec2<u32>, STACK_SIZE>,
+    node: array<u32, STACK_SIZE>,
     t: array<f32, STACK_SIZE>,
     sp: u32,
 }
@@ -95,7 +96,8 @@ fn pop_node(stack: ptr<function, RayStack>, cur: ptr<function, vec2<u32>>, best_
     while (*stack).sp > 0u {
         (*stack).sp -= 1u;
         if (*stack).t[(*stack).sp] <= best_t {
-            *cur = (*stack).node[(*stack).sp];
+            let n = load_node((*stack).node[(*stack).sp]);
+            *cur = vec2<u32>(n.left_or_first, n.count);
             return true;
         }
     }
@@ -119,18 +121,12 @@ fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in
             return;
         }
         var pop = false;
-        // WHILE_WHILE: keep descending through inner nodes in this inner loop.
-        loop {
-            if cur.y != 0u {
-                break;
-            }
+        if cur.y == 0u {
             // Inner node: test both children, go to the nearer, push the farther.
             let l = load_node(cur.x);
             let r = load_node(cur.x + 1u);
             let tl = child_box(pre, l, ray.tmin, (*best).t);
             let tr = child_box(pre, r, ray.tmin, (*best).t);
-            let ref_l = vec2<u32>(l.left_or_first, l.count);
-            let ref_r = vec2<u32>(r.left_or_first, r.count);
             let hit_l = tl != f32_inf();
             let hit_r = tr != f32_inf();
             if hit_l && hit_r {
@@ -140,24 +136,16 @@ fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in
                     return;
                 }
                 let left_first = tl <= tr;
-                (*stack).node[sp] = select(ref_l, ref_r, left_first);
+                (*stack).node[sp] = select(cur.x, cur.x + 1u, left_first);
                 (*stack).t[sp] = select(tl, tr, left_first);
                 (*stack).sp = sp + 1u;
-                cur = select(ref_r, ref_l, left_first);
+                cur = select(vec2<u32>(r.left_or_first, r.count), vec2<u32>(l.left_or_first, l.count), left_first);
             } else if hit_l {
-                cur = ref_l;
+                cur = vec2<u32>(l.left_or_first, l.count);
             } else if hit_r {
-                cur = ref_r;
+                cur = vec2<u32>(r.left_or_first, r.count);
             } else {
                 pop = true;
-                break;
-            }
-            if !WHILE_WHILE {
-                break;
-            }
-            iterations += 1u;
-            if iterations > params.iteration_cap {
-                break;
             }
         }
         if !pop && cur.y != 0u {

@@ -32,9 +32,10 @@ pub struct BenchArgs {
     /// Kernels, comma-separated: plain (the unoptimised baseline), single, subgroup (packets of
     /// one subgroup, splitting on divergence), auto, packet (the paper's workgroup packets,
     /// subgroup reduction when available), packet-wg (workgroup-memory reduction). Each may
-    /// carry tuning suffixes: +ww (while-while loop), +fastbox (fma slabs), +unchecked (no
+    /// carry tuning suffixes: +fastbox (fma slabs), +unchecked (no
     /// wgpu runtime checks), +split=P (subgroup: split below P % active lanes), +wg=N
-    /// (workgroup size; packet size for packet kernels), e.g. `single+ww+unchecked`.
+    /// (workgroup size; packet size for packet kernels), e.g. `single+fastbox+unchecked`; +stack=N
+    /// (a stack of at least N entries, to measure what the stack's size costs).
     #[arg(
         long,
         default_value = "plain,single,subgroup,packet",
@@ -159,13 +160,17 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
     };
     for m in parts {
         match m.split_once('=') {
-            None if m == "ww" => config.tuning.while_while = true,
             None if m == "fastbox" => config.tuning.fast_box = true,
             None if m == "unchecked" => config.bounds_checks = false,
             Some(("split", v)) => {
                 config.tuning.split_percent = v
                     .parse()
                     .with_context(|| format!("'{spec}': split=P needs a percentage"))?;
+            }
+            Some(("stack", v)) => {
+                config.tuning.min_stack = v
+                    .parse()
+                    .with_context(|| format!("'{spec}': stack=N needs a size"))?;
             }
             Some(("wg", v)) => {
                 let n: u32 = v
@@ -175,8 +180,8 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
                 config.tile_width = 8.min(n);
             }
             _ => bail!(
-                "unknown kernel suffix '+{m}' in '{spec}': use +ww, +fastbox, +unchecked, \
-                 +split=P or +wg=N"
+                "unknown kernel suffix '+{m}' in '{spec}': use +fastbox, +unchecked, \
+                 +split=P, +stack=N or +wg=N"
             ),
         }
     }

@@ -53,22 +53,24 @@ impl Kernel {
 /// reference's.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Tuning {
-    /// Aila & Laine's while-while loop (inner nodes in an inner loop) in the single-ray loop.
-    pub while_while: bool,
     /// `fma(b, 1/d, -o/d)` slabs: faster, but they round differently from the CPU reference and
     /// skip the on-plane handling of axis-parallel rays. Ignored (off) with conservative slabs.
     pub fast_box: bool,
     /// [`Kernel::Subgroup`]: split the packet into single rays when fewer than this percentage
     /// of the subgroup's lanes are active in the node it enters (0: never split).
     pub split_percent: u32,
+    /// Compile the kernel with a stack of at least this many entries (the next size of
+    /// `compose::STACK_SIZES`; 0: the smallest the tree's depth allows). For measuring what
+    /// the stack's size costs: WGSL zero-initialises it for every ray.
+    pub min_stack: u32,
 }
 
 impl Default for Tuning {
     fn default() -> Self {
         Self {
-            while_while: false,
             fast_box: false,
             split_percent: 25,
+            min_stack: 0,
         }
     }
 }
@@ -446,7 +448,11 @@ impl Tracer {
                 _ => ShaderReduction::Workgroup,
             },
             source,
-            stack_size: scene.stack_size,
+            stack_size: compose::STACK_SIZES
+                .iter()
+                .copied()
+                .find(|&s| s >= scene.stack_size.max(self.config.tuning.min_stack))
+                .unwrap_or(scene.stack_size),
             node_chunks,
             tri_chunks,
         }
@@ -490,7 +496,6 @@ impl Tracer {
             variant.kernel,
             ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup
         ) {
-            constants.push(("WHILE_WHILE", flag(key.tuning.while_while)));
             constants.push(("FAST_BOX", flag(key.tuning.fast_box && !key.conservative)));
         }
         if variant.kernel == ShaderKernel::TraceSubgroup {

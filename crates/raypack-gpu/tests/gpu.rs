@@ -304,13 +304,9 @@ fn configs(ctx: &GpuContext) -> Vec<TraceConfig> {
     let mut c = vec![
         TraceConfig::for_kernel(Kernel::Plain, ctx),
         TraceConfig::default(),
-        // The while-while loop without wgpu's runtime checks.
+        // Without wgpu's runtime checks.
         TraceConfig {
             bounds_checks: false,
-            tuning: Tuning {
-                while_while: true,
-                ..Tuning::default()
-            },
             ..TraceConfig::default()
         },
         TraceConfig::packet(Reduction::Workgroup, 64),
