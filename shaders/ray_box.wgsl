@@ -1,6 +1,7 @@
 // Ray/box slab test (Kay & Kajiya 1986), NaN-safe as in Williams et al. 2005, optionally
 // conservative after Ize, "Robust BVH Ray Traversal" (JCGT 2013): each far distance is scaled
-// by 1 + 2 gamma(3) so rounding never culls a box the ray touches. Mirrors `ray_box` in
+// by 1 + 2 gamma(3) so rounding never culls a box the ray touches (with CONSERVATIVE, and always
+// with WATERTIGHT). Mirrors `ray_box` in
 // `raypack_bvh::traverse`, including its handling of axes the ray is parallel to.
 
 // Per-ray values the slab test reuses.
@@ -34,7 +35,9 @@ fn ray_box(pre: RayBoxPre, bmin: vec3<f32>, bmax: vec3<f32>, tmin: f32, t_far: f
     // Select near/far planes by the direction's sign (keeps empty boxes empty).
     var near = select(t0, t1, pre.neg);
     var far = select(t1, t0, pre.neg);
-    if CONSERVATIVE {
+    // The watertight test implies conservative slabs (`TraceOptions::conservative_far`):
+    // without them the BVH culls boxes a vertex lies on, and closed meshes leak.
+    if CONSERVATIVE || WATERTIGHT {
         far = far * IZE_FAR_SCALE;
     }
     // Origin exactly on a slab plane of an axis the ray is parallel to: the CPU reference

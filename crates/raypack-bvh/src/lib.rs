@@ -25,6 +25,7 @@ pub mod build;
 pub mod compare;
 pub mod reference64;
 pub mod refit;
+pub mod robust;
 pub mod sah;
 pub mod traverse;
 pub mod validate;

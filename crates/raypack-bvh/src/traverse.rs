@@ -28,7 +28,10 @@
 //! instead would be wrong here: the product would be `0`, ending the interval at `t = 0`.
 //! With `conservative_slabs`, the far distance is multiplied by `1 + 2·γ(3)` (Ize, *Robust BVH
 //! Ray Traversal*, JCGT 2013) so rounding never culls a box the ray touches; watertight
-//! triangles need this to be watertight through the BVH (a vertex on a leaf box's face).
+//! triangles need this to be watertight through the BVH (a vertex on a leaf box's face), so
+//! [`TriangleTest::Watertight`] always scales (measured: with plain slabs 0.04–0.34 % of the
+//! rays of the extremes suite's closed sphere and plane leaked through culled boxes; see
+//! [`TraceOptions::conservative_far`]).
 //!
 //! # Triangles
 //! `tris` passed to [`intersect`] and friends are in **original** order and are reached through
@@ -54,24 +57,70 @@ pub enum TriangleTest {
     /// Woop, Benthin & Wald (JCGT 2013): shear/scale into ray space (axis permutation `kx, ky,
     /// kz`, shear `Sx, Sy, Sz`), edge functions recomputed in `f64` when one is exactly zero.
     /// A ray through a shared edge or vertex of a closed mesh hits at least one triangle.
+    /// Always runs with conservative slabs ([`TraceOptions::conservative_far`]), and rejects
+    /// triangles that are degenerate at f32 resolution in ray space
+    /// ([`WATERTIGHT_DET_EPS`]).
     Watertight,
 }
 
 /// Traversal options. Default: standard triangle test, plain slabs.
+///
+/// The three precision modes of issue 5:
+/// - `standard` (`{ Standard, conservative_slabs: false }`, [`TraceOptions::standard`]):
+///   Möller–Trumbore, plain slabs;
+/// - `watertight` (`{ Watertight, false }`, [`TraceOptions::watertight`]): Woop et al. 2013
+///   *and* Ize's conservative far distance (implied: without it the BVH leaks where the
+///   triangle test does not), degenerate-triangle rejection. 0 leaks on closed meshes at
+///   scales 1e-12 … 1e12;
+/// - `robust` (`{ Watertight, true }`, [`TraceOptions::robust`]): `watertight` plus an exact
+///   power-of-two rescaling of the triangle test per ray
+///   ([`crate::robust::scale_for_precision`]), so the test's cubic terms neither over- nor
+///   underflow beyond 1e±12; renderers add [`crate::offset_ray_origin`] for secondary rays.
+///   Answers are bit-identical to `watertight` wherever that one does not over/underflow.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct TraceOptions {
     pub test: TriangleTest,
-    /// Multiply each box's far distance by `1 + 2·γ(3)` (Ize 2013).
+    /// Multiply each box's far distance by `1 + 2·γ(3)` (Ize 2013). Implied by
+    /// [`TriangleTest::Watertight`]; with it, `true` selects `robust` (see above).
     pub conservative_slabs: bool,
 }
 
 impl TraceOptions {
-    /// Watertight triangles and conservative slabs: the robust setting.
-    pub fn robust() -> Self {
+    /// Möller–Trumbore, plain slabs (the `Default`).
+    pub const fn standard() -> Self {
+        Self {
+            test: TriangleTest::Standard,
+            conservative_slabs: false,
+        }
+    }
+
+    /// Watertight triangles (with the conservative slabs they imply).
+    pub const fn watertight() -> Self {
+        Self {
+            test: TriangleTest::Watertight,
+            conservative_slabs: false,
+        }
+    }
+
+    /// Watertight triangles, conservative slabs, per-ray rescaling: the robust setting.
+    pub const fn robust() -> Self {
         Self {
             test: TriangleTest::Watertight,
             conservative_slabs: true,
         }
+    }
+
+    /// True when the slab test scales far distances by [`CONSERVATIVE_FAR_SCALE`]:
+    /// `conservative_slabs`, or the watertight test (which needs it to be watertight through
+    /// the BVH). The GPU's `ray_box` does the same (`CONSERVATIVE || WATERTIGHT`).
+    pub const fn conservative_far(&self) -> bool {
+        self.conservative_slabs || matches!(self.test, TriangleTest::Watertight)
+    }
+
+    /// True for `robust` (watertight + `conservative_slabs`): the triangle test is rescaled
+    /// per ray by [`crate::robust::ray_scale`].
+    pub const fn is_robust(&self) -> bool {
+        self.conservative_slabs && matches!(self.test, TriangleTest::Watertight)
     }
 }
 
@@ -83,6 +132,24 @@ pub const fn gamma(n: u32) -> f32 {
 
 /// Factor applied to a box's far distance with [`TraceOptions::conservative_slabs`].
 pub const CONSERVATIVE_FAR_SCALE: f32 = 1.0 + 2.0 * gamma(3);
+
+/// Degenerate-triangle threshold of both triangle tests (WGSL twin: `DET_EPS` in
+/// `shaders/ray_tri.wgsl`, pinned by `raypack-gpu/tests/extremes_gpu.rs`).
+///
+/// Watertight: a hit is rejected when `|det| ≤ DET_EPS · Σ m_p (n_q + n_r)` over the vertex
+/// pairs, where `n_p = |p_x| + |p_y|` are a vertex's sheared ray-space coordinates and
+/// `m_p = |p_kx| + |p_ky| + |p_kz| (|S_x| + |S_y|)` the magnitudes they were computed from: a
+/// first-order bound on the rounding error of `det = u + v + w` (each sheared coordinate is
+/// off by ≤ 4u·m, u = 2⁻²⁴; each edge function by ≤ 6u (m_q n_r + m_r n_q)). Below it the
+/// signs of the edge functions — and so `t` — are rounding noise: the triangle is degenerate
+/// at f32 resolution as seen along the ray (zero-area and collinear triangles, slivers
+/// narrower than the rounding of `v − o`, rays in the triangle's plane). Without it such
+/// triangles were hit up to 5e-4 away from them (the extremes suite's degenerate case).
+///
+/// Standard: rejected when `|det| ≤ DET_EPS · |e1|·|e2|·|d|` (L1 norms): the normal `e1 × e2`
+/// is within rounding of zero (a zero-area or collinear triangle whose cross product a
+/// fused multiply-add leaves at rounding level, as GPUs do).
+pub const WATERTIGHT_DET_EPS: f32 = 4.0 * f32::EPSILON;
 
 /// Work counters of a traversal.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -118,6 +185,8 @@ struct Shear {
     sx: f32,
     sy: f32,
     sz: f32,
+    /// `|sx| + |sy|`, for the rounding bound of [`WATERTIGHT_DET_EPS`].
+    sxy: f32,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -130,6 +199,10 @@ struct RayData {
     tmax: f32,
     far_scale: f32,
     shear: Option<Shear>,
+    /// Robust mode's power-of-two scale of the triangle test ([`crate::robust::ray_scale`]),
+    /// `1` otherwise; `inv_scale = 1 / scale` (exact).
+    scale: f32,
+    inv_scale: f32,
 }
 
 impl RayData {
@@ -160,13 +233,15 @@ impl RayData {
                 if dd[kz] < 0.0 {
                     std::mem::swap(&mut kx, &mut ky);
                 }
+                let (sx, sy) = (dd[kx] / dd[kz], dd[ky] / dd[kz]);
                 Some(Shear {
                     kx,
                     ky,
                     kz,
-                    sx: dd[kx] / dd[kz],
-                    sy: dd[ky] / dd[kz],
+                    sx,
+                    sy,
                     sz: 1.0 / dd[kz],
+                    sxy: sx.abs() + sy.abs(),
                 })
             }
         };
@@ -177,13 +252,24 @@ impl RayData {
             neg: inv.cmplt(Vec3A::ZERO),
             tmin: ray.tmin,
             tmax: ray.tmax,
-            far_scale: if opts.conservative_slabs {
+            far_scale: if opts.conservative_far() {
                 CONSERVATIVE_FAR_SCALE
             } else {
                 1.0
             },
             shear,
+            scale: 1.0,
+            inv_scale: 1.0,
         })
+    }
+
+    /// In robust mode, sets the triangle test's scale for the scene bounds `[bmin, bmax]`.
+    #[inline]
+    fn rescale_for(&mut self, opts: &TraceOptions, bmin: Vec3, bmax: Vec3) {
+        if opts.is_robust() {
+            self.scale = crate::robust::ray_scale(Vec3::from(self.o), bmin, bmax);
+            self.inv_scale = 1.0 / self.scale;
+        }
     }
 }
 
@@ -242,6 +328,11 @@ fn tri_standard(r: &RayData, v: &[Vec3A; 3], t_far: f32) -> Option<(f32, f32, f3
     if !(u >= 0.0 && vv >= 0.0 && w >= 0.0) {
         return None;
     }
+    // A normal within rounding of zero: degenerate (see WATERTIGHT_DET_EPS).
+    let l1 = |x: Vec3A| x.abs().element_sum();
+    if !(det.abs() > WATERTIGHT_DET_EPS * (l1(e1) * l1(e2)) * l1(r.d)) {
+        return None;
+    }
     let t = n.dot(c) * inv;
     if t > r.tmin && t < t_far {
         Some((t, u, vv))
@@ -258,12 +349,15 @@ fn tri_watertight(r: &RayData, s: &Shear, v: &[Vec3A; 3], t_far: f32) -> Option<
     let b = (v[1] - r.o).to_array();
     let c = (v[2] - r.o).to_array();
     let (kx, ky, kz) = (s.kx, s.ky, s.kz);
-    let ax = a[kx] - s.sx * a[kz];
-    let ay = a[ky] - s.sy * a[kz];
-    let bx = b[kx] - s.sx * b[kz];
-    let by = b[ky] - s.sy * b[kz];
-    let cx = c[kx] - s.sx * c[kz];
-    let cy = c[ky] - s.sy * c[kz];
+    // Robust mode: times the per-ray power of two `k` (exact; `1` otherwise), which makes the
+    // rest of the test the one of the scene scaled by `k` (see `crate::robust`).
+    let k = r.scale;
+    let ax = (a[kx] - s.sx * a[kz]) * k;
+    let ay = (a[ky] - s.sy * a[kz]) * k;
+    let bx = (b[kx] - s.sx * b[kz]) * k;
+    let by = (b[ky] - s.sy * b[kz]) * k;
+    let cx = (c[kx] - s.sx * c[kz]) * k;
+    let cy = (c[ky] - s.sy * c[kz]) * k;
     // Scaled barycentrics (edge functions).
     let mut u = cx * by - cy * bx;
     let mut vv = ax * cy - ay * cx;
@@ -287,15 +381,27 @@ fn tri_watertight(r: &RayData, s: &Shear, v: &[Vec3A; 3], t_far: f32) -> Option<
         return None;
     }
     let det = u + vv + w;
-    if det == 0.0 {
+    // Zero, NaN, or within the rounding error of the edge functions: degenerate as seen along
+    // the ray (WATERTIGHT_DET_EPS). Evaluated only for the rare candidates that pass the sign
+    // test.
+    let m = |p: &[f32; 3]| ((p[kx].abs() + p[ky].abs()) + p[kz].abs() * s.sxy) * k;
+    let (ma, mb, mc) = (m(&a), m(&b), m(&c));
+    let (na, nb, nc) = (
+        ax.abs() + ay.abs(),
+        bx.abs() + by.abs(),
+        cx.abs() + cy.abs(),
+    );
+    let err = (ma * (nb + nc) + mb * (na + nc)) + mc * (na + nb);
+    if !(det.abs() > WATERTIGHT_DET_EPS * err) {
         return None;
     }
-    let az = s.sz * a[kz];
-    let bz = s.sz * b[kz];
-    let cz = s.sz * c[kz];
+    let az = s.sz * a[kz] * k;
+    let bz = s.sz * b[kz] * k;
+    let cz = s.sz * c[kz] * k;
     let t_scaled = u * az + vv * bz + w * cz;
     let inv = 1.0 / det;
-    let t = t_scaled * inv;
+    // `t_scaled · inv` is `k · t`; dividing by `k` is exact.
+    let t = t_scaled * inv * r.inv_scale;
     if t > r.tmin && t < t_far {
         // u weights v0, vv weights v1, w weights v2; Hit.u/v weight v1/v2.
         Some((t, vv * inv, w * inv))
@@ -361,13 +467,14 @@ fn trace<const ANY: bool, const STATS: bool, S: TriSource>(
         stats.rays += 1;
     }
     let mut best = Hit::MISS;
-    let Some(r) = RayData::new(ray, opts) else {
+    let Some(mut r) = RayData::new(ray, opts) else {
         return best;
     };
     let nodes = bvh.nodes.as_slice();
     let Some(root) = nodes.first() else {
         return best;
     };
+    r.rescale_for(opts, Vec3::from_array(root.min), Vec3::from_array(root.max));
     if STATS {
         stats.boxes_tested += 1;
     }
@@ -649,9 +756,15 @@ pub fn occluded_leaf_ordered(
 /// The closest hit by testing every triangle (no BVH): the ground truth for tests.
 pub fn intersect_brute_force(tris: &[[Vec3; 3]], ray: &Ray, opts: &TraceOptions) -> Hit {
     let mut best = Hit::MISS;
-    let Some(r) = RayData::new(ray, opts) else {
+    let Some(mut r) = RayData::new(ray, opts) else {
         return best;
     };
+    if opts.is_robust() {
+        let b = tris.iter().fold(crate::Aabb::EMPTY, |b, t| {
+            b.grow(t[0]).grow(t[1]).grow(t[2])
+        });
+        r.rescale_for(opts, b.min, b.max);
+    }
     let mut t_closest = r.tmax;
     for (p, t) in tris.iter().enumerate() {
         let tri = [t[0].into(), t[1].into(), t[2].into()];
@@ -674,13 +787,21 @@ pub fn intersect_brute_force(tris: &[[Vec3; 3]], ray: &Ray, opts: &TraceOptions)
 
 /// One ray against one triangle with the chosen test (`tmin < t < tmax`); `None` on a miss.
 pub fn intersect_triangle(tri: &[Vec3; 3], ray: &Ray, test: TriangleTest) -> Option<Hit> {
-    let r = RayData::new(
+    intersect_triangle_with(
+        tri,
         ray,
         &TraceOptions {
             test,
             conservative_slabs: false,
         },
-    )?;
+    )
+}
+
+/// [`intersect_triangle`] in any mode; `robust` scales the test for the triangle's own bounds.
+pub fn intersect_triangle_with(tri: &[Vec3; 3], ray: &Ray, opts: &TraceOptions) -> Option<Hit> {
+    let mut r = RayData::new(ray, opts)?;
+    let b = crate::Aabb::from_points(tri);
+    r.rescale_for(opts, b.min, b.max);
     let v = [tri[0].into(), tri[1].into(), tri[2].into()];
     let h = match &r.shear {
         None => tri_standard(&r, &v, r.tmax),

@@ -64,6 +64,9 @@ pub enum BvhError {
     /// The tree is deeper than the traversal stack allows.
     #[error("tree depth exceeds MAX_DEPTH = {max} (node {node} is at depth {depth})")]
     TooDeep { node: usize, depth: u32, max: u32 },
+    /// f32 cannot represent the scene at any power-of-two scale (`robust::scale_for_precision`).
+    #[error("scene cannot be rescaled for f32 precision: {reason}")]
+    Unrepresentable { reason: String },
 }
 
 /// Counts of a validated tree.

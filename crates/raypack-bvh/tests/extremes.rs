@@ -50,11 +50,11 @@ fn assert_no_nan(case: &Case, reference: &[Hit], o: &Outcome) {
     );
 }
 
-/// Every case of `make` over [`harness::SCALES`] × [`harness::OFFSETS`]: the f64 reference and
-/// `robust` must not leak; `watertight`'s triangle test must not leak (a `watertight` miss
-/// that brute force over every triangle with the same test hits is a box-culling leak of the
-/// plain slab test: counted and printed, as are `standard`'s leaks). All failures are
-/// collected and reported together, after the table.
+/// Every case of `make` over [`harness::SCALES`] × [`harness::OFFSETS`]: the f64 reference,
+/// `watertight` and `robust` must not leak (a miss that brute force over every triangle with
+/// the same test hits is a box-culling leak of the slab test: counted in "culled"; the
+/// watertight test implies conservative slabs, so there are none); `standard`'s leaks are
+/// counted and printed. All failures are collected and reported together, after the table.
 fn watertight_cases(make: impl Fn(f32, f64) -> Case) {
     println!(
         "{:<40} {:>6} {:>14} {:>14} {:>10} {:>14} {:>4}",
@@ -99,8 +99,7 @@ fn watertight_cases(make: impl Fn(f32, f64) -> Case) {
                     .collect();
                 let culled = o.leaks.len() - tri_leaks.len();
                 let must_not_leak: &[usize] = match *name {
-                    "robust" => &o.leaks,
-                    "watertight" => &tri_leaks,
+                    "robust" | "watertight" => &o.leaks,
                     _ => &[],
                 };
                 if !must_not_leak.is_empty() {
@@ -138,39 +137,94 @@ fn watertight_plane_at_every_scale_and_offset() {
 }
 
 /// Beyond 1e±12 the f32 watertight test over- or underflows (`t·det` is a third power of the
-/// coordinates relative to the origin): measured, not asserted. The f64 reference stays exact,
-/// and tracing the same scene rescaled by a power of two (exact) restores 0 leaks — the fix a
-/// robust mode can apply.
+/// coordinates relative to the origin): `standard` and `watertight` are measured, not
+/// asserted. `robust` rescales its triangle test per ray by a power of two
+/// (`raypack_bvh::robust::ray_scale`) and must not leak, at 1e-20 … 1e18 and at the suite's
+/// offsets for 1e±15; its answers must equal those of the f32 test on the same scene rescaled
+/// by a power of two on the data side (`harness::rescaled_tracer`: exact, so bit-identical
+/// hits).
 #[test]
-fn beyond_f32_range_is_measured_and_rescaling_fixes_it() {
+fn beyond_f32_range_robust_rescales() {
     println!(
         "{:<44} {:>7} {:>10} {:>10} {:>10} {:>10}",
         "case", "rays", "standard", "watertight", "robust", "rescaled"
     );
+    let mut cases = Vec::new();
     for &scale in &[1e-20f32, 1e-16, 1e15, 1e18] {
-        let case = harness::sphere_case(scale, 0.0, 3, 2048, 1024, 0xB16);
-        let (reference, outs) = run_modes(&case);
-        let r = reference_outcome(&case, &reference);
+        cases.push(harness::sphere_case(scale, 0.0, 3, 2048, 1024, 0xB16));
+    }
+    for &scale in &[1e-15f32, 1e15] {
+        for &offset in &harness::OFFSETS[1..] {
+            cases.push(harness::sphere_case(scale, offset, 3, 2048, 1024, 0xB17));
+        }
+        cases.push(harness::plane_case(scale, 1e3, 16, 2048, 0xB18));
+    }
+    let mut failures = String::new();
+    for case in &cases {
+        let (reference, outs) = run_modes(case);
+        let r = reference_outcome(case, &reference);
         assert!(
             r.leaks.is_empty(),
-            "f64 leaks at scale {scale:e}:{}",
-            r.describe(&case, &reference, &r.leaks)
+            "f64 leaks on {}:{}",
+            case.name,
+            r.describe(case, &reference, &r.leaks)
         );
         let mut line = format!("{:<44} {:>7}", case.name, case.rays.len());
-        for (_, o) in &outs {
-            assert_no_nan(&case, &reference, o);
+        for (name, o) in &outs {
+            assert_no_nan(case, &reference, o);
             line += &format!(" {:>9.3}%", 100.0 * o.rate(o.leaks.len()));
+            if *name == "robust" && !o.leaks.is_empty() {
+                failures += &format!(
+                    "\n{} / robust: {} leaks:{}",
+                    case.name,
+                    o.leaks.len(),
+                    o.describe(case, &reference, &o.leaks)
+                );
+            }
         }
-        let s = harness::rescale_factor(&case).expect("scale outside 1e±8 needs rescaling");
-        let tracer = harness::rescaled_tracer(&case, TraceOptions::robust(), s);
-        let o = harness::run_case(&case, &reference, "robust rescaled", &tracer);
-        assert!(
-            o.leaks.is_empty() && o.nan.is_empty(),
-            "rescaled robust: {} leaks:{}",
-            o.leaks.len(),
-            o.describe(&case, &reference, &o.leaks)
-        );
+        let s = harness::rescale_factor(case).expect("scale outside 1e±8 needs rescaling");
+        let tracer = harness::rescaled_tracer(case, TraceOptions::watertight(), s);
+        let o = harness::run_case(case, &reference, "rescaled", &tracer);
+        if !(o.leaks.is_empty() && o.nan.is_empty()) {
+            failures += &format!(
+                "\n{} / data-side rescaled watertight: {} leaks:{}",
+                case.name,
+                o.leaks.len(),
+                o.describe(case, &reference, &o.leaks)
+            );
+        }
         println!("{line} {:>9.3}%", 100.0 * o.rate(o.leaks.len()));
+    }
+    assert!(failures.is_empty(), "{failures}");
+}
+
+/// Robust mode's per-ray rescaling is exact: wherever f32 has room (1e-6 … 1e6; at 1e-12 the
+/// unscaled test's cubic terms are already subnormal, ~1e-38, and robust's `t` is the more
+/// accurate one), `robust` answers bit for bit as `watertight` does.
+#[test]
+fn robust_rescaling_is_exact_within_range() {
+    for &scale in &[1e-6f32, 1.0, 1e6] {
+        let case = harness::sphere_case(scale, 1e3, 3, 1024, 512, 0xE8AC7);
+        let w = traverse::intersect(
+            &case.bvh,
+            &case.tris,
+            &case.rays,
+            &TraceOptions::watertight(),
+        );
+        let r = traverse::intersect(&case.bvh, &case.tris, &case.rays, &TraceOptions::robust());
+        for (i, (a, b)) in w.iter().zip(&r).enumerate() {
+            assert!(
+                a.prim == b.prim
+                    && a.t.to_bits() == b.t.to_bits()
+                    && a.u.to_bits() == b.u.to_bits()
+                    && a.v.to_bits() == b.v.to_bits(),
+                "{}: ray {i} {:?}: watertight {} vs robust {}",
+                case.name,
+                case.rays[i],
+                harness::fmt_hit(a),
+                harness::fmt_hit(b)
+            );
+        }
     }
 }
 
@@ -260,10 +314,7 @@ fn degenerate_triangles_never_give_false_hits_or_nan() {
             o.ties,
             o.resolution_ties
         );
-        // watertight / robust fail here today: see the ignored test below.
-        if *name == "standard" {
-            assert_degenerate_ok(&case, &reference, name, o, &zero);
-        }
+        assert_degenerate_ok(&case, &reference, name, o, &zero);
     }
 }
 
@@ -280,22 +331,6 @@ fn assert_degenerate_ok(case: &Case, reference: &[Hit], name: &str, o: &Outcome,
         zero.len(),
         o.describe(case, reference, zero)
     );
-}
-
-/// Known failure (issue 5 report): the f32 watertight test computes `v − o` and the shear in
-/// f32, so an exactly collinear triangle becomes a sliver of rounding-error width in ray space,
-/// and a 1e-7-wide sliver gets a `t` far off (`t = t·det / det` with `det` at rounding-noise
-/// level): both are hit where f64 misses, up to 5e-4 away from the triangle (a zero-area hit
-/// also gives a NaN shading normal). Needs a fix in `traverse::tri_watertight`, e.g. redo the
-/// edge functions in f64 from the f32 vertices when `|det|` is within rounding of 0.
-#[test]
-#[ignore = "fails until traverse.rs's watertight test rejects zero-area triangles and sliver false hits"]
-fn degenerate_triangles_watertight_and_robust() {
-    let case = harness::degenerate_case(600, 12, 0xDE6);
-    let (reference, outs) = run_modes(&case);
-    for (name, o) in &outs {
-        assert_degenerate_ok(&case, &reference, name, o, &zero_area_hits(&case, o));
-    }
 }
 
 /// Runs `f` on a helper thread; fails (naming `what`) if it takes longer than 60 s.
