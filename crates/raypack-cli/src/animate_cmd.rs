@@ -4,7 +4,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use raypack::animate::{AnimateOptions, FrameTiming, animate, summarize};
+use raypack::animate::{
+    AnimateOptions, FrameTiming, UpdateComparison, animate, comparison_panels, summarize,
+};
 use raypack::bvh::build::BuildConfig;
 use raypack::bvh::refit::{UpdateKind, UpdatePolicy};
 use raypack::scene::AnimatedScene;
@@ -65,6 +67,18 @@ pub struct AnimateArgs {
     /// Seed of the copies' phases.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Run the same frames three times: refit, rebuild and auto (the --update threshold when
+    /// it is auto, else 0.2); frames go to OUTPUT/refit/, OUTPUT/rebuild/, OUTPUT/auto/, the
+    /// JSON holds all three runs and their comparison (SAH drift of refit vs rebuild).
+    #[arg(long)]
+    pub compare_updates: bool,
+    /// Write a PNG plot of SAH cost and frame time over the frames (all three runs with
+    /// --compare-updates).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Skip tracing, shading and the PNG sequence: time only posing and the BVH update.
+    #[arg(long)]
+    pub no_render: bool,
 }
 
 fn parse_policy(s: &str) -> Result<UpdatePolicy, String> {
@@ -138,7 +152,21 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
     {
         bail!("--json {} is a folder", j.display());
     }
-    check_output_dir(&args.output, &args.scene)?;
+    if let Some(p) = &args.plot {
+        if p.is_dir() {
+            bail!("--plot {} is a folder", p.display());
+        }
+        if !p
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+        {
+            bail!("--plot {} must end in .png", p.display());
+        }
+    }
+    if !args.no_render {
+        check_output_dir(&args.output, &args.scene)?;
+    }
 
     let pb = common::spinner(&format!("loading {}", args.scene.display()));
     let loaded = AnimatedScene::load(&args.scene);
@@ -152,8 +180,10 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         }
         None => 0,
     };
-    std::fs::create_dir_all(&args.output)
-        .with_context(|| format!("cannot create output folder {}", args.output.display()))?;
+    if !args.no_render {
+        std::fs::create_dir_all(&args.output)
+            .with_context(|| format!("cannot create output folder {}", args.output.display()))?;
+    }
     if args.copies > 1 {
         anim = anim.copies(args.copies, args.seed);
     }
@@ -169,7 +199,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         args.backend == Backend::Cpu,
         args.adapter.as_deref(),
     )?;
-    let opts = AnimateOptions {
+    let base = AnimateOptions {
         animation: index,
         fps: args.fps,
         frames,
@@ -188,28 +218,141 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             trace: args.precision.trace_options(),
         },
         kernel: args.kernel.kernel(),
+        render_frames: !args.no_render,
     };
-    let backend = ctx
-        .as_ref()
-        .map_or("CPU".to_owned(), |c| c.name().to_owned());
+    let backend = if args.no_render {
+        "none (render skipped)".to_owned()
+    } else {
+        ctx.as_ref()
+            .map_or("CPU".to_owned(), |c| c.name().to_owned())
+    };
+    let policies = if args.compare_updates {
+        let auto = match args.update {
+            a @ UpdatePolicy::Auto { .. } => a,
+            _ => UpdatePolicy::AUTO,
+        };
+        vec![UpdatePolicy::Refit, UpdatePolicy::Rebuild, auto]
+    } else {
+        vec![args.update]
+    };
     let inputs = vec![args.scene.clone()];
-    let bar = common::bar(frames as u64, "animate");
-    let timings = animate(&anim, &opts, ctx.as_ref(), |i, image| {
-        let path = args.output.join(format!("{i:04}.png"));
-        raypack::output::write_image(image, &path, &inputs)?;
-        bar.inc(1);
-        Ok(())
-    });
-    bar.finish_and_clear();
-    let timings = timings?;
+    let mut runs: Vec<(AnimateOptions, Vec<FrameTiming>)> = Vec::new();
+    for &policy in &policies {
+        let opts = AnimateOptions {
+            policy,
+            ..base.clone()
+        };
+        let folder = if args.compare_updates {
+            let f = args.output.join(short_policy_name(policy));
+            if !args.no_render {
+                std::fs::create_dir_all(&f)
+                    .with_context(|| format!("cannot create output folder {}", f.display()))?;
+            }
+            f
+        } else {
+            args.output.clone()
+        };
+        // Without rendering the sink is never called: a spinner then, not a bar.
+        let bar = if args.no_render {
+            common::spinner(&format!("animate ({}, no render)", policy_name(policy)))
+        } else {
+            common::bar(frames as u64, &format!("animate ({})", policy_name(policy)))
+        };
+        let timings = animate(&anim, &opts, ctx.as_ref(), |i, image| {
+            let path = folder.join(format!("{i:04}.png"));
+            raypack::output::write_image(image, &path, &inputs)?;
+            bar.inc(1);
+            Ok(())
+        });
+        bar.finish_and_clear();
+        let timings = timings?;
+        let shown = if args.no_render {
+            Path::new("(no images)")
+        } else {
+            folder.as_path()
+        };
+        print_summary(&anim, index, &opts, &backend, &timings, shown);
+        runs.push((opts, timings));
+    }
 
-    print_summary(&anim, index, &opts, &backend, &timings, &args.output);
+    let comparison = match runs.as_slice() {
+        [(_, refit), (_, rebuild), (_, auto)] if args.compare_updates => {
+            let c = UpdateComparison::of(refit, rebuild, auto);
+            println!(
+                "refit vs rebuild vs {}: mean frame {:.2} / {:.2} / {:.2} ms, mean BVH update {:.2} / {:.2} / {:.2} ms; \
+                 refit SAH drift over rebuild: max {:.1} %, mean {:.1} %; auto rebuilt {} of {} frames",
+                policy_name(policies[2]),
+                c.mean_frame_ms[0],
+                c.mean_frame_ms[1],
+                c.mean_frame_ms[2],
+                c.mean_update_ms[0],
+                c.mean_update_ms[1],
+                c.mean_update_ms[2],
+                c.sah_drift_max_pct,
+                c.sah_drift_mean_pct,
+                c.auto_rebuilds,
+                auto.len()
+            );
+            Some(c)
+        }
+        _ => None,
+    };
+
+    if let Some(path) = &args.plot {
+        let title = format!(
+            "{} ({} tris{})",
+            anim.name,
+            anim.triangle_count(),
+            if args.copies > 1 {
+                format!(", {} copies", args.copies)
+            } else {
+                String::new()
+            }
+        );
+        let labelled: Vec<(String, &[FrameTiming])> = runs
+            .iter()
+            .map(|(o, t)| (policy_name(o.policy), t.as_slice()))
+            .collect();
+        let panels = comparison_panels(&title, &labelled);
+        raypack::plot::write_png_except(path, 1200, 900, &panels, &inputs)
+            .with_context(|| format!("cannot write the plot {}", path.display()))?;
+    }
     if let Some(path) = &args.json {
-        let doc = to_json(&anim, index, &opts, &backend, &timings);
+        let doc = if args.compare_updates {
+            let mut doc = header_json(&anim, index, &base, &backend);
+            doc["runs"] = runs
+                .iter()
+                .map(|(o, t)| run_json(o, t))
+                .collect::<Vec<_>>()
+                .into();
+            if let Some(c) = &comparison {
+                doc["comparison"] = json!({
+                    "mean_frame_ms": { "refit": c.mean_frame_ms[0], "rebuild": c.mean_frame_ms[1], "auto": c.mean_frame_ms[2] },
+                    "mean_update_bvh_ms": { "refit": c.mean_update_ms[0], "rebuild": c.mean_update_ms[1], "auto": c.mean_update_ms[2] },
+                    "sah_drift_max_pct": c.sah_drift_max_pct,
+                    "sah_drift_mean_pct": c.sah_drift_mean_pct,
+                    "auto_rebuilds": c.auto_rebuilds,
+                    "auto_policy": policy_name(policies[2]),
+                });
+            }
+            doc
+        } else {
+            let (o, t) = &runs[0];
+            to_json(&anim, index, o, &backend, t)
+        };
         let text = serde_json::to_string_pretty(&doc)?;
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(0)
+}
+
+/// `refit`, `rebuild` or `auto` (the folder name of a --compare-updates run).
+fn short_policy_name(p: UpdatePolicy) -> &'static str {
+    match p {
+        UpdatePolicy::Refit => "refit",
+        UpdatePolicy::Rebuild => "rebuild",
+        UpdatePolicy::Auto { .. } => "auto",
+    }
 }
 
 fn print_summary(
@@ -248,13 +391,31 @@ fn print_summary(
     }
 }
 
-fn to_json(
+fn header_json(
     anim: &AnimatedScene,
     index: usize,
     opts: &AnimateOptions,
     backend: &str,
-    frames: &[FrameTiming],
 ) -> serde_json::Value {
+    json!({
+        "scene": anim.name,
+        "source": anim.source,
+        "animation": index,
+        "triangles": anim.triangle_count(),
+        "fps": opts.fps,
+        "frames_per_run": opts.frames,
+        "width": opts.render.width,
+        "height": opts.render.height,
+        "rendered": opts.render_frames,
+        "backend": backend,
+        "builder": opts.build.strategy.name(),
+        "machine": crate::bvh_cmd::machine_description(),
+        "date": crate::bvh_cmd::today(),
+    })
+}
+
+/// One run's policy, per-stage summary and frames.
+fn run_json(opts: &AnimateOptions, frames: &[FrameTiming]) -> serde_json::Value {
     let summary: serde_json::Map<String, serde_json::Value> = summarize(frames)
         .into_iter()
         .map(|(name, s)| {
@@ -265,15 +426,7 @@ fn to_json(
         })
         .collect();
     json!({
-        "scene": anim.name,
-        "source": anim.source,
-        "animation": index,
-        "triangles": anim.triangle_count(),
-        "fps": opts.fps,
-        "width": opts.render.width,
-        "height": opts.render.height,
         "update": policy_name(opts.policy),
-        "backend": backend,
         "summary": summary,
         "frames": frames.iter().map(|f| json!({
             "frame": f.frame,
@@ -289,4 +442,20 @@ fn to_json(
             "gpu_recreated": f.gpu_recreated,
         })).collect::<Vec<_>>(),
     })
+}
+
+/// The single-run document: the header plus the run's fields at the top level.
+fn to_json(
+    anim: &AnimatedScene,
+    index: usize,
+    opts: &AnimateOptions,
+    backend: &str,
+    frames: &[FrameTiming],
+) -> serde_json::Value {
+    let mut doc = header_json(anim, index, opts, backend);
+    if let (Some(d), serde_json::Value::Object(run)) = (doc.as_object_mut(), run_json(opts, frames))
+    {
+        d.extend(run);
+    }
+    doc
 }

@@ -20,6 +20,8 @@ pub enum BuilderArg {
     Binned1d,
     /// Binned SAH on all three axes.
     Binned3d,
+    /// The default hybrid: binned 3D with adaptive bins above, exact sweep for small nodes.
+    Binned3dSweep,
 }
 
 impl BuilderArg {
@@ -28,6 +30,7 @@ impl BuilderArg {
             Self::Sweep => Strategy::SweepSah,
             Self::Binned1d => Strategy::Binned1d,
             Self::Binned3d => Strategy::Binned3d,
+            Self::Binned3dSweep => Strategy::Binned3dSweep,
         }
     }
 }
@@ -43,7 +46,7 @@ pub struct BvhArgs {
     #[arg(long)]
     pub json: bool,
     /// The builder (without --compare).
-    #[arg(long, value_enum, default_value_t = BuilderArg::Binned3d)]
+    #[arg(long, value_enum, default_value_t = BuilderArg::Binned3dSweep)]
     pub builder: BuilderArg,
     /// Bins per axis for the binned builders (default: the preset's).
     #[arg(long)]
@@ -67,6 +70,8 @@ pub struct BuilderRow {
     pub name: String,
     pub threads: usize,
     pub build_ms: f64,
+    /// The fastest of the timed repeats (the least disturbed by a loaded machine).
+    pub build_ms_min: f64,
     pub sah_cost: f64,
     pub quality_pct: f64,
     pub nodes: usize,
@@ -83,7 +88,8 @@ pub struct BvhReport {
     pub builders: Vec<BuilderRow>,
 }
 
-fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (T, f64) {
+/// Runs `f` `repeats` times: the last result, the median and the minimum time in ms.
+fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (T, (f64, f64)) {
     let mut times = Vec::with_capacity(repeats);
     let mut last = None;
     for _ in 0..repeats.max(1) {
@@ -92,15 +98,26 @@ fn timed<T>(repeats: usize, mut f: impl FnMut() -> T) -> (T, f64) {
         times.push(t0.elapsed().as_secs_f64() * 1e3);
         last = Some(r);
     }
-    (last.expect("at least one repeat"), common::median(times))
+    let min = times.iter().copied().fold(f64::INFINITY, f64::min);
+    (
+        last.expect("at least one repeat"),
+        (common::median(times), min),
+    )
 }
 
-fn row(name: String, threads: usize, ms: f64, bvh: &Bvh, exact: Option<f64>) -> BuilderRow {
+fn row(
+    name: String,
+    threads: usize,
+    (ms, ms_min): (f64, f64),
+    bvh: &Bvh,
+    exact: Option<f64>,
+) -> BuilderRow {
     let sah = bvh.sah_cost_default() as f64;
     BuilderRow {
         name,
         threads,
         build_ms: ms,
+        build_ms_min: ms_min,
         sah_cost: sah,
         quality_pct: exact.map_or(100.0, |e| e / sah * 100.0),
         nodes: bvh.nodes.len(),
@@ -156,6 +173,7 @@ pub fn run(args: &BvhArgs) -> Result<i32> {
             jobs.push(("sweep-sah".into(), BuilderArg::Sweep, None, t));
             jobs.push(("binned-1d".into(), BuilderArg::Binned1d, None, t));
             jobs.push(("binned-3d".into(), BuilderArg::Binned3d, None, t));
+            jobs.push(("binned-3d-sweep".into(), BuilderArg::Binned3dSweep, None, t));
         }
         if args.bin_sweep {
             for bins in [4, 8, 12, 16, 24, 32, 48, 64] {

@@ -144,6 +144,122 @@ fn animate_writes_a_png_sequence_and_json() {
     check_sequence(&temp("auto2"), true, "auto:0.1");
 }
 
+/// `--compare-updates --no-render --plot --json`: three runs of the same frames (refit only
+/// refits, rebuild only rebuilds), a PNG plot, the comparison in the JSON, and no images.
+#[test]
+fn animate_compare_updates_plot_and_json() {
+    let dir = temp("cmp");
+    let rigged = scene("rigged_simple/RiggedSimple.gltf");
+    let frames = dir.join("frames");
+    let (plot, json) = (dir.join("p.png"), dir.join("c.json"));
+    let s = |p: &Path| p.to_str().expect("utf-8 path").to_owned();
+    let o = raypack(
+        &dir,
+        false,
+        &[
+            "animate",
+            &rigged,
+            "-o",
+            &s(&frames),
+            "--frames",
+            "6",
+            "--compare-updates",
+            "--update",
+            "auto:0.05",
+            "--no-render",
+            "--plot",
+            &s(&plot),
+            "--json",
+            &s(&json),
+        ],
+    );
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("SAH drift"),
+        "no comparison line in: {stdout}"
+    );
+    assert_eq!(png_size(&plot), (1200, 900));
+    assert!(!frames.exists(), "--no-render wrote a frames folder");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json written"))
+            .expect("valid JSON");
+    let runs = v["runs"].as_array().expect("runs array");
+    let names: Vec<&str> = runs.iter().filter_map(|r| r["update"].as_str()).collect();
+    assert_eq!(names, ["refit", "rebuild", "auto:0.05"]);
+    let mut sah = Vec::new();
+    for r in runs {
+        let fr = r["frames"].as_array().expect("frames");
+        assert_eq!(fr.len(), 6);
+        let kinds: Vec<&str> = fr.iter().filter_map(|f| f["kind"].as_str()).collect();
+        match r["update"].as_str() {
+            Some("refit") => assert!(kinds.iter().all(|&k| k == "refit"), "{kinds:?}"),
+            Some("rebuild") => assert!(kinds.iter().all(|&k| k == "rebuild"), "{kinds:?}"),
+            _ => {}
+        }
+        for f in fr {
+            assert_eq!(f["trace_shade_ms"].as_f64(), Some(0.0), "rendered: {f}");
+            assert!(f["update_bvh_ms"].as_f64().is_some_and(|x| x > 0.0), "{f}");
+        }
+        sah.push(
+            fr.iter()
+                .map(|f| f["sah_cost"].as_f64().expect("sah"))
+                .collect::<Vec<_>>(),
+        );
+    }
+    // The drift reported is the refit run's SAH over the rebuild run's, frame by frame.
+    let drift = sah[0]
+        .iter()
+        .zip(&sah[1])
+        .map(|(a, b)| (a / b - 1.0) * 100.0)
+        .fold(f64::NAN, f64::max);
+    let c = &v["comparison"];
+    let got = c["sah_drift_max_pct"].as_f64().expect("drift");
+    assert!((got - drift).abs() < 1e-3, "drift {got} vs {drift}");
+    let auto_kinds = runs[2]["frames"].as_array().expect("frames");
+    let rebuilt = auto_kinds
+        .iter()
+        .filter(|f| f["kind"].as_str() == Some("rebuild"))
+        .count();
+    assert_eq!(c["auto_rebuilds"].as_u64(), Some(rebuilt as u64));
+    for k in ["refit", "rebuild", "auto"] {
+        assert!(
+            c["mean_frame_ms"][k].as_f64().is_some_and(|x| x > 0.0),
+            "{c}"
+        );
+    }
+}
+
+/// With rendering, --compare-updates writes each run's frames to its own folder.
+#[test]
+fn animate_compare_updates_renders_each_run() {
+    let dir = temp("cmpr");
+    let rigged = scene("rigged_simple/RiggedSimple.gltf");
+    let frames = dir.join("frames");
+    let o = raypack(
+        &dir,
+        false,
+        &[
+            "animate",
+            &rigged,
+            "-o",
+            frames.to_str().expect("utf-8 path"),
+            "--frames",
+            "2",
+            "--size",
+            "16x16",
+            "--compare-updates",
+        ],
+    );
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    for run in ["refit", "rebuild", "auto"] {
+        for i in 0..2 {
+            let png = frames.join(run).join(format!("{i:04}.png"));
+            assert_eq!(png_size(&png), (16, 16), "{}", png.display());
+        }
+    }
+}
+
 #[test]
 fn animate_bad_inputs_give_clear_errors() {
     let dir = temp("bad");
@@ -196,6 +312,23 @@ fn animate_bad_inputs_give_clear_errors() {
     assert_user_error(
         &run(&["animate", &rigged, "-o", out, "--copies", "0"]),
         "--copies",
+    );
+    let not_png = dir.join("plot.jpg");
+    assert_user_error(
+        &run(&[
+            "animate",
+            &rigged,
+            "-o",
+            out,
+            "--plot",
+            not_png.to_str().expect("utf-8 path"),
+        ]),
+        ".png",
+    );
+    // A plot path naming the input scene is refused (by its extension, before anything runs).
+    assert_user_error(
+        &run(&["animate", &rigged, "-o", out, "--plot", &rigged]),
+        ".png",
     );
     // A truncated glTF.
     let broken = dir.join("broken.gltf");

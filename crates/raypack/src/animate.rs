@@ -30,6 +30,7 @@ use crate::Error;
 use crate::camera::PinholeCamera;
 use crate::gpu_render::GpuRenderer;
 use crate::output::Image;
+use crate::plot::{Mark, Panel, Series};
 use crate::render::{Prepared, RenderOptions, render_cpu};
 
 /// What to render.
@@ -50,6 +51,10 @@ pub struct AnimateOptions {
     pub render: RenderOptions,
     /// GPU traversal kernel.
     pub kernel: Kernel,
+    /// Render every frame (default). `false` measures only posing and the BVH update (and
+    /// the tree's SAH cost): no GPU work, no image, the sink is never called and
+    /// `upload_ms`, `trace_shade_ms` and `write_ms` are 0.
+    pub render_frames: bool,
 }
 
 impl Default for AnimateOptions {
@@ -66,6 +71,7 @@ impl Default for AnimateOptions {
                 ..Default::default()
             },
             kernel: Kernel::Single,
+            render_frames: true,
         }
     }
 }
@@ -174,8 +180,10 @@ pub fn animate(
     // The current tree lives in `p` between updates (see `BvhUpdater::exchange`).
     updater.exchange(&mut p.bvh);
     let mut renderer = match gpu {
-        Some(ctx) => Some(GpuRenderer::new(ctx, &p, opts.kernel, render.trace)?),
-        None => None,
+        Some(ctx) if opts.render_frames => {
+            Some(GpuRenderer::new(ctx, &p, opts.kernel, render.trace)?)
+        }
+        _ => None,
     };
 
     let mut out = Vec::with_capacity(opts.frames);
@@ -201,16 +209,19 @@ pub fn animate(
         };
         let upload_ms = if renderer.is_some() { ms(t0) } else { 0.0 };
 
-        let t0 = Instant::now();
-        let image = match &renderer {
-            Some(r) => r.render(&p, &render)?,
-            None => render_cpu(&p, &render)?,
-        };
-        let trace_shade_ms = ms(t0);
+        let (mut trace_shade_ms, mut write_ms) = (0.0, 0.0);
+        if opts.render_frames {
+            let t0 = Instant::now();
+            let image = match &renderer {
+                Some(r) => r.render(&p, &render)?,
+                None => render_cpu(&p, &render)?,
+            };
+            trace_shade_ms = ms(t0);
 
-        let t0 = Instant::now();
-        sink(i, &image)?;
-        let write_ms = ms(t0);
+            let t0 = Instant::now();
+            sink(i, &image)?;
+            write_ms = ms(t0);
+        }
 
         out.push(FrameTiming {
             frame: i,
@@ -278,4 +289,156 @@ pub fn summarize(frames: &[FrameTiming]) -> Vec<(&'static str, StageSummary)> {
         .iter()
         .map(|(name, f)| (*name, StageSummary::of(frames.iter().map(f))))
         .collect()
+}
+
+/// Refit vs rebuild vs auto on the same frames: the numbers of the dynamic-scene table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UpdateComparison {
+    /// Mean [`FrameTiming::total_ms`] of the refit, rebuild and auto runs.
+    pub mean_frame_ms: [f64; 3],
+    /// Mean [`FrameTiming::update_bvh_ms`] of the three runs.
+    pub mean_update_ms: [f64; 3],
+    /// Largest SAH excess of the refitted tree over the rebuilt one at the same frame, in %
+    /// (`max_i (refit_i / rebuild_i - 1) · 100`).
+    pub sah_drift_max_pct: f64,
+    /// Mean of that excess over the frames, in %.
+    pub sah_drift_mean_pct: f64,
+    /// Frames the auto policy rebuilt.
+    pub auto_rebuilds: usize,
+}
+
+/// Per-frame SAH excess of `refit` over `rebuild` in % (frames paired by index; the shorter
+/// run sets the length).
+pub fn sah_drift_pct(refit: &[FrameTiming], rebuild: &[FrameTiming]) -> Vec<f64> {
+    refit
+        .iter()
+        .zip(rebuild)
+        .map(|(a, b)| (f64::from(a.sah_cost) / f64::from(b.sah_cost) - 1.0) * 100.0)
+        .collect()
+}
+
+impl UpdateComparison {
+    /// The comparison of three runs of the same frames.
+    pub fn of(refit: &[FrameTiming], rebuild: &[FrameTiming], auto: &[FrameTiming]) -> Self {
+        let mean = |v: &[FrameTiming], f: StageFn| StageSummary::of(v.iter().map(f)).mean_ms;
+        let runs = [refit, rebuild, auto];
+        let drift = sah_drift_pct(refit, rebuild);
+        Self {
+            mean_frame_ms: runs.map(|r| mean(r, FrameTiming::total_ms)),
+            mean_update_ms: runs.map(|r| mean(r, |f| f.update_bvh_ms)),
+            sah_drift_max_pct: drift.iter().copied().fold(f64::NAN, f64::max),
+            sah_drift_mean_pct: StageSummary::of(drift).mean_ms,
+            auto_rebuilds: auto
+                .iter()
+                .filter(|f| f.kind == UpdateKind::Rebuilt)
+                .count(),
+        }
+    }
+}
+
+/// The dynamic-scene plot: SAH cost over frames (with the frames the `auto` run rebuilt
+/// marked) and frame time over frames, one line per run. `runs` = (label, frames); a run
+/// labelled starting with `auto` gets its rebuilds marked. The time axis is logarithmic when
+/// the slowest frame is more than 10× the fastest. `title` heads both panels.
+pub fn comparison_panels(title: &str, runs: &[(String, &[FrameTiming])]) -> Vec<Panel> {
+    let line = |label: &str, frames: &[FrameTiming], y: StageFn| {
+        Series::new(
+            label,
+            frames.iter().map(|f| (f.frame as f64, y(f))).collect(),
+            Mark::Line,
+        )
+    };
+    let mut sah = Panel {
+        title: format!("{title}: SAH cost over frames"),
+        x_label: "frame".into(),
+        y_label: "SAH cost (C_trav = C_isect = 1)".into(),
+        ..Default::default()
+    };
+    let mut time = Panel {
+        title: format!("{title}: frame time over frames"),
+        x_label: "frame".into(),
+        y_label: "ms per frame".into(),
+        ..Default::default()
+    };
+    for (label, frames) in runs {
+        sah.series
+            .push(line(label, frames, |f| f64::from(f.sah_cost)));
+        time.series.push(line(label, frames, FrameTiming::total_ms));
+    }
+    for (label, frames) in runs.iter().filter(|(l, _)| l.starts_with("auto")) {
+        let rebuilt: Vec<(f64, f64)> = frames
+            .iter()
+            .filter(|f| f.kind == UpdateKind::Rebuilt)
+            .map(|f| (f.frame as f64, f64::from(f.sah_cost)))
+            .collect();
+        if !rebuilt.is_empty() {
+            sah.series.push(Series::new(
+                format!("{label}: rebuilt frames"),
+                rebuilt,
+                Mark::Points,
+            ));
+        }
+    }
+    let times = runs
+        .iter()
+        .flat_map(|(_, f)| f.iter().map(FrameTiming::total_ms))
+        .filter(|t| t.is_finite() && *t > 0.0);
+    let (lo, hi) = times.fold((f64::INFINITY, 0.0f64), |(lo, hi), t| {
+        (lo.min(t), hi.max(t))
+    });
+    time.log_y = hi > 10.0 * lo;
+    vec![sah, time]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(i: usize, sah: f32, kind: UpdateKind, update_ms: f64) -> FrameTiming {
+        FrameTiming {
+            frame: i,
+            time_s: i as f32 / 30.0,
+            sample_ms: 1.0,
+            update_bvh_ms: update_ms,
+            upload_ms: 0.0,
+            trace_shade_ms: 0.0,
+            write_ms: 0.0,
+            kind,
+            sah_cost: sah,
+            gpu_recreated: false,
+        }
+    }
+
+    #[test]
+    fn comparison_of_three_runs() {
+        use UpdateKind::{Rebuilt, Refit};
+        let refit = [frame(0, 10.0, Refit, 1.0), frame(1, 13.0, Refit, 3.0)];
+        let rebuild = [frame(0, 10.0, Rebuilt, 9.0), frame(1, 10.0, Rebuilt, 11.0)];
+        let auto = [frame(0, 10.0, Refit, 1.0), frame(1, 10.0, Rebuilt, 11.0)];
+        let c = UpdateComparison::of(&refit, &rebuild, &auto);
+        let d = sah_drift_pct(&refit, &rebuild);
+        assert!(
+            d.len() == 2 && d[0] == 0.0 && (d[1] - 30.0).abs() < 1e-9,
+            "{d:?}"
+        );
+        assert!((c.sah_drift_max_pct - 30.0).abs() < 1e-4);
+        assert!((c.sah_drift_mean_pct - 15.0).abs() < 1e-4);
+        assert_eq!(c.mean_update_ms, [2.0, 10.0, 6.0]);
+        assert_eq!(c.mean_frame_ms, [3.0, 11.0, 7.0]);
+        assert_eq!(c.auto_rebuilds, 1);
+
+        let runs: Vec<(String, &[FrameTiming])> = vec![
+            ("refit".into(), &refit[..]),
+            ("rebuild".into(), &rebuild[..]),
+            ("auto:0.2".into(), &auto[..]),
+        ];
+        let panels = comparison_panels("t", &runs);
+        assert_eq!(panels.len(), 2);
+        // Three lines plus the auto run's rebuilt frame on the SAH panel.
+        assert_eq!(panels[0].series.len(), 4);
+        assert_eq!(panels[0].series[3].points, [(1.0, 10.0)]);
+        assert_eq!(panels[1].series[1].points, [(0.0, 10.0), (1.0, 12.0)]);
+        // 2 ms to 12 ms: within 10x, a linear time axis.
+        assert!(!panels[1].log_y);
+    }
 }

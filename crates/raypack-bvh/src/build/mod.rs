@@ -29,7 +29,9 @@
 //! node are adjacent, at `left_or_first` and `left_or_first + 1`; nodes are in depth-first order
 //! (a node's child pair, then the left child's subtree, then the right child's). With rayon the
 //! two subtrees of a large node are built into separate node vectors and concatenated in that
-//! same fixed order, so the tree is bit-identical for any thread count.
+//! same fixed order, so the tree is bit-identical for any thread count. A hybrid build hands a
+//! small node to the sweep builder on the calling thread (below the fork threshold), so the
+//! same holds for it.
 
 mod binned;
 mod sweep;
@@ -50,11 +52,11 @@ pub enum Strategy {
     Binned1d,
     /// Binned SAH along all three axes (Wald 2007; the "3D" variant of Günther et al. 2007).
     Binned3d,
-    /// Hybrid: binned SAH along all three axes for the large nodes, and the exact sweep for
-    /// every node of at most [`BuildConfig::sweep_below`] primitives (its whole subtree). The
-    /// sweep runs where binning loses most and costs least: near the leaves, where a few bins
-    /// are coarse compared with the node's primitive count but `n log n` is small (Wald 2007
-    /// §4 notes the same trade-off; tinybvh and Embree switch builders for small nodes).
+    /// Hybrid: binned SAH along all three axes for the large nodes, with
+    /// [`BuildConfig::prims_per_bin`] adding bins where a node is large (plain binning loses
+    /// most at the top of the tree: 16 bins across a million primitives), and the exact sweep
+    /// for every node of at most [`BuildConfig::sweep_below`] primitives with its whole
+    /// subtree (where `n log n` is small). Measured quality and cost: `benches/RESULTS.md`.
     Binned3dSweep,
 }
 
@@ -300,15 +302,14 @@ fn build_prims(prims: &Prims, config: &BuildConfig) -> Bvh {
         config,
         parallel: config.threads != 1,
     };
-    let indices: Vec<u32>;
     let mut nodes = Vec::with_capacity(2 * n.div_ceil(config.min_leaf_size as usize).max(1));
     nodes.push(BvhNode::zeroed());
-    match config.strategy {
+    let indices = match config.strategy {
         Strategy::SweepSah => {
             let mut sorted = sweep::SortedAxes::new(prims, ctx.parallel);
             let task = sweep::SweepTask::root(prims, &mut sorted);
             grow(&ctx, task, 0, 1, &mut nodes);
-            indices = sorted.into_order();
+            sorted.into_order()
         }
         Strategy::Binned1d | Strategy::Binned3d | Strategy::Binned3dSweep => {
             let (mut refs, mut ids) = binned::prim_refs(&ctx);
@@ -319,9 +320,9 @@ fn build_prims(prims: &Prims, config: &BuildConfig) -> Bvh {
                 1,
                 &mut nodes,
             );
-            indices = ids;
+            ids
         }
-    }
+    };
     Bvh {
         nodes,
         prim_indices: indices,
@@ -597,7 +598,9 @@ pub(crate) fn decide(
         Some((cost, children)) => {
             if may_leaf && ctx.leaf_cost(area, n) <= cost {
                 None
-            } else if !may_leaf && !(children < area * n as f32) {
+            } else if !may_leaf
+                && children.partial_cmp(&(area * n as f32)) != Some(std::cmp::Ordering::Less)
+            {
                 // Forced split that separates nothing: cut at the median instead.
                 Some(false)
             } else {

@@ -290,10 +290,6 @@ thread_local! {
 /// [`super::grow`] writes one. Runs on the calling thread (no fork), so the tree does not depend
 /// on the thread count; ties in the per-axis sorts are broken by the current position, which
 /// is itself deterministic.
-#[expect(
-    clippy::too_many_arguments,
-    reason = "the hand-over point of grow(); plain data"
-)]
 pub(crate) fn build_local(
     ctx: &Ctx<'_>,
     items: impl ExactSizeIterator<Item = (Box3A, Vec3A)>,
