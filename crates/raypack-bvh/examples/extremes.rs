@@ -1,7 +1,7 @@
 //! The extremes suite at full size (issue 5, item 5): millions of rays per case, in release.
 //!
 //! ```text
-//! cargo run --release -p raypack-bvh --example extremes [-- --rays N] [--only sphere|plane|beyond|bunny|self|cost]
+//! cargo run --release -p raypack-bvh --example extremes [-- --rays N] [--only sphere|plane|beyond|bunny|self|cost|precision]
 //! ```
 //!
 //! Prints, per precision mode: leak rates of the watertightness cases (sphere and plane at
@@ -183,6 +183,79 @@ fn self_hits(n: usize) {
     }
 }
 
+/// Speed of the precision modes on the bunny, 1 thread: `n` camera rays and `n` random rays
+/// (closest hit), best of 7 runs with the modes interleaved (the machine is shared). Struct
+/// literals only, so the same code times older trees.
+fn precision_cost(n: usize) {
+    use raypack_bvh::traverse::TriangleTest;
+    let tris = common::bunny();
+    let b = common::bounds(&tris);
+    let bvh = raypack_bvh::build_triangles(&tris, &raypack_bvh::BuildConfig::balanced());
+    let side = (n as f64).sqrt() as usize;
+    let camera = common::camera_rays(b, side, side);
+    let mut rng = common::Rng::new(0xC057);
+    let random = common::random_rays(b, camera.len(), &mut rng);
+    let modes = [
+        (
+            "standard",
+            TraceOptions {
+                test: TriangleTest::Standard,
+                conservative_slabs: false,
+            },
+        ),
+        (
+            "standard+conservative",
+            TraceOptions {
+                test: TriangleTest::Standard,
+                conservative_slabs: true,
+            },
+        ),
+        (
+            "watertight",
+            TraceOptions {
+                test: TriangleTest::Watertight,
+                conservative_slabs: false,
+            },
+        ),
+        (
+            "robust",
+            TraceOptions {
+                test: TriangleTest::Watertight,
+                conservative_slabs: true,
+            },
+        ),
+    ];
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    println!(
+        "\n## Precision modes: bunny ({} triangles), 1 thread, best of 7",
+        tris.len()
+    );
+    for (what, rays) in [("camera", &camera), ("random", &random)] {
+        let mut best = [f64::INFINITY; 4];
+        let mut hits = [0usize; 4];
+        for _ in 0..7 {
+            for (k, (_, opts)) in modes.iter().enumerate() {
+                let t = Instant::now();
+                let h = one.install(|| traverse::intersect(&bvh, &tris, rays, opts));
+                best[k] = best[k].min(t.elapsed().as_secs_f64());
+                hits[k] = h.iter().filter(|h| h.is_hit()).count();
+            }
+        }
+        for (k, (name, _)) in modes.iter().enumerate() {
+            println!(
+                "{what:<7} {name:<22} {:>7.2} Mrays/s  ({:+.1}% time vs standard, {} hits of {})",
+                rays.len() as f64 / best[k] / 1e6,
+                100.0 * (best[k] / best[0] - 1.0),
+                hits[k],
+                rays.len()
+            );
+        }
+    }
+}
+
 /// Cost of rays that must miss (rejected before traversal) and of finite-but-extreme rays,
 /// relative to valid camera rays on the bunny: best of 5 runs of `n` rays each.
 fn invalid_ray_cost(n: usize) {
@@ -331,6 +404,9 @@ fn main() {
     }
     if run("cost") {
         invalid_ray_cost(1 << 20);
+    }
+    if run("precision") {
+        precision_cost(1 << 19);
     }
     println!("\n(total {:.1} s)", t0.elapsed().as_secs_f64());
 }

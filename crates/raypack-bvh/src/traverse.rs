@@ -63,7 +63,12 @@ pub enum TriangleTest {
     Watertight,
 }
 
-/// Traversal options. Default: standard triangle test, plain slabs.
+/// Traversal options. Default: `standard` (Möller–Trumbore, plain slabs), chosen by measurement
+/// (benches/RESULTS.md, "Precision modes"): on ordinary primary rays all three modes agree
+/// with the f64 reference, and `standard` is the fastest (`robust` costs 7–11 % on the H100,
+/// ~8–10 % on the CPU). Its failures need rays aimed exactly at shared vertices or edges of a
+/// closed mesh (0.02–3.4 % of such rays leak), rays in a triangle's plane, or scales beyond
+/// 1e±12 — use `robust` where those matter (rays starting inside geometry, secondary rays).
 ///
 /// The three precision modes of issue 5:
 /// - `standard` (`{ Standard, conservative_slabs: false }`, [`TraceOptions::standard`]):
