@@ -121,6 +121,35 @@ fn hybrid_with_threshold_above_n_is_the_sweep() {
     }
 }
 
+/// The same with negative, signed-zero and heavily repeated centroids (the global sweep sorts
+/// 3000 keys by radix, the hand-over by comparison: both must give the same order).
+#[test]
+fn hybrid_is_the_sweep_with_ties_and_negative_centroids() {
+    let mut rng = Rng::new(21);
+    let vals = [-3.5f32, -1.0, -0.0, 0.0, 0.25, 2.0, 1e-30, -1e30];
+    let boxes: Vec<Aabb> = (0..3000)
+        .map(|_| {
+            let mut pick = || vals[(rng.next_u64() % vals.len() as u64) as usize];
+            let c = Vec3::new(pick(), pick(), pick());
+            Aabb::new(c - Vec3::splat(0.1), c + Vec3::splat(0.1))
+        })
+        .collect();
+    let c: Vec<Vec3> = boxes
+        .iter()
+        .map(|b| {
+            let m = b.center();
+            // Keep exact -0.0 / 0.0 centroids where the box is symmetric around zero.
+            Vec3::select(m.abs().cmplt(Vec3::splat(1e-6)), m * 0.0, m)
+        })
+        .collect();
+    let sweep = built(&boxes, &c, &BuildConfig::quality().with_threads(1));
+    let cfg = BuildConfig {
+        sweep_below: 4096,
+        ..BuildConfig::balanced().with_threads(1)
+    };
+    assert_eq!(built(&boxes, &c, &cfg), sweep);
+}
+
 /// With the hand-over and the adaptive bins both off the hybrid is plain 3D binning.
 #[test]
 fn hybrid_with_both_knobs_off_is_plain_binning() {

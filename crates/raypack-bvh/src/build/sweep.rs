@@ -34,6 +34,50 @@ fn sort_key(c: f32, p: u32) -> u64 {
     (u64::from(ordered) << 32) | u64::from(p)
 }
 
+/// Sorts [`sort_key`]s whose low 32 bits are distinct (the primitive or position index):
+/// an LSD radix sort on the high 32 bits, 8 bits a pass, stable, so keys built in index order
+/// come out exactly as a full sort of the `u64`s would order them. A pass whose digit is the
+/// same for every key (typically the top byte: centroids of one scene share sign and exponent
+/// range) is skipped. Below 1024 keys the comparison sort is cheaper (measured) and is used.
+fn sort_keys(keys: &mut Vec<u64>, tmp: &mut Vec<u64>) {
+    let n = keys.len();
+    if n < 1024 {
+        keys.sort_unstable();
+        return;
+    }
+    debug_assert!(
+        keys.windows(2).all(|w| (w[0] as u32) < (w[1] as u32)),
+        "radix keys must be in index order"
+    );
+    let mut hist = [[0u32; 256]; 4];
+    for &k in keys.iter() {
+        let h = (k >> 32) as u32;
+        for (p, counts) in hist.iter_mut().enumerate() {
+            counts[((h >> (8 * p)) & 255) as usize] += 1;
+        }
+    }
+    tmp.clear();
+    tmp.resize(n, 0);
+    for (p, counts) in hist.iter_mut().enumerate() {
+        if counts.iter().any(|&c| c as usize == n) {
+            continue;
+        }
+        let mut sum = 0u32;
+        for c in counts.iter_mut() {
+            let here = *c;
+            *c = sum;
+            sum += here;
+        }
+        let shift = 32 + 8 * p;
+        for &k in keys.iter() {
+            let d = ((k >> shift) & 255) as usize;
+            tmp[counts[d] as usize] = k;
+            counts[d] += 1;
+        }
+        std::mem::swap(keys, tmp);
+    }
+}
+
 impl SortedAxes {
     pub fn new(prims: &Prims, parallel: bool) -> Self {
         let n = prims.len();
@@ -41,7 +85,7 @@ impl SortedAxes {
             let mut keys: Vec<u64> = (0..n as u32)
                 .map(|p| sort_key(prims.centroids[p as usize][a], p))
                 .collect();
-            keys.sort_unstable();
+            sort_keys(&mut keys, &mut Vec::new());
             let order: Vec<u32> = keys.iter().map(|&k| k as u32).collect();
             let mut rank = vec![0u32; n];
             for (r, &p) in order.iter().enumerate() {
@@ -272,6 +316,7 @@ struct LocalScratch {
     centroids: Vec<Vec3A>,
     ids: Vec<u32>,
     keys: Vec<u64>,
+    tmp: Vec<u64>,
     orders: [Vec<u32>; 3],
     ranks: [Vec<u32>; 3],
     scratch: Vec<u32>,
@@ -311,7 +356,7 @@ pub(crate) fn build_local(
         s.keys.clear();
         s.keys
             .extend((0..n as u32).map(|k| sort_key(s.centroids[k as usize][a], k)));
-        s.keys.sort_unstable();
+        sort_keys(&mut s.keys, &mut s.tmp);
         let (order, rank) = (&mut s.orders[a], &mut s.ranks[a]);
         order.clear();
         order.extend(s.keys.iter().map(|&k| k as u32));
@@ -350,4 +395,43 @@ pub(crate) fn build_local(
         *dst = s.ids[k as usize];
     }
     LOCAL.with(|l| l.set(s));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{sort_key, sort_keys};
+
+    /// The radix path orders exactly as a full sort of the keys, for every kind of float
+    /// (negative, signed zeros, subnormal, huge, repeated) and sizes around the cut-over.
+    #[test]
+    fn radix_sort_equals_full_sort() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let specials = [0.0f32, -0.0, 1e-40, -1e-40, 3.0e38, -3.0e38, 1.0, -1.0];
+        for n in [1usize, 63, 64, 1023, 1024, 1025, 5000] {
+            for kind in 0..3 {
+                let mut keys: Vec<u64> = (0..n as u32)
+                    .map(|i| {
+                        let r = next();
+                        let c = match kind {
+                            0 => f32::from_bits(r as u32) % 1e6,
+                            1 => specials[(r % specials.len() as u64) as usize],
+                            _ => (r % 7) as f32 - 3.0 + (r >> 40) as f32 * 1e-9,
+                        };
+                        let c = if c.is_nan() { 0.5 } else { c };
+                        sort_key(c, i)
+                    })
+                    .collect();
+                let mut want = keys.clone();
+                want.sort_unstable();
+                sort_keys(&mut keys, &mut Vec::new());
+                assert_eq!(keys, want, "n = {n}, kind {kind}");
+            }
+        }
+    }
 }
