@@ -203,7 +203,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         fill: args.fill,
         ..Default::default()
     };
-    let cam = PinholeCamera::for_scene(&p.scene, &overrides);
+    let cam = PinholeCamera::for_prepared(&p, &overrides);
     let (w, h) = args.size;
     let camera = cam.params(w, h);
     let dump_rays = p.scene.rays.as_ref().map(raypack::rays::dump_rays);

@@ -62,9 +62,18 @@ impl PinholeCamera {
 
     /// The scene's own camera if it has one, else a framing of its bounds; then overrides.
     pub fn for_scene(scene: &Scene, ov: &CameraOverrides) -> Self {
-        let (lo, hi) = scene
-            .bounds()
-            .unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
+        Self::for_bounds(scene, scene.bounds(), ov)
+    }
+
+    /// As [`PinholeCamera::for_scene`], with the bounds from the prepared scene's BVH root
+    /// (no walk over the triangles: cheap enough for every frame).
+    pub fn for_prepared(p: &crate::Prepared, ov: &CameraOverrides) -> Self {
+        Self::for_bounds(&p.scene, p.bounds(), ov)
+    }
+
+    /// The camera for `scene` (its first camera, or a default framing) framed on `bounds`.
+    pub fn for_bounds(scene: &Scene, bounds: Option<(Vec3, Vec3)>, ov: &CameraOverrides) -> Self {
+        let (lo, hi) = bounds.unwrap_or((Vec3::splat(-1.0), Vec3::splat(1.0)));
         let c = (lo + hi) * 0.5;
         let diag = (hi - lo).length().max(f32::MIN_POSITIVE);
         let (mut eye, mut target, mut up, mut fov) = match (scene.cameras.first(), ov.fill) {

@@ -426,7 +426,7 @@ impl GpuRenderer {
         }
         let device = self.ctx.device();
         let queue = self.ctx.queue();
-        let cam = PinholeCamera::for_scene(&p.scene, &opts.camera);
+        let cam = PinholeCamera::for_prepared(p, &opts.camera);
         let camera = cam.params(opts.width, opts.height);
         let n = u32::try_from(camera.pixel_count())
             .map_err(|_| Error::InvalidOption("image has more than 2^32 pixels".into()))?;
@@ -436,7 +436,7 @@ impl GpuRenderer {
             Shading::Lambert => (SHADE_LAMBERT, 1),
             Shading::Ao => (SHADE_AO, opts.ao_samples),
         };
-        let mut params = ShadeParams {
+        let params = ShadeParams {
             light_pos: light.position.to_array(),
             mode,
             light_color: light.color.to_array(),
@@ -500,26 +500,34 @@ impl GpuRenderer {
             &[shared.as_slice(), &[(7, &open), (8, &pixels)]].concat(),
         );
 
-        // Primary rays.
+        // The whole frame is one command buffer (one submit): primary rays, then per sample the
+        // secondary rays, their any-hit trace and accumulation, then the resolve. Each sample's
+        // uniform is copied in from a buffer holding all of them, in order with the passes.
+        let per_sample: Vec<ShadeParams> = (0..samples.max(1))
+            .map(|k| ShadeParams {
+                sample: k,
+                ..params
+            })
+            .collect();
+        let all_params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("raypack shade params per sample"),
+            contents: bytemuck::cast_slice(&per_sample),
+            usage: wgpu::BufferUsages::COPY_SRC,
+        });
+        let psize = size_of::<ShadeParams>() as u64;
         let mut enc = device.create_command_encoder(&Default::default());
         if let Some(qs) = timestamps {
             timestamp_pass(&mut enc, qs, 0);
         }
         self.tracer
             .trace_camera(&self.scene, &camera, Query::Closest, &hits, &mut enc)?;
-        queue.submit([enc.finish()]);
-        // Secondary rays, one sample per pass (the uniform's `sample` changes between passes).
         for k in 0..samples {
-            params.sample = k;
-            queue.write_buffer(&par_buf, 0, bytemuck::bytes_of(&params));
-            let mut enc = device.create_command_encoder(&Default::default());
+            enc.copy_buffer_to_buffer(&all_params, u64::from(k) * psize, &par_buf, 0, psize);
             self.dispatch(&mut enc, &self.rays_pipe, &rays_bg, n);
             self.tracer
                 .occluded_buffers(&self.scene, &secondary, &bits, n, &mut enc)?;
             self.dispatch(&mut enc, &self.accumulate_pipe, &acc_bg, n);
-            queue.submit([enc.finish()]);
         }
-        let mut enc = device.create_command_encoder(&Default::default());
         self.dispatch(&mut enc, &self.resolve_pipe, &res_bg, n);
         if let Some(qs) = timestamps {
             timestamp_pass(&mut enc, qs, 1);

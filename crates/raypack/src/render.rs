@@ -113,9 +113,19 @@ impl Prepared {
 
     /// Bounding-box diagonal of the scene (1 for an empty one).
     pub fn diagonal(&self) -> f32 {
-        self.scene
-            .bounds()
-            .map_or(1.0, |(lo, hi)| (hi - lo).length())
+        self.bounds().map_or(1.0, |(lo, hi)| (hi - lo).length())
+    }
+
+    /// The scene's bounds, from the BVH's root box (O(1); refit and rebuild keep it current),
+    /// or from the vertices when the tree is empty. Per-frame code uses this instead of
+    /// [`Scene::bounds`], which walks every triangle.
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        match self.bvh.nodes.first() {
+            Some(root) if root.min.iter().zip(&root.max).all(|(a, b)| a <= b) => {
+                Some((Vec3::from(root.min), Vec3::from(root.max)))
+            }
+            _ => self.scene.bounds(),
+        }
     }
 }
 
@@ -259,7 +269,7 @@ pub fn render_cpu(p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
             "--ao-samples must be at least 1".into(),
         ));
     }
-    let cam = PinholeCamera::for_scene(&p.scene, &opts.camera);
+    let cam = PinholeCamera::for_prepared(p, &opts.camera);
     let rays = cam.rays(opts.width, opts.height);
     let hits = intersect(&p.bvh, &p.tris, &rays, &opts.trace);
     let mut image = Image::new(opts.width, opts.height);
