@@ -134,6 +134,7 @@ fn bvh_compare_json_has_every_builder() {
         "sweep-sah",
         "binned-1d",
         "binned-3d",
+        "binned-3d-sweep",
         "obvhs-ploc-fastest",
         "obvhs-ploc-medium",
     ] {
@@ -143,6 +144,7 @@ fn bvh_compare_json_has_every_builder() {
         for k in [
             "threads",
             "build_ms",
+            "build_ms_min",
             "sah_cost",
             "quality_pct",
             "nodes",
