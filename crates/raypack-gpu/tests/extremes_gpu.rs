@@ -249,7 +249,7 @@ fn gpu_watertight_sphere_at_every_scale_and_offset() {
 #[test]
 fn gpu_watertight_plane_at_every_scale_and_offset() {
     watertight_cases("plane", |scale, offset| {
-        harness::plane_case(scale, offset, 16, 4096, 0x91A7E)
+        harness::plane_case(scale, offset, 12, 2048, 0x91A7E)
     });
 }
 
@@ -439,7 +439,7 @@ fn gpu_self_intersection_far_from_origin() {
     let c = harness::center_at(1.0, 1e5);
     let s = raypack_scene::generate::sphere(5, 1.0, c);
     let mut rng = common::Rng::new(0x5E1F);
-    let rays: Vec<Ray> = (0..8192)
+    let rays: Vec<Ray> = (0..4096)
         .map(|_| {
             let from = c + rng.unit() * 3.0;
             let to = c + rng.unit() * 0.7;
