@@ -178,6 +178,8 @@ fn robust_is_no_worse_than_standard_on_edges() {
     assert!(rate("robust") <= rate("standard"), "{:?}", names(&r));
     assert!(rate("watertight") <= rate("standard"), "{:?}", names(&r));
     assert!(t_rate("robust") <= t_rate("standard") + 1e-9 || rate("robust") == 0.0);
+    // A flat, unoccluded scene has AO RMSE 0 at every spp: the plot still draws (at a floor).
+    check_files(&r, "tradeoff-plane");
 }
 
 #[test]

@@ -41,6 +41,8 @@ use plotters::style::FontStyle;
 const FONT_FAMILY: &str = "sans-serif";
 /// DejaVu Sans (Bitstream Vera licence, see `assets/fonts/LICENSE`).
 const FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+/// Width of the legend column at the right of a panel, in pixels.
+const LEGEND_WIDTH: u32 = 170;
 /// Largest image side accepted, in pixels (a guard against a typo allocating gigabytes).
 pub const MAX_SIDE: u32 = 16_384;
 
@@ -163,7 +165,7 @@ pub fn render_rgb(width: u32, height: u32, panels: &[Panel]) -> Result<Vec<u8>, 
         height,
         panels: n,
     };
-    if width < 80 || width > MAX_SIDE || height > MAX_SIDE || (height as usize) < 80 * n {
+    if !(80..=MAX_SIDE).contains(&width) || height > MAX_SIDE || (height as usize) < 80 * n {
         return Err(bad_size());
     }
     register_font()?;
@@ -199,10 +201,13 @@ fn register_font() -> Result<(), PlotError> {
     if ok { Ok(()) } else { Err(PlotError::Font) }
 }
 
+/// A series with its drawable points (axis space) and their labels (`Mark::Labelled` only).
+type PreparedSeries<'a> = (&'a Series, Vec<(f64, f64)>, Vec<&'a str>);
+
 /// A panel with its points filtered and mapped to axis space (log10 on log axes).
 struct PreparedPanel<'a> {
     panel: &'a Panel,
-    series: Vec<(&'a Series, Vec<(f64, f64)>, Vec<&'a str>)>,
+    series: Vec<PreparedSeries<'a>>,
     x: Range<f64>,
     y: Range<f64>,
 }
@@ -255,10 +260,19 @@ fn prepare_panel(panel: &Panel) -> Result<PreparedPanel<'_>, PlotError> {
             skipped,
         });
     }
+    let labelled = panel
+        .series
+        .iter()
+        .any(|s| matches!(s.mark, Mark::Labelled(_)));
+    let mut x = padded(x0, x1, panel.log_x);
+    if labelled {
+        // Room for the text right of the rightmost points.
+        x.end += 0.2 * (x.end - x.start);
+    }
     Ok(PreparedPanel {
         panel,
         series,
-        x: padded(x0, x1, panel.log_x),
+        x,
         y: padded(y0, y1, panel.log_y),
     })
 }
@@ -307,7 +321,19 @@ fn draw_panel<DB: DrawingBackend>(
         }
     };
 
-    let mut chart = ChartBuilder::on(area)
+    // The legend gets a column of its own at the right, so it never hides data.
+    let has_legend = p
+        .series
+        .iter()
+        .any(|(s, pts, _)| !s.label.is_empty() && !pts.is_empty());
+    let (w, _) = area.dim_in_pixel();
+    let legend_w = if has_legend {
+        LEGEND_WIDTH.min(w / 3)
+    } else {
+        0
+    };
+    let (plot_area, legend_area) = area.split_horizontally(w - legend_w);
+    let mut chart = ChartBuilder::on(&plot_area)
         .caption(&p.panel.title, font(20))
         .margin(12)
         .x_label_area_size(44)
@@ -326,7 +352,7 @@ fn draw_panel<DB: DrawingBackend>(
         .draw()
         .map_err(draw_err)?;
 
-    let mut legend = false;
+    let mut entries: Vec<(&str, RGBColor)> = Vec::new();
     let mut colour_index = 0;
     for (s, pts, labels) in &p.series {
         if pts.is_empty() {
@@ -346,32 +372,21 @@ fn draw_panel<DB: DrawingBackend>(
             Mark::Points | Mark::LineAndPoints | Mark::Labelled(_)
         );
         let width = if s.mark == Mark::Front { 3 } else { 2 };
-        // The legend entry goes on the first element drawn for this series.
-        let mut needs_label = !s.label.is_empty();
-        let label_entry = move |(x, y): (i32, i32)| {
-            PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(3))
-        };
+        if !s.label.is_empty() {
+            entries.push((s.label.as_str(), colour));
+        }
         if line {
-            let a = chart
+            chart
                 .draw_series(LineSeries::new(
                     pts.iter().copied(),
                     colour.stroke_width(width),
                 ))
                 .map_err(draw_err)?;
-            if needs_label {
-                a.label(&s.label).legend(label_entry);
-                needs_label = false;
-                legend = true;
-            }
         }
         if dots {
-            let a = chart
+            chart
                 .draw_series(pts.iter().map(|&pt| Circle::new(pt, 4, colour.filled())))
                 .map_err(draw_err)?;
-            if needs_label {
-                a.label(&s.label).legend(label_entry);
-                legend = true;
-            }
         }
         if s.mark == Mark::Front {
             chart
@@ -390,14 +405,18 @@ fn draw_panel<DB: DrawingBackend>(
                 .map_err(draw_err)?;
         }
     }
-    if legend {
-        chart
-            .configure_series_labels()
-            .label_font(font(13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
+    for (k, (label, colour)) in entries.iter().enumerate() {
+        let y = 48 + 20 * k as i32;
+        let colour = *colour;
+        legend_area
+            .draw(&PathElement::new([(6, y), (26, y)], colour.stroke_width(3)))
+            .map_err(draw_err)?;
+        legend_area
+            .draw(&Text::new(
+                label.to_string(),
+                (32, y - 7),
+                font(13).color(&BLACK),
+            ))
             .map_err(draw_err)?;
     }
     Ok(())

@@ -60,6 +60,10 @@ use crate::{Error, GpuRenderer};
 /// The relative `t` threshold of the "t > 1e-6 rel" column.
 pub const T_REL_DIFF: f64 = 1e-6;
 
+/// Where an AO image RMSE of zero (or below this) sits on the plot's log axis (a flat,
+/// unoccluded scene renders the same at every spp).
+pub const RMSE_FLOOR: f64 = 1e-6;
+
 /// Sizes of a run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TradeoffOptions {
@@ -952,7 +956,7 @@ pub fn plot_panels(report: &Report) -> Vec<Panel> {
         .filter(|r| r.applies && r.mismatch_rate.is_none())
         .collect();
     if !spp.is_empty() {
-        let pt = |r: &Row| (r.rmse, r.mrays_per_s);
+        let pt = |r: &Row| (r.rmse.max(RMSE_FLOOR), r.mrays_per_s);
         let spp_front = front(true);
         panels.push(Panel {
             title: format!(
@@ -1063,8 +1067,8 @@ pub fn markdown(r: &Report) -> String {
 - **t > 1e-6 rel**: share of rays where exactly one side hits, or both hit with |t − t₆₄| > 1e-6·t₆₄.\n\
 - **image RMSE** (linear units, all channels): tracing rows, the eye-light image shaded from the row's camera-ray hits against the same image from the f64 hits (0 when every primary hit agrees); AO rows, the n-spp AO frame against the {}-spp frame.\n\
 - **Pareto**: ★ when no other row is both at least as fast and at most as wrong (tracing rows: mismatch rate; AO rows: RMSE; one front each).\n\
-- On the plot, rows with zero mismatches sit at {:.1e} (half of one mismatch in the ray set) on the log axis.",
-        r.reference_spp, r.zero_error_floor
+- On the plot, rows with zero mismatches sit at {:.1e} (half of one mismatch in the ray set) on the log axis, and AO RMSEs below {:.0e} at {:.0e}.",
+        r.reference_spp, r.zero_error_floor, RMSE_FLOOR, RMSE_FLOOR
     );
     s
 }
