@@ -19,7 +19,7 @@
 
 override SPLIT_PERCENT: u32 = 0u;
 
-fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
+fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
     var best = Hit(ray.tmax, INVALID_PRIM, 0.0, 0.0);
     if params.node_count == 0u {
         return miss_hit();
@@ -28,6 +28,7 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
     let takes_part = lane_valid && ray_valid(ray);
     let pre = ray_pre(ray);
     var stack: RayStack;
+    stack_init(&stack, lid);
     let root = load_node(0u);
     var cur = vec2<u32>(root.left_or_first, root.count);
     var lane_on = takes_part && child_box(pre, root, ray.tmin, best.t) != f32_inf();
@@ -69,9 +70,7 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
                     report_error(STATUS_STACK_OVERFLOW);
                     break;
                 }
-                stack.node[sp] = select(cur.x, cur.x + 1u, left_first);
-                stack.t[sp] = select(tl, tr, left_first);
-                stack.sp = sp + 1u;
+                stack_push(&stack, select(cur.x, cur.x + 1u, left_first), select(tl, tr, left_first));
                 cur = select(ref_r, ref_l, left_first);
                 lane_on = select(hit_r, hit_l, left_first);
             } else if any_l {
@@ -96,9 +95,9 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
             packet = false;
             while stack.sp > 0u {
                 stack.sp -= 1u;
-                lane_on = !done && stack.t[stack.sp] <= best.t;
+                lane_on = !done && stack_t(&stack, stack.sp) <= best.t;
                 if subgroupAny(lane_on) {
-                    let n = load_node(stack.node[stack.sp]);
+                    let n = load_node(stack_node(&stack, stack.sp));
                     cur = vec2<u32>(n.left_or_first, n.count);
                     packet = true;
                     break;
@@ -133,7 +132,7 @@ fn trace_subgroup(
     // Every lane runs the packet loop (idle lanes as inactive members), so the subgroup
     // operations see the whole subgroup.
     let slot = fetch_ray(wg.y * nwg.x + wg.x, lid);
-    let hit = trace_packet_sg(slot.ray, slot.valid, sg_size);
+    let hit = trace_packet_sg(slot.ray, slot.valid, sg_size, lid);
     if slot.valid {
         store_result(slot.index, hit);
     }

@@ -43,15 +43,13 @@ fn fast_box(pre: FastBoxPre, bmin: vec3<f32>, bmax: vec3<f32>, tmin: f32, t_far:
 
 
 
-// A ray's private stack: node indices and the ray's entry distance into each (+inf: the ray
-// does not enter it; trace_subgroup pushes for the whole packet). Entries are indices, as in
-// trace_plain: a first version carried each child's (left_or_first, count) through the stack
-// (12-byte entries) and was 4–13 % slower on the H100 (benches/NOTES.md).
-struct RayStack {
-    node: array<u32, STACK_SIZE>,
-    t: array<f32, STACK_SIZE>,
-    sp: u32,
-}
+// The ray's stack (`RayStack`, `stack_init`, `stack_push`, `stack_node`, `stack_t`) is generated
+// by raypack_gpu::compose: private arrays, or (`Tuning::workgroup_stack`) a slice of workgroup
+// memory per lane, which — unlike a private array — WGSL does not zero-fill for every ray (the
+// pipeline turns workgroup zero-initialisation off; every entry is written before it is read).
+// Entries are node indices and the ray's entry distance into the node (+inf: the ray does not
+// enter it; trace_subgroup pushes for the whole packet). A first version carried each child's
+// (left_or_first, count) through the stack (12-byte entries) and was 4–13 % slower on the H100.
 
 // Per-ray values of the box and triangle tests.
 struct RayPre {
@@ -95,8 +93,8 @@ fn intersect_leaf(ray: Ray, pre: RayPre, cur: vec2<u32>, best: ptr<function, Hit
 fn pop_node(stack: ptr<function, RayStack>, cur: ptr<function, vec2<u32>>, best_t: f32) -> bool {
     while (*stack).sp > 0u {
         (*stack).sp -= 1u;
-        if (*stack).t[(*stack).sp] <= best_t {
-            let n = load_node((*stack).node[(*stack).sp]);
+        if stack_t(stack, (*stack).sp) <= best_t {
+            let n = load_node(stack_node(stack, (*stack).sp));
             *cur = vec2<u32>(n.left_or_first, n.count);
             return true;
         }
@@ -136,9 +134,7 @@ fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in
                     return;
                 }
                 let left_first = tl <= tr;
-                (*stack).node[sp] = select(cur.x, cur.x + 1u, left_first);
-                (*stack).t[sp] = select(tl, tr, left_first);
-                (*stack).sp = sp + 1u;
+                stack_push(stack, select(cur.x, cur.x + 1u, left_first), select(tl, tr, left_first));
                 cur = select(vec2<u32>(r.left_or_first, r.count), vec2<u32>(l.left_or_first, l.count), left_first);
             } else if hit_l {
                 cur = vec2<u32>(l.left_or_first, l.count);

@@ -49,6 +49,7 @@ pub fn run_packet_reduce(
         stack_size: compose::STACK_SIZES[0],
         node_chunks: 1,
         tri_chunks: 1,
+        workgroup_stack: false,
     };
     let input: Vec<[i32; 4]> = lanes
         .iter()

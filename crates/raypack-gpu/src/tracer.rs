@@ -53,8 +53,11 @@ impl Kernel {
 /// reference's.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Tuning {
-    /// `fma(b, 1/d, -o/d)` slabs: faster, but they round differently from the CPU reference and
-    /// skip the on-plane handling of axis-parallel rays. Ignored (off) with conservative slabs.
+    /// `fma(b, 1/d, -o/d)` slabs: 8–15 % faster on the H100 and no measured change in the
+    /// GPU-vs-CPU mismatch counts of `standard` on the PEERS inputs (benches/NOTES.md), but
+    /// they round differently from the CPU reference's slabs and skip its on-plane handling of
+    /// axis-parallel rays. On by default; ignored (off) with conservative slabs and with the
+    /// watertight test, so watertight and robust keep the exact, conservative slab test.
     pub fast_box: bool,
     /// [`Kernel::Subgroup`]: split the packet into single rays when fewer than this percentage
     /// of the subgroup's lanes are active in the node it enters (0: never split).
@@ -63,14 +66,19 @@ pub struct Tuning {
     /// `compose::STACK_SIZES`; 0: the smallest the tree's depth allows). For measuring what
     /// the stack's size costs: WGSL zero-initialises it for every ray.
     pub min_stack: u32,
+    /// Keep the single-ray stack in workgroup memory (a slice per lane) instead of private
+    /// arrays, which WGSL zero-fills for every ray. Taken only where it fits: workgroups of at
+    /// most `compose::STACK_LANES` and the adapter's workgroup memory; else private.
+    pub workgroup_stack: bool,
 }
 
 impl Default for Tuning {
     fn default() -> Self {
         Self {
-            fast_box: false,
+            fast_box: true,
             split_percent: 25,
             min_stack: 0,
+            workgroup_stack: false,
         }
     }
 }
@@ -434,6 +442,17 @@ impl Tracer {
             .config
             .kernel
             .resolve(source == ShaderRaySource::Camera, self.ctx.has_subgroups());
+        let stack_size = compose::STACK_SIZES
+            .iter()
+            .copied()
+            .find(|&s| s >= scene.stack_size.max(self.config.tuning.min_stack))
+            .unwrap_or(scene.stack_size);
+        let workgroup_stack = self.config.tuning.workgroup_stack
+            && matches!(kernel, Kernel::Single | Kernel::Auto | Kernel::Subgroup)
+            && self.config.workgroup_size <= compose::STACK_LANES
+            && stack_size <= compose::STACK_SIZES[1]
+            && compose::workgroup_stack_bytes(stack_size)
+                <= self.ctx.device.limits().max_compute_workgroup_storage_size;
         ShaderVariant {
             kernel: match kernel {
                 Kernel::Plain => ShaderKernel::TracePlain,
@@ -448,13 +467,10 @@ impl Tracer {
                 _ => ShaderReduction::Workgroup,
             },
             source,
-            stack_size: compose::STACK_SIZES
-                .iter()
-                .copied()
-                .find(|&s| s >= scene.stack_size.max(self.config.tuning.min_stack))
-                .unwrap_or(scene.stack_size),
+            stack_size,
             node_chunks,
             tri_chunks,
+            workgroup_stack,
         }
     }
 
@@ -496,7 +512,10 @@ impl Tracer {
             variant.kernel,
             ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup
         ) {
-            constants.push(("FAST_BOX", flag(key.tuning.fast_box && !key.conservative)));
+            // Watertight modes always use Ize's conservative far distance (ray_box.wgsl).
+            let fast_box =
+                key.tuning.fast_box && !key.conservative && key.test == TriangleTest::Standard;
+            constants.push(("FAST_BOX", flag(fast_box)));
         }
         if variant.kernel == ShaderKernel::TraceSubgroup {
             constants.push(("SPLIT_PERCENT", f64::from(key.tuning.split_percent)));
@@ -515,7 +534,9 @@ impl Tracer {
                 entry_point: Some(variant.entry_point()),
                 compilation_options: wgpu::PipelineCompilationOptions {
                     constants: &constants,
-                    zero_initialize_workgroup_memory: true,
+                    // The workgroup stack writes every entry before reading it; zero-filling
+                    // it would cost what moving it out of private memory saves.
+                    zero_initialize_workgroup_memory: !variant.workgroup_stack,
                 },
                 cache: None,
             })

@@ -304,9 +304,13 @@ fn configs(ctx: &GpuContext) -> Vec<TraceConfig> {
     let mut c = vec![
         TraceConfig::for_kernel(Kernel::Plain, ctx),
         TraceConfig::default(),
-        // Without wgpu's runtime checks.
+        // Without wgpu's runtime checks, with the stack in workgroup memory.
         TraceConfig {
             bounds_checks: false,
+            tuning: Tuning {
+                workgroup_stack: true,
+                ..Tuning::default()
+            },
             ..TraceConfig::default()
         },
         TraceConfig::packet(Reduction::Workgroup, 64),
@@ -315,10 +319,11 @@ fn configs(ctx: &GpuContext) -> Vec<TraceConfig> {
         c.push(TraceConfig::packet(Reduction::Subgroup, 64));
         // Subgroup packets that never split, and that split as soon as one lane is idle
         // (so the hand-over to the single-ray loop runs on every scene).
-        for split_percent in [0, 100] {
+        for (split_percent, workgroup_stack) in [(0, false), (100, true)] {
             c.push(TraceConfig {
                 tuning: Tuning {
                     split_percent,
+                    workgroup_stack,
                     ..Tuning::default()
                 },
                 ..TraceConfig::for_kernel(Kernel::Subgroup, ctx)

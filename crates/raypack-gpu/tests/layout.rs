@@ -17,6 +17,7 @@ fn module() -> Module {
         stack_size: compose::STACK_SIZES[0],
         node_chunks: 1,
         tri_chunks: 1,
+        workgroup_stack: false,
     };
     let src = compose::compose(&v).source;
     naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)))
@@ -146,6 +147,7 @@ fn composed_errors_map_back_to_files() {
         stack_size: 64,
         node_chunks: 2,
         tri_chunks: 3,
+        workgroup_stack: false,
     };
     let c = compose::compose(&v);
     let line = c
