@@ -32,7 +32,8 @@ pub struct BenchArgs {
     /// Kernels, comma-separated: plain (the unoptimised baseline), single, subgroup (packets of
     /// one subgroup, splitting on divergence), auto, packet (the paper's workgroup packets,
     /// subgroup reduction when available), packet-wg (workgroup-memory reduction). Each may
-    /// carry tuning suffixes: +fastbox (fma slabs), +unchecked (no
+    /// carry tuning suffixes: +fastbox / +nofastbox (fma slabs on / off),
+    /// +wgstack (the stack in workgroup memory), +unchecked (no
     /// wgpu runtime checks), +split=P (subgroup: split below P % active lanes), +wg=N
     /// (workgroup size; packet size for packet kernels), e.g. `single+fastbox+unchecked`; +stack=N
     /// (a stack of at least N entries, to measure what the stack's size costs).
@@ -162,6 +163,8 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
         match m.split_once('=') {
             None if m == "fastbox" => config.tuning.fast_box = true,
             None if m == "unchecked" => config.bounds_checks = false,
+            None if m == "wgstack" => config.tuning.workgroup_stack = true,
+            None if m == "nofastbox" => config.tuning.fast_box = false,
             Some(("split", v)) => {
                 config.tuning.split_percent = v
                     .parse()
@@ -180,8 +183,8 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
                 config.tile_width = 8.min(n);
             }
             _ => bail!(
-                "unknown kernel suffix '+{m}' in '{spec}': use +fastbox, +unchecked, \
-                 +split=P, +stack=N or +wg=N"
+                "unknown kernel suffix '+{m}' in '{spec}': use +fastbox, +nofastbox, \
+                 +unchecked, +wgstack, +split=P, +stack=N or +wg=N"
             ),
         }
     }
