@@ -35,6 +35,10 @@ pub struct GpuScene {
     pub(crate) tri_chunk_len: u32,
     pub(crate) depth: u32,
     pub(crate) stack_size: u32,
+    /// Entries the kernels on `shaders/traverse.wgsl` get: the most the deepest tree seen so
+    /// far can push (depth − 1), rounded up to a multiple of 4. Never shrinks, so a rebuilt
+    /// tree one level shallower does not recompile the kernels.
+    pub(crate) stack_need: u32,
     /// Bytes one binding may hold (the adapter's limit or [`SceneOptions::max_chunk_bytes`]).
     pub(crate) chunk_limit: u64,
     /// Nodes and triangles the current buffers can hold without being recreated.
@@ -52,6 +56,12 @@ pub enum SceneUpdate {
     /// bind group were recreated, with 1/8 headroom so that a rebuilt tree whose node count
     /// wobbles from frame to frame does not recreate them again.
     Recreated,
+}
+
+/// The stack the traverse.wgsl kernels need for a tree of `depth` levels: ordered traversal
+/// pushes at most one entry per level below the root; rounded up to a multiple of 4.
+pub(crate) fn exact_stack(depth: u32) -> u32 {
+    depth.saturating_sub(1).max(1).next_multiple_of(4)
 }
 
 /// Levels of the deepest leaf (a lone root leaf is 1), checking every index on the way; an
@@ -319,6 +329,7 @@ impl GpuScene {
             tri_chunk_len: tri_chunk_len as u32,
             depth,
             stack_size,
+            stack_need: exact_stack(depth),
             chunk_limit,
             node_capacity: bvh.nodes.len().max(1),
             tri_capacity: tris.len().max(1),
@@ -431,6 +442,7 @@ impl GpuScene {
             self.tri_capacity = tri_cap.max(1);
             SceneUpdate::Recreated
         };
+        self.stack_need = self.stack_need.max(exact_stack(depth));
         if needed > self.stack_size {
             log::info!(
                 "GPU scene: tree depth {depth} needs a {needed}-entry stack (was {})",

@@ -62,9 +62,9 @@ pub struct Tuning {
     /// [`Kernel::Subgroup`]: split the packet into single rays when fewer than this percentage
     /// of the subgroup's lanes are active in the node it enters (0: never split).
     pub split_percent: u32,
-    /// Compile the kernel with a stack of at least this many entries (the next size of
-    /// `compose::STACK_SIZES`; 0: the smallest the tree's depth allows). For measuring what
-    /// the stack's size costs: WGSL zero-initialises it for every ray.
+    /// Compile the kernel with a stack of at least this many entries (0: what the tree's depth
+    /// needs; the plain and workgroup-packet kernels round up to `compose::STACK_SIZES`). For
+    /// measuring what the stack's size costs: WGSL zero-initialises it for every ray.
     pub min_stack: u32,
     /// Keep the single-ray stack in workgroup memory (a slice per lane) instead of private
     /// arrays, which WGSL zero-fills for every ray. Taken only where it fits: workgroups of at
@@ -442,11 +442,20 @@ impl Tracer {
             .config
             .kernel
             .resolve(source == ShaderRaySource::Camera, self.ctx.has_subgroups());
-        let stack_size = compose::STACK_SIZES
-            .iter()
-            .copied()
-            .find(|&s| s >= scene.stack_size.max(self.config.tuning.min_stack))
-            .unwrap_or(scene.stack_size);
+        // WGSL zero-fills a private stack for every ray, so its size is a cost: the kernels on
+        // traverse.wgsl get exactly what the tree can push (benches/NOTES.md); the baseline and
+        // the workgroup packet kernel keep the fixed sizes.
+        let stack_size = if matches!(kernel, Kernel::Single | Kernel::Auto | Kernel::Subgroup) {
+            scene
+                .stack_need
+                .max(self.config.tuning.min_stack.next_multiple_of(4))
+        } else {
+            compose::STACK_SIZES
+                .iter()
+                .copied()
+                .find(|&s| s >= scene.stack_size.max(self.config.tuning.min_stack))
+                .unwrap_or(scene.stack_size)
+        };
         let workgroup_stack = self.config.tuning.workgroup_stack
             && matches!(kernel, Kernel::Single | Kernel::Auto | Kernel::Subgroup)
             && self.config.workgroup_size <= compose::STACK_LANES
