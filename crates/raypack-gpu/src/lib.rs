@@ -38,6 +38,7 @@ pub use reduce::{LaneVote, run_packet_reduce};
 pub use scene::{GpuScene, SceneOptions, SceneUpdate};
 pub use tracer::{
     Kernel, Query, Reduction, TimedRun, TimedWork, TimingSource, TraceConfig, Tracer, Tuning,
+    WARMUP_MIN,
 };
 
 pub use raypack_bvh::traverse::{TraceOptions, TriangleTest};

@@ -217,6 +217,11 @@ impl TimedRun {
     }
 }
 
+/// Least wall time [`Tracer::trace_timed`] warms the GPU up for before timing.
+pub const WARMUP_MIN: std::time::Duration = std::time::Duration::from_millis(200);
+/// Most warm-up runs (bounds the warm-up of very short dispatches on slow devices).
+const MAX_WARMUP_RUNS: u32 = 10_000;
+
 /// What [`Tracer::trace_timed`] traces.
 #[derive(Clone, Copy, Debug)]
 pub enum TimedWork<'a> {
@@ -1016,7 +1021,19 @@ impl Tracer {
         };
         let period_ns = f64::from(self.ctx.queue.get_timestamp_period());
         let mut runs = Vec::with_capacity(repeats as usize);
-        for i in 0..warmup + repeats {
+        // Warm up for at least `warmup` runs and WARMUP_MIN of wall time: a GPU idling between
+        // short dispatches sits at a low clock (seen: 375 MHz of 1,980 on the H100), and a
+        // sub-millisecond kernel timed right after a pause measures the clock ramp.
+        let warm_start = Instant::now();
+        let mut warm = 0u32;
+        while warm < warmup || (warm < MAX_WARMUP_RUNS && warm_start.elapsed() < WARMUP_MIN) {
+            let mut enc = device.create_command_encoder(&Default::default());
+            self.encode(scene, query, &source, &out, &mut enc, None)?;
+            self.ctx.submit(enc.finish())?;
+            self.ctx.wait()?;
+            warm += 1;
+        }
+        for i in warmup..warmup + repeats {
             let mut enc = device.create_command_encoder(&Default::default());
             if query == Query::Any {
                 enc.clear_buffer(&out, 0, None);

@@ -8,7 +8,8 @@
 
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
-use raypack_bvh::INVALID_PRIM;
+use rayon::prelude::*;
+use raypack_bvh::{GpuTriangle, INVALID_PRIM};
 use raypack_gpu::{GpuContext, GpuScene, TraceOptions};
 use raypack_gpu::{Kernel, Query, TraceConfig, Tracer};
 use wgpu::util::DeviceExt as _;
@@ -83,20 +84,66 @@ pub fn shade_constants() -> ShadeConstants {
 }
 
 /// Per-triangle shading data (unit geometric normal, material index): the same values the CPU
-/// renderer computes in [`crate::render::surface`].
+/// renderer computes in [`crate::render::surface`]. Computed in parallel (rayon).
 pub fn shade_tris(p: &Prepared) -> Vec<ShadeTri> {
+    let mut v = Vec::new();
+    shade_tris_into(p, &mut v);
+    v
+}
+
+/// [`shade_tris`] into `out` (its allocation reused: `collect_into_vec`), for per-frame updates.
+pub fn shade_tris_into(p: &Prepared, out: &mut Vec<ShadeTri>) {
     let nmat = p.scene.materials.len();
+    let ids = p.scene.material_ids.as_deref().filter(|_| nmat > 0);
     p.tris
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(i, [v0, v1, v2])| ShadeTri {
             ng: (*v1 - *v0).cross(*v2 - *v0).normalize_or_zero().to_array(),
-            material: match (&p.scene.material_ids, nmat) {
-                (Some(ids), n) if n > 0 => ids[i].min(n as u32 - 1),
-                _ => 0,
-            },
+            material: ids.map_or(0, |ids| ids[i].min(nmat as u32 - 1)),
         })
-        .collect()
+        .collect_into_vec(out);
+}
+
+/// Vertex normals as the shading kernels read them (`vec4` each, w = 0), in parallel into `out`.
+fn normals_into(n: &[Vec3], out: &mut Vec<[f32; 4]>) {
+    n.par_iter()
+        .map(|v| [v.x, v.y, v.z, 0.0])
+        .collect_into_vec(out);
+}
+
+/// Bytes below which [`write_buffer_par`] is a plain `queue.write_buffer`.
+const PAR_WRITE_MIN: usize = 1 << 20;
+/// Bytes one task of [`write_buffer_par`] copies.
+const PAR_WRITE_CHUNK: usize = 1 << 18;
+
+/// `queue.write_buffer(buf, 0, bytes)`, with the copy into wgpu's staging memory
+/// (`write_buffer_with`) split over the rayon pool: at 1M triangles a frame stages ~100 MB,
+/// which one thread copies in ~10 ms.
+pub(crate) fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &[u8]) {
+    let size = match wgpu::BufferSize::new(bytes.len() as u64) {
+        Some(s) if bytes.len() >= PAR_WRITE_MIN => s,
+        _ => {
+            if !bytes.is_empty() {
+                queue.write_buffer(buf, 0, bytes);
+            }
+            return;
+        }
+    };
+    // `None`: wgpu reported a validation error already (as write_buffer would).
+    let Some(mut view) = queue.write_buffer_with(buf, 0, size) else {
+        return;
+    };
+    let mut rest = view.slice(..);
+    let mut parts = Vec::with_capacity(bytes.len().div_ceil(PAR_WRITE_CHUNK));
+    for src in bytes.chunks(PAR_WRITE_CHUNK) {
+        let (dst, tail) = rest.split_at(src.len());
+        parts.push((dst, src));
+        rest = tail;
+    }
+    parts
+        .into_par_iter()
+        .for_each(|(mut dst, src)| dst.copy_from_slice(src));
 }
 
 /// The material table (one default material when the scene has none).
@@ -132,6 +179,11 @@ pub struct GpuRenderer {
     accumulate_pipe: wgpu::ComputePipeline,
     resolve_pipe: wgpu::ComputePipeline,
     frame: std::sync::Mutex<Option<FrameBuffers>>,
+    /// Reused CPU-side arrays of [`GpuRenderer::update`]: leaf-ordered triangles, shading data,
+    /// vertex normals (no per-frame allocation).
+    scratch_tris: Vec<GpuTriangle>,
+    scratch_shade: Vec<ShadeTri>,
+    scratch_normals: Vec<[f32; 4]>,
 }
 
 /// The buffers of one image size: hits, secondary rays, occlusion bits, open-sample counts and
@@ -144,6 +196,8 @@ struct FrameBuffers {
     bits: wgpu::Buffer,
     open: wgpu::Buffer,
     image: wgpu::Buffer,
+    /// `MAP_READ` copy of `image`, kept across frames (no staging buffer per read-back).
+    readback: wgpu::Buffer,
 }
 
 impl FrameBuffers {
@@ -166,6 +220,12 @@ impl FrameBuffers {
             bits: buffer("raypack occlusion bits", n.div_ceil(32) * 4),
             open: buffer("raypack open counts", n * 4),
             image: buffer("raypack pixels", n * 32),
+            readback: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("raypack pixels read-back"),
+                size: (n * 32).max(16),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
         }
     }
 }
@@ -251,6 +311,9 @@ impl GpuRenderer {
             accumulate_pipe: pipe("shade_accumulate"),
             resolve_pipe: pipe("shade_resolve"),
             frame: std::sync::Mutex::new(None),
+            scratch_tris: Vec::new(),
+            scratch_shade: Vec::new(),
+            scratch_normals: Vec::new(),
         })
     }
 
@@ -267,27 +330,47 @@ impl GpuRenderer {
     /// buffer); the returned [`raypack_gpu::SceneUpdate`] is `Recreated` if anything was.
     pub fn update(&mut self, p: &Prepared) -> Result<raypack_gpu::SceneUpdate, Error> {
         use raypack_gpu::SceneUpdate;
+        let t0 = std::time::Instant::now();
+        // Leaf-ordered triangles, in parallel into the reused array (`Bvh::gpu_triangles`).
+        let tris = &p.tris;
+        let n_tris = tris.len();
+        if let Some(&bad) = p
+            .bvh
+            .prim_indices
+            .par_iter()
+            .find_any(|&&i| i as usize >= n_tris)
+        {
+            return Err(Error::InvalidOption(format!(
+                "GpuRenderer::update: the tree references triangle {bad} of {n_tris}"
+            )));
+        }
+        p.bvh
+            .prim_indices
+            .par_iter()
+            .map(|&i| GpuTriangle::new(&tris[i as usize], i))
+            .collect_into_vec(&mut self.scratch_tris);
+        let t_leaf = t0.elapsed();
         let mut kind = self
             .scene
-            .update(&self.ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
+            .update(&self.ctx, &p.bvh, &self.scratch_tris)?;
+        let t_scene = t0.elapsed();
         let device = self.ctx.device();
         let queue = self.ctx.queue();
-        let st = shade_tris(p);
-        let st_bytes: &[u8] = bytemuck::cast_slice(&st);
+        shade_tris_into(p, &mut self.scratch_shade);
+        let st_bytes: &[u8] = bytemuck::cast_slice(&self.scratch_shade);
         if st_bytes.len() as u64 == self.shade_tris.size()
             || (st_bytes.len() < 16 && self.shade_tris.size() == 16)
         {
-            if !st_bytes.is_empty() {
-                queue.write_buffer(&self.shade_tris, 0, st_bytes);
-            }
+            write_buffer_par(queue, &self.shade_tris, st_bytes);
         } else {
             self.shade_tris = storage_init(device, "raypack shade tris", st_bytes);
             kind = SceneUpdate::Recreated;
         }
+        let t_shade = t0.elapsed();
         match (&p.scene.normals, &mut self.normals) {
             (Some(n), Some((idx, nrm))) if (n.len() * 16) as u64 == nrm.size() => {
-                let v: Vec<[f32; 4]> = n.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
-                queue.write_buffer(nrm, 0, bytemuck::cast_slice(&v));
+                normals_into(n, &mut self.scratch_normals);
+                write_buffer_par(queue, nrm, bytemuck::cast_slice(&self.scratch_normals));
                 let nidx = (p.scene.indices.len() * 12) as u64;
                 if nidx != idx.size() && !(nidx < 16 && idx.size() == 16) {
                     let i: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
@@ -297,10 +380,14 @@ impl GpuRenderer {
             }
             (Some(n), Some(pair)) => {
                 let i: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
-                let v: Vec<[f32; 4]> = n.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
+                normals_into(n, &mut self.scratch_normals);
                 *pair = (
                     storage_init(device, "raypack indices", bytemuck::cast_slice(&i)),
-                    storage_init(device, "raypack vertex normals", bytemuck::cast_slice(&v)),
+                    storage_init(
+                        device,
+                        "raypack vertex normals",
+                        bytemuck::cast_slice(&self.scratch_normals),
+                    ),
                 );
                 kind = SceneUpdate::Recreated;
             }
@@ -314,6 +401,15 @@ impl GpuRenderer {
                 ));
             }
         }
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        log::debug!(
+            "GpuRenderer::update: leaf triangles {:.2} ms, BVH+triangles {:.2} ms, shade tris {:.2} ms, \
+             normals {:.2} ms",
+            ms(t_leaf),
+            ms(t_scene - t_leaf),
+            ms(t_shade - t_scene),
+            ms(t0.elapsed() - t_shade)
+        );
         Ok(kind)
     }
 
@@ -377,6 +473,10 @@ impl GpuRenderer {
     }
 
     /// Renders one frame and reads it back.
+    ///
+    /// The pixels are copied into a read-back buffer kept with the frame buffers, mapped, and
+    /// converted into the [`Image`] straight from the mapped memory in parallel (rayon): no
+    /// staging buffer per frame and no intermediate copies of the 32 bytes/pixel.
     pub fn render(&self, p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
         self.run_frame(p, opts, None)?;
         let cache = self
@@ -386,22 +486,75 @@ impl GpuRenderer {
         let Some(FrameBuffers {
             count: n64,
             image: pixels,
+            readback,
             ..
         }) = cache.as_ref()
         else {
             unreachable!("run_frame made the buffers")
         };
-        let n64 = *n64;
-        let data = self.ctx.read_buffer(pixels, n64 * 32)?;
-        self.tracer.check_status(&self.scene)?;
-        let px: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&data);
-        let mut image = Image::new(opts.width, opts.height);
-        for (i, q) in px.iter().enumerate() {
-            image.color[i] = q.color;
-            image.depth[i] = q.depth;
-            image.normal[i] = q.normal;
+        let bytes = *n64 * 32;
+        let mut image = Image {
+            width: opts.width,
+            height: opts.height,
+            color: Vec::new(),
+            depth: Vec::new(),
+            normal: Vec::new(),
+        };
+        if bytes > 0 {
+            let mut enc = self.ctx.device().create_command_encoder(&Default::default());
+            enc.copy_buffer_to_buffer(pixels, 0, readback, 0, bytes);
+            self.ctx.queue().submit([enc.finish()]);
+            let slice = readback.slice(..bytes);
+            let (tx, rx) = std::sync::mpsc::channel();
+            slice.map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+            self.ctx.wait()?;
+            let mapped = rx
+                .recv()
+                .map_err(|e| raypack_gpu::GpuError::Readback {
+                    reason: e.to_string(),
+                })?
+                .map_err(|e| raypack_gpu::GpuError::Readback {
+                    reason: e.to_string(),
+                });
+            if let Err(e) = mapped {
+                return Err(e.into());
+            }
+            let convert = || -> Result<(), Error> {
+                let view = slice
+                    .get_mapped_range()
+                    .map_err(|e| raypack_gpu::GpuError::Readback {
+                        reason: e.to_string(),
+                    })?;
+                // Mapped memory is only 16-byte aligned by contract: read unaligned-safe.
+                let px: &[GpuPixel] = match bytemuck::try_cast_slice(&view) {
+                    Ok(px) => px,
+                    Err(_) => {
+                        let owned: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&view);
+                        fill_image(&mut image, &owned);
+                        return Ok(());
+                    }
+                };
+                fill_image(&mut image, px);
+                Ok(())
+            };
+            let r = convert();
+            readback.unmap();
+            r?;
         }
+        self.tracer.check_status(&self.scene)?;
         Ok(image)
+    }
+
+    /// Renders one frame and waits for the GPU to finish it, without reading the pixels back
+    /// (what `raypack animate --no-write` times): the same passes as [`render`](Self::render),
+    /// and the same kernel status check.
+    pub fn render_no_readback(&self, p: &Prepared, opts: &RenderOptions) -> Result<(), Error> {
+        self.run_frame(p, opts, None)?;
+        // The status read-back waits for the frame's submit to finish.
+        self.tracer.check_status(&self.scene)?;
+        Ok(())
     }
 
     /// Records and submits every pass of one frame (primary rays, per sample: secondary rays,
@@ -564,7 +717,15 @@ impl GpuRenderer {
         let period_ns = f64::from(self.ctx.queue().get_timestamp_period());
         let mut gpu_ms = Vec::new();
         let mut wall_ms = Vec::new();
-        for i in 0..warmup + repeats.max(1) {
+        // Warm up for `warmup` frames and at least WARMUP_MIN (clocks ramp up from idle).
+        let warm_start = std::time::Instant::now();
+        let mut warm = 0u32;
+        while warm < warmup || (warm < 10_000 && warm_start.elapsed() < raypack_gpu::WARMUP_MIN) {
+            self.run_frame(p, opts, None)?;
+            self.ctx.wait()?;
+            warm += 1;
+        }
+        for i in warmup..warmup + repeats.max(1) {
             let t0 = std::time::Instant::now();
             self.run_frame(p, opts, query_set.as_ref())?;
             if let Some(qs) = &query_set {
@@ -592,6 +753,17 @@ impl GpuRenderer {
             wall_ms,
         })
     }
+}
+
+/// Colour, depth and normal of every pixel from the read-back `px`, in parallel.
+fn fill_image(image: &mut Image, px: &[GpuPixel]) {
+    let ((color, depth), normal): ((Vec<[f32; 3]>, Vec<f32>), Vec<[f32; 3]>) = px
+        .par_iter()
+        .map(|q| ((q.color, q.depth), q.normal))
+        .unzip();
+    image.color = color;
+    image.depth = depth;
+    image.normal = normal;
 }
 
 /// What [`GpuRenderer::time_frames`] measured, in milliseconds per frame.
