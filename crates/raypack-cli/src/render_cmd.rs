@@ -64,8 +64,7 @@ impl Precision {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum KernelArg {
-    /// The faster kernel per ray type (packets of a subgroup for camera rays where the device
-    /// has subgroups, single rays otherwise).
+    /// The faster kernel per ray type, as measured (today: single rays for every type).
     Auto,
     /// One ray per invocation, private stack.
     #[default]

@@ -37,13 +37,18 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    /// The kernel [`Kernel::Auto`] runs for camera rays (`camera`) or ray buffers on a device
+    /// The kernel [`Kernel::Auto`] runs for camera rays (`camera`) or ray buffers, on a device
     /// with or without subgroups; other kernels return themselves.
+    ///
+    /// The choice is measured, per ray type (benches/NOTES.md, H100, session 2): `Single` was the
+    /// fastest for camera rays (scattered copies and a framed object), shadow, AO and diffuse
+    /// rays alike — `Subgroup` reached 0.75–0.89× of it and `Packet` 0.1–0.5×; on lavapipe
+    /// (subgroups of 8) `Single` wins too. So `Auto` is `Single` everywhere today; the table
+    /// lives here so that a device where packets win changes one line.
     pub fn resolve(self, camera: bool, has_subgroups: bool) -> Kernel {
-        match self {
-            Kernel::Auto if camera && has_subgroups => Kernel::Subgroup,
-            Kernel::Auto => Kernel::Single,
-            k => k,
+        match (self, camera, has_subgroups) {
+            (Kernel::Auto, _, _) => Kernel::Single,
+            (k, _, _) => k,
         }
     }
 }
