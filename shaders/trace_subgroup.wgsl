@@ -95,9 +95,13 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
             packet = false;
             while stack.sp > 0u {
                 stack.sp -= 1u;
-                lane_on = !done && stack_t(&stack, stack.sp) <= best.t;
+                let n = load_node(stack_node(&stack, stack.sp));
+                if STACK_DISTANCES {
+                    lane_on = !done && stack_t(&stack, stack.sp) <= best.t;
+                } else {
+                    lane_on = !done && takes_part && child_box(pre, n, ray.tmin, best.t) != f32_inf();
+                }
                 if subgroupAny(lane_on) {
-                    let n = load_node(stack_node(&stack, stack.sp));
                     cur = vec2<u32>(n.left_or_first, n.count);
                     packet = true;
                     break;

@@ -89,14 +89,24 @@ fn intersect_leaf(ray: Ray, pre: RayPre, cur: vec2<u32>, best: ptr<function, Hit
 }
 
 // Pops the next node the ray still reaches before its closest hit into `cur`; false when the
-// stack holds none.
-fn pop_node(stack: ptr<function, RayStack>, cur: ptr<function, vec2<u32>>, best_t: f32) -> bool {
+// stack holds none. With STACK_DISTANCES the entry's stored distance decides; without, the
+// stack holds node indices only (half the bytes WGSL zero-fills per ray) and the popped node's
+// box is tested again.
+fn pop_node(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur: ptr<function, vec2<u32>>, best_t: f32) -> bool {
     while (*stack).sp > 0u {
         (*stack).sp -= 1u;
-        if stack_t(stack, (*stack).sp) <= best_t {
+        if STACK_DISTANCES {
+            if stack_t(stack, (*stack).sp) <= best_t {
+                let n = load_node(stack_node(stack, (*stack).sp));
+                *cur = vec2<u32>(n.left_or_first, n.count);
+                return true;
+            }
+        } else {
             let n = load_node(stack_node(stack, (*stack).sp));
-            *cur = vec2<u32>(n.left_or_first, n.count);
-            return true;
+            if child_box(pre, n, ray.tmin, best_t) != f32_inf() {
+                *cur = vec2<u32>(n.left_or_first, n.count);
+                return true;
+            }
         }
     }
     return false;
@@ -108,7 +118,7 @@ fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in
     var cur = cur_in;
     var alive = alive_in;
     if !alive {
-        alive = pop_node(stack, &cur, (*best).t);
+        alive = pop_node(ray, pre, stack, &cur, (*best).t);
     }
     var iterations = 0u;
     while alive {
@@ -151,7 +161,7 @@ fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in
             pop = true;
         }
         if pop {
-            alive = pop_node(stack, &cur, (*best).t);
+            alive = pop_node(ray, pre, stack, &cur, (*best).t);
         }
     }
 }

@@ -33,7 +33,7 @@ pub struct BenchArgs {
     /// one subgroup, splitting on divergence), auto, packet (the paper's workgroup packets,
     /// subgroup reduction when available), packet-wg (workgroup-memory reduction). Each may
     /// carry tuning suffixes: +fastbox / +nofastbox (fma slabs on / off),
-    /// +wgstack (the stack in workgroup memory), +unchecked (no
+    /// +wgstack (the stack in workgroup memory), +nodist (4-byte stack entries), +unchecked (no
     /// wgpu runtime checks), +split=P (subgroup: split below P % active lanes), +wg=N
     /// (workgroup size; packet size for packet kernels), e.g. `single+fastbox+unchecked`; +stack=N
     /// (a stack of at least N entries, to measure what the stack's size costs).
@@ -164,6 +164,7 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
             None if m == "fastbox" => config.tuning.fast_box = true,
             None if m == "unchecked" => config.bounds_checks = false,
             None if m == "wgstack" => config.tuning.workgroup_stack = true,
+            None if m == "nodist" => config.tuning.stack_distances = false,
             None if m == "nofastbox" => config.tuning.fast_box = false,
             Some(("split", v)) => {
                 config.tuning.split_percent = v
@@ -184,7 +185,7 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
             }
             _ => bail!(
                 "unknown kernel suffix '+{m}' in '{spec}': use +fastbox, +nofastbox, \
-                 +unchecked, +wgstack, +split=P, +stack=N or +wg=N"
+                 +unchecked, +wgstack, +nodist, +split=P, +stack=N or +wg=N"
             ),
         }
     }

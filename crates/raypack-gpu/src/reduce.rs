@@ -50,6 +50,7 @@ pub fn run_packet_reduce(
         node_chunks: 1,
         tri_chunks: 1,
         workgroup_stack: false,
+        stack_distances: true,
     };
     let input: Vec<[i32; 4]> = lanes
         .iter()

@@ -75,6 +75,10 @@ pub struct Tuning {
     /// arrays, which WGSL zero-fills for every ray. Taken only where it fits: workgroups of at
     /// most `compose::STACK_LANES` and the adapter's workgroup memory; else private.
     pub workgroup_stack: bool,
+    /// Stack entries carry the ray's entry distance (8 bytes; popped entries beyond the closest
+    /// hit are skipped without a load). `false`: node indices only (4 bytes, half the per-ray
+    /// zero-fill) and a popped node's box is tested again.
+    pub stack_distances: bool,
 }
 
 impl Default for Tuning {
@@ -84,6 +88,7 @@ impl Default for Tuning {
             split_percent: 25,
             min_stack: 0,
             workgroup_stack: false,
+            stack_distances: true,
         }
     }
 }
@@ -490,6 +495,8 @@ impl Tracer {
             node_chunks,
             tri_chunks,
             workgroup_stack,
+            stack_distances: self.config.tuning.stack_distances
+                || !matches!(kernel, Kernel::Single | Kernel::Auto | Kernel::Subgroup),
         }
     }
 

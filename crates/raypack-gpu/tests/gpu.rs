@@ -313,17 +313,29 @@ fn configs(ctx: &GpuContext) -> Vec<TraceConfig> {
             },
             ..TraceConfig::default()
         },
+        // 4-byte stack entries (boxes re-tested on pop), exact slabs.
+        TraceConfig {
+            tuning: Tuning {
+                stack_distances: false,
+                fast_box: false,
+                ..Tuning::default()
+            },
+            ..TraceConfig::default()
+        },
         TraceConfig::packet(Reduction::Workgroup, 64),
     ];
     if ctx.has_subgroups() {
         c.push(TraceConfig::packet(Reduction::Subgroup, 64));
         // Subgroup packets that never split, and that split as soon as one lane is idle
         // (so the hand-over to the single-ray loop runs on every scene).
-        for (split_percent, workgroup_stack) in [(0, false), (100, true)] {
+        for (split_percent, workgroup_stack, stack_distances) in
+            [(0, false, false), (100, true, true)]
+        {
             c.push(TraceConfig {
                 tuning: Tuning {
                     split_percent,
                     workgroup_stack,
+                    stack_distances,
                     ..Tuning::default()
                 },
                 ..TraceConfig::for_kernel(Kernel::Subgroup, ctx)

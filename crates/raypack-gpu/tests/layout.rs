@@ -18,6 +18,7 @@ fn module() -> Module {
         node_chunks: 1,
         tri_chunks: 1,
         workgroup_stack: false,
+        stack_distances: true,
     };
     let src = compose::compose(&v).source;
     naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)))
@@ -148,6 +149,7 @@ fn composed_errors_map_back_to_files() {
         node_chunks: 2,
         tri_chunks: 3,
         workgroup_stack: false,
+        stack_distances: true,
     };
     let c = compose::compose(&v);
     let line = c
