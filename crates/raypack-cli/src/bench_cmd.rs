@@ -43,7 +43,8 @@ pub struct BenchArgs {
         value_delimiter = ','
     )]
     pub kernel: Vec<String>,
-    /// Ray types, comma-separated: primary, shadow, ao, diffuse.
+    /// Ray types, comma-separated: primary, shadow, ao, diffuse, invalid (the primary rays
+    /// with NaN/inf/zero components or empty intervals: must all miss, at most 2× the cost).
     #[arg(
         long,
         default_value = "primary,shadow,ao,diffuse",
@@ -268,9 +269,32 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                     }
                 })
                 .collect(),
-            other => bail!("unknown ray type '{other}': use primary, shadow, ao or diffuse"),
+            // The primary rays, each broken in one of five ways (NaN origin, infinite direction,
+            // zero direction, NaN tmax, tmin > tmax): issue 5 asks that such a ray cost at most
+            // 2× a normal one — every kernel must report it as a miss without traversing.
+            "invalid" => primary_cpu
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let mut r = *r;
+                    match i % 5 {
+                        0 => r.origin[0] = f32::NAN,
+                        1 => r.dir[1] = f32::INFINITY,
+                        2 => r.dir = [0.0; 3],
+                        3 => r.tmax = f32::NAN,
+                        _ => {
+                            r.tmin = 2.0;
+                            r.tmax = 1.0;
+                        }
+                    }
+                    r
+                })
+                .collect(),
+            other => {
+                bail!("unknown ray type '{other}': use primary, shadow, ao, diffuse or invalid")
+            }
         };
-        let query = if t == "diffuse" {
+        let query = if t == "diffuse" || t == "invalid" {
             Query::Closest
         } else {
             Query::Any
