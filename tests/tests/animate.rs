@@ -293,3 +293,87 @@ fn frame_loop_times_every_frame() {
     };
     assert!(animate(&anim, &bad, None, |_, _| Ok(())).is_err());
 }
+
+/// The frame loop's parallel helpers equal their serial references: `gather_triangles` is
+/// `Scene::triangles`, `sah_cost_par` is `Bvh::sah_cost_default` (to f32 rounding of a sum in
+/// another order), after a build and after a refit to another pose.
+#[test]
+fn parallel_gather_and_sah_match_the_serial_ones() {
+    use raypack::animate::{gather_triangles, sah_cost_par};
+    let anim = cesium_man();
+    let mut scene = anim.scene();
+    let mut tris = vec![[Vec3::ZERO; 3]; 3]; // stale contents must be replaced
+    gather_triangles(&scene, &mut tris);
+    assert_eq!(tris, scene.triangles());
+    let mut bvh = build_triangles(&tris, &BuildConfig::balanced());
+    bvh.validate(&triangle_boxes(&tris)).expect("valid tree");
+    let close = |a: f32, b: f32| (a - b).abs() <= 1e-5 * b.abs().max(1.0);
+    let (par, ser) = (sah_cost_par(&bvh), bvh.sah_cost_default());
+    assert!(close(par, ser), "after build: {par} vs {ser}");
+    anim.pose_at(0, 0.6 * anim.duration(0), &mut scene);
+    gather_triangles(&scene, &mut tris);
+    assert_eq!(tris, scene.triangles());
+    bvh.refit_par(&tris);
+    let (par, ser) = (sah_cost_par(&bvh), bvh.sah_cost_default());
+    assert!(close(par, ser), "after refit: {par} vs {ser}");
+}
+
+/// `read_back: false` renders every frame (trace_shade timed) but never calls the sink;
+/// `async_rebuild` with auto:0 swaps background-built trees in (a slow sink leaves the small
+/// build ample time) and every frame stays timed.
+#[test]
+fn frame_loop_without_read_back_and_with_async_rebuild() {
+    let anim = cesium_man();
+    let render = RenderOptions {
+        width: 16,
+        height: 16,
+        ..Default::default()
+    };
+    let ctx = context();
+    let opts = AnimateOptions {
+        frames: 3,
+        fps: 4.0,
+        render: render.clone(),
+        read_back: false,
+        ..Default::default()
+    };
+    let frames = animate(&anim, &opts, ctx.as_ref(), |i, _| {
+        panic!("sink called for frame {i} without read-back")
+    })
+    .expect("animate without read-back");
+    assert_eq!(frames.len(), 3);
+    assert!(
+        frames
+            .iter()
+            .all(|f| f.write_ms == 0.0 && f.trace_shade_ms > 0.0),
+        "{frames:?}"
+    );
+
+    let opts = AnimateOptions {
+        frames: 8,
+        fps: 6.0,
+        policy: UpdatePolicy::Auto { threshold: 0.0 },
+        async_rebuild: true,
+        render,
+        ..Default::default()
+    };
+    let frames = animate(&anim, &opts, None, |_, _| {
+        std::thread::sleep(std::time::Duration::from_millis(150));
+        Ok(())
+    })
+    .expect("animate with async rebuilds");
+    assert_eq!(frames.len(), 8);
+    assert!(
+        frames
+            .iter()
+            .all(|f| f.sah_cost.is_finite() && f.sah_cost > 0.0)
+    );
+    assert!(
+        frames.iter().any(|f| f.kind == UpdateKind::Rebuilt),
+        "no background rebuild was swapped in: {:?}",
+        frames
+            .iter()
+            .map(|f| (f.kind, f.sah_cost))
+            .collect::<Vec<_>>()
+    );
+}

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use raypack::animate::{
-    AnimateOptions, FrameTiming, UpdateComparison, animate, comparison_panels, summarize,
+    AnimateOptions, FrameTiming, PngWriter, UpdateComparison, animate, comparison_panels, summarize,
 };
 use raypack::bvh::build::BuildConfig;
 use raypack::bvh::refit::{UpdateKind, UpdatePolicy};
@@ -79,6 +79,35 @@ pub struct AnimateArgs {
     /// Skip tracing, shading and the PNG sequence: time only posing and the BVH update.
     #[arg(long)]
     pub no_render: bool,
+    /// Render every frame (update + upload + trace + shade, waiting for the GPU) but neither
+    /// read the pixels back nor write PNGs: the frame rate of the dynamic-scene loop alone.
+    #[arg(long, conflicts_with = "no_render")]
+    pub no_write: bool,
+    /// With --update auto: rebuild on a background thread and keep refitting until the new
+    /// tree is ready (the frame that swaps it in counts as a rebuild), instead of rebuilding
+    /// inside the frame.
+    #[arg(long)]
+    pub async_rebuild: bool,
+    /// Threads encoding and writing the PNGs off the frame loop (default: a quarter of the
+    /// cores, 1 to 4). The loop waits only when they fall behind by more than two frames
+    /// per thread.
+    #[arg(long)]
+    pub png_threads: Option<usize>,
+}
+
+/// What happened to the rendered frames, for the summary and the JSON.
+fn write_mode(args: &AnimateArgs, threads: usize) -> String {
+    if args.no_render {
+        "none (not rendered)".into()
+    } else if args.no_write {
+        "none (rendered, not read back, no PNGs: --no-write)".into()
+    } else {
+        format!("read back, PNG written by {threads} background thread(s)")
+    }
+}
+
+fn default_png_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| (n.get() / 4).clamp(1, 4))
 }
 
 fn parse_policy(s: &str) -> Result<UpdatePolicy, String> {
@@ -147,6 +176,9 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
     if args.copies == 0 {
         bail!("--copies must be at least 1");
     }
+    if args.png_threads == Some(0) {
+        bail!("--png-threads must be at least 1");
+    }
     if let Some(j) = &args.json
         && j.is_dir()
     {
@@ -164,7 +196,8 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             bail!("--plot {} must end in .png", p.display());
         }
     }
-    if !args.no_render {
+    let writes = !(args.no_render || args.no_write);
+    if writes {
         check_output_dir(&args.output, &args.scene)?;
     }
 
@@ -180,7 +213,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         }
         None => 0,
     };
-    if !args.no_render {
+    if writes {
         std::fs::create_dir_all(&args.output)
             .with_context(|| format!("cannot create output folder {}", args.output.display()))?;
     }
@@ -219,7 +252,11 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         },
         kernel: args.kernel.kernel(),
         render_frames: !args.no_render,
+        read_back: !args.no_write,
+        async_rebuild: args.async_rebuild,
     };
+    let png_threads = args.png_threads.unwrap_or_else(default_png_threads);
+    let written = write_mode(args, png_threads);
     let backend = if args.no_render {
         "none (render skipped)".to_owned()
     } else {
@@ -236,7 +273,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         vec![args.update]
     };
     let inputs = vec![args.scene.clone()];
-    let mut runs: Vec<(AnimateOptions, Vec<FrameTiming>)> = Vec::new();
+    let mut runs: Vec<(AnimateOptions, Vec<FrameTiming>, Wall)> = Vec::new();
     for &policy in &policies {
         let opts = AnimateOptions {
             policy,
@@ -244,7 +281,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         };
         let folder = if args.compare_updates {
             let f = args.output.join(short_policy_name(policy));
-            if !args.no_render {
+            if writes {
                 std::fs::create_dir_all(&f)
                     .with_context(|| format!("cannot create output folder {}", f.display()))?;
             }
@@ -253,30 +290,40 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             args.output.clone()
         };
         // Without rendering the sink is never called: a spinner then, not a bar.
-        let bar = if args.no_render {
-            common::spinner(&format!("animate ({}, no render)", policy_name(policy)))
-        } else {
+        let bar = if writes {
             common::bar(frames as u64, &format!("animate ({})", policy_name(policy)))
+        } else {
+            common::spinner(&format!("animate ({}, no images)", policy_name(policy)))
         };
+        let writer = PngWriter::new(png_threads, 2 * png_threads, inputs.clone());
+        let t_loop = std::time::Instant::now();
         let timings = animate(&anim, &opts, ctx.as_ref(), |i, image| {
-            let path = folder.join(format!("{i:04}.png"));
-            raypack::output::write_image(image, &path, &inputs)?;
+            writer.submit(image, folder.join(format!("{i:04}.png")))?;
             bar.inc(1);
             Ok(())
         });
+        let t_drain = std::time::Instant::now();
+        let finished = writer.finish();
+        let wall = Wall {
+            loop_s: t_loop.elapsed().as_secs_f64(),
+            drain_ms: t_drain.elapsed().as_secs_f64() * 1e3,
+        };
         bar.finish_and_clear();
         let timings = timings?;
-        let shown = if args.no_render {
-            Path::new("(no images)")
-        } else {
+        finished?;
+        let shown = if writes {
             folder.as_path()
+        } else {
+            Path::new("(no images)")
         };
-        print_summary(&anim, index, &opts, &backend, &timings, shown);
-        runs.push((opts, timings));
+        print_summary(
+            &anim, index, &opts, &backend, &timings, shown, &written, &wall,
+        );
+        runs.push((opts, timings, wall));
     }
 
     let comparison = match runs.as_slice() {
-        [(_, refit), (_, rebuild), (_, auto)] if args.compare_updates => {
+        [(_, refit, _), (_, rebuild, _), (_, auto, _)] if args.compare_updates => {
             let c = UpdateComparison::of(refit, rebuild, auto);
             println!(
                 "refit vs rebuild vs {}: mean frame {:.2} / {:.2} / {:.2} ms, mean BVH update {:.2} / {:.2} / {:.2} ms; \
@@ -311,7 +358,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         );
         let labelled: Vec<(String, &[FrameTiming])> = runs
             .iter()
-            .map(|(o, t)| (policy_name(o.policy), t.as_slice()))
+            .map(|(o, t, _)| (policy_name(o.policy), t.as_slice()))
             .collect();
         let panels = comparison_panels(&title, &labelled);
         raypack::plot::write_png_except(path, 1200, 900, &panels, &inputs)
@@ -319,10 +366,10 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
     }
     if let Some(path) = &args.json {
         let doc = if args.compare_updates {
-            let mut doc = header_json(&anim, index, &base, &backend);
+            let mut doc = header_json(&anim, index, &base, &backend, &written);
             doc["runs"] = runs
                 .iter()
-                .map(|(o, t)| run_json(o, t))
+                .map(|(o, t, w)| run_json(o, t, w))
                 .collect::<Vec<_>>()
                 .into();
             if let Some(c) = &comparison {
@@ -337,8 +384,8 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             }
             doc
         } else {
-            let (o, t) = &runs[0];
-            to_json(&anim, index, o, &backend, t)
+            let (o, t, w) = &runs[0];
+            to_json(&anim, index, o, &backend, &written, t, w)
         };
         let text = serde_json::to_string_pretty(&doc)?;
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
@@ -355,6 +402,23 @@ fn short_policy_name(p: UpdatePolicy) -> &'static str {
     }
 }
 
+/// Wall-clock time of one run's frame loop, PNG writers drained (load and first build
+/// excluded: they come before the loop).
+#[derive(Clone, Copy, Debug)]
+struct Wall {
+    /// From the first frame's start until the last PNG is on disk.
+    loop_s: f64,
+    /// Of that, the wait for the PNG writers after the last frame.
+    drain_ms: f64,
+}
+
+impl Wall {
+    fn fps(&self, frames: usize) -> f64 {
+        frames as f64 / self.loop_s.max(1e-9)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn print_summary(
     anim: &AnimatedScene,
     index: usize,
@@ -362,13 +426,15 @@ fn print_summary(
     backend: &str,
     frames: &[FrameTiming],
     out: &Path,
+    written: &str,
+    wall: &Wall,
 ) {
     let rebuilds = frames
         .iter()
         .filter(|f| f.kind == UpdateKind::Rebuilt)
         .count();
     println!(
-        "{} animation {index}: {} triangles, {} frames at {} fps, {}x{}, update {}, on {backend} -> {}",
+        "{} animation {index}: {} triangles, {} frames at {} fps, {}x{}, update {}{}, on {backend} -> {}",
         anim.name,
         anim.triangle_count(),
         frames.len(),
@@ -376,6 +442,11 @@ fn print_summary(
         opts.render.width,
         opts.render.height,
         policy_name(opts.policy),
+        if opts.async_rebuild && matches!(opts.policy, UpdatePolicy::Auto { .. }) {
+            " (async rebuild)"
+        } else {
+            ""
+        },
         out.display()
     );
     println!(
@@ -385,10 +456,25 @@ fn print_summary(
         frames.last().map_or(f32::NAN, |f| f.sah_cost),
         frames.iter().map(|f| f.sah_cost).fold(f32::NAN, f32::max)
     );
+    println!("frames: {written}");
     println!("{:<12} {:>10} {:>10}", "stage", "mean ms", "median ms");
-    for (name, s) in summarize(frames) {
+    let summary = summarize(frames);
+    for (name, s) in &summary {
         println!("{name:<12} {:>10.2} {:>10.2}", s.mean_ms, s.median_ms);
     }
+    let median_total = summary
+        .iter()
+        .find(|(n, _)| *n == "total")
+        .map_or(f64::NAN, |(_, s)| s.median_ms);
+    println!(
+        "end to end: {} frames in {:.3} s = {:.1} frames/s ({:.1} frames/s at the median \
+         total; PNG drain after the last frame {:.1} ms)",
+        frames.len(),
+        wall.loop_s,
+        wall.fps(frames.len()),
+        1e3 / median_total,
+        wall.drain_ms
+    );
 }
 
 fn header_json(
@@ -396,6 +482,7 @@ fn header_json(
     index: usize,
     opts: &AnimateOptions,
     backend: &str,
+    written: &str,
 ) -> serde_json::Value {
     json!({
         "scene": anim.name,
@@ -407,6 +494,8 @@ fn header_json(
         "width": opts.render.width,
         "height": opts.render.height,
         "rendered": opts.render_frames,
+        "read_back": opts.render_frames && opts.read_back,
+        "frames_written": written,
         "backend": backend,
         "builder": opts.build.strategy.name(),
         "machine": crate::bvh_cmd::machine_description(),
@@ -415,7 +504,7 @@ fn header_json(
 }
 
 /// One run's policy, per-stage summary and frames.
-fn run_json(opts: &AnimateOptions, frames: &[FrameTiming]) -> serde_json::Value {
+fn run_json(opts: &AnimateOptions, frames: &[FrameTiming], wall: &Wall) -> serde_json::Value {
     let summary: serde_json::Map<String, serde_json::Value> = summarize(frames)
         .into_iter()
         .map(|(name, s)| {
@@ -427,7 +516,11 @@ fn run_json(opts: &AnimateOptions, frames: &[FrameTiming]) -> serde_json::Value 
         .collect();
     json!({
         "update": policy_name(opts.policy),
+        "async_rebuild": opts.async_rebuild && matches!(opts.policy, UpdatePolicy::Auto { .. }),
         "summary": summary,
+        "wall_s": wall.loop_s,
+        "end_to_end_fps": wall.fps(frames.len()),
+        "png_drain_ms": wall.drain_ms,
         "frames": frames.iter().map(|f| json!({
             "frame": f.frame,
             "time_s": f.time_s,
@@ -450,10 +543,13 @@ fn to_json(
     index: usize,
     opts: &AnimateOptions,
     backend: &str,
+    written: &str,
     frames: &[FrameTiming],
+    wall: &Wall,
 ) -> serde_json::Value {
-    let mut doc = header_json(anim, index, opts, backend);
-    if let (Some(d), serde_json::Value::Object(run)) = (doc.as_object_mut(), run_json(opts, frames))
+    let mut doc = header_json(anim, index, opts, backend, written);
+    if let (Some(d), serde_json::Value::Object(run)) =
+        (doc.as_object_mut(), run_json(opts, frames, wall))
     {
         d.extend(run);
     }

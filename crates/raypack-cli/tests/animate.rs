@@ -342,3 +342,90 @@ fn animate_bad_inputs_give_clear_errors() {
         "a failed run created the output folder"
     );
 }
+
+/// `--no-write`: every frame is rendered but nothing is read back or written (no output
+/// folder is created), and the summary and JSON say so; `--async-rebuild` with auto runs and
+/// is recorded; `--png-threads 0` is a user error.
+#[test]
+fn animate_no_write_and_async_rebuild() {
+    let rigged = scene("rigged_simple/RiggedSimple.gltf");
+    let dir = temp("nowrite");
+    let frames = dir.join("frames");
+    let json = dir.join("t.json");
+    let o = raypack(
+        &dir,
+        true,
+        &[
+            "animate",
+            &rigged,
+            "-o",
+            frames.to_str().expect("utf-8 path"),
+            "--frames",
+            "4",
+            "--size",
+            "24",
+            "--update",
+            "auto:0",
+            "--async-rebuild",
+            "--no-write",
+            "--json",
+            json.to_str().expect("utf-8 path"),
+        ],
+    );
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("--no-write") && stdout.contains("end to end:"),
+        "summary does not say what was measured: {stdout}"
+    );
+    assert!(stdout.contains("(async rebuild)"), "{stdout}");
+    assert!(!frames.exists(), "--no-write created {}", frames.display());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json written"))
+            .expect("valid JSON");
+    assert_eq!(v["read_back"].as_bool(), Some(false), "{v}");
+    assert_eq!(v["async_rebuild"].as_bool(), Some(true), "{v}");
+    assert!(v["end_to_end_fps"].as_f64().is_some_and(|f| f > 0.0), "{v}");
+    let fr = v["frames"].as_array().expect("frames array");
+    assert_eq!(fr.len(), 4);
+    for f in fr {
+        assert_eq!(f["write_ms"].as_f64(), Some(0.0), "{f}");
+        assert!(f["trace_shade_ms"].as_f64().is_some_and(|t| t > 0.0), "{f}");
+    }
+
+    // With writing on, several PNG threads write every frame.
+    let o = raypack(
+        &dir,
+        true,
+        &[
+            "animate",
+            &rigged,
+            "-o",
+            frames.to_str().expect("utf-8 path"),
+            "--frames",
+            "5",
+            "--size",
+            "16",
+            "--png-threads",
+            "3",
+        ],
+    );
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("3 background thread(s)"));
+    for i in 0..5 {
+        assert_eq!(png_size(&frames.join(format!("{i:04}.png"))), (16, 16));
+    }
+    let left: Vec<_> = std::fs::read_dir(&frames)
+        .expect("frames folder")
+        .filter_map(Result::ok)
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+
+    let o = raypack(
+        &dir,
+        false,
+        &["animate", &rigged, "--png-threads", "0", "--frames", "1"],
+    );
+    assert_user_error(&o, "--png-threads");
+}

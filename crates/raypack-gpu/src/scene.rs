@@ -44,6 +44,10 @@ pub struct GpuScene {
     /// Nodes and triangles the current buffers can hold without being recreated.
     pub(crate) node_capacity: usize,
     pub(crate) tri_capacity: usize,
+    /// `(left_or_first, count)` of every node and the triangle count of the tree the last
+    /// [`GpuScene::update`] checked: an update with the same topology (a refit) skips the
+    /// structure walk. Empty until the first update.
+    pub(crate) checked_topology: (Vec<[u32; 2]>, usize),
 }
 
 /// What [`GpuScene::update`] did.
@@ -245,11 +249,81 @@ fn alloc_chunks(
 
 /// Writes `bytes` into consecutive chunk buffers of `chunk_bytes` each (the caller checked
 /// that they fit). Bytes past the data keep their old contents: traversal reaches only nodes
-/// and triangles the new tree references.
+/// and triangles the new tree references. Large chunks are copied into wgpu's staging memory
+/// by several threads ([`write_buffer_par`]).
 fn write_chunks(ctx: &GpuContext, buffers: &[wgpu::Buffer], bytes: &[u8], chunk_bytes: usize) {
     for (buf, data) in buffers.iter().zip(bytes.chunks(chunk_bytes)) {
-        ctx.queue.write_buffer(buf, 0, data);
+        write_buffer_par(&ctx.queue, buf, data);
     }
+}
+
+/// Bytes below which [`write_buffer_par`] is a plain `queue.write_buffer`.
+const PAR_WRITE_MIN: usize = 4 << 20;
+
+/// Threads that copy into staging memory and compare topologies (at most 8: the copies are
+/// bound by memory bandwidth, which a few cores saturate).
+fn copy_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
+}
+
+/// `queue.write_buffer(buf, 0, bytes)` with the copy into the staging memory of
+/// `queue.write_buffer_with` split over scoped threads: at 1M animated triangles a frame
+/// stages ~100 MB, which one thread copies in ~10 ms.
+fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &[u8]) {
+    let threads = copy_threads();
+    let size = match wgpu::BufferSize::new(bytes.len() as u64) {
+        Some(s) if bytes.len() >= PAR_WRITE_MIN && threads > 1 => s,
+        _ => {
+            if !bytes.is_empty() {
+                queue.write_buffer(buf, 0, bytes);
+            }
+            return;
+        }
+    };
+    // `None`: wgpu has reported the validation error (as `write_buffer` would).
+    let Some(mut view) = queue.write_buffer_with(buf, 0, size) else {
+        return;
+    };
+    // Fixed-size blocks: `WriteOnly<[u8; N]>` is `Send` (a `WriteOnly<[u8]>` is not).
+    const BLOCK: usize = 1 << 16;
+    let (blocks, tail) = view.slice(..).into_chunks::<BLOCK>();
+    let mut blocks: Vec<_> = blocks.into_iter().zip(bytes.chunks_exact(BLOCK)).collect();
+    let per = blocks.len().div_ceil(threads).max(1);
+    std::thread::scope(|s| {
+        while !blocks.is_empty() {
+            let mine = blocks.split_off(blocks.len().saturating_sub(per));
+            s.spawn(move || {
+                for (dst, src) in mine {
+                    let mut dst: wgpu::WriteOnly<'_, [u8]> = dst.into();
+                    dst.copy_from_slice(src);
+                }
+            });
+        }
+    });
+    let mut tail = tail;
+    tail.copy_from_slice(bytes.chunks_exact(BLOCK).remainder());
+}
+
+/// `(left_or_first, count)` of every node, compared with `old` on several threads.
+fn same_topology(nodes: &[BvhNode], old: &[[u32; 2]]) -> bool {
+    if nodes.len() != old.len() {
+        return false;
+    }
+    let part = nodes.len().div_ceil(copy_threads()).max(1);
+    std::thread::scope(|s| {
+        let jobs: Vec<_> = nodes
+            .chunks(part)
+            .zip(old.chunks(part))
+            .map(|(n, o)| {
+                s.spawn(move || {
+                    n.iter()
+                        .zip(o)
+                        .all(|(n, o)| [n.left_or_first, n.count] == *o)
+                })
+            })
+            .collect();
+        jobs.into_iter().all(|j| j.join().unwrap_or(false))
+    })
 }
 
 impl GpuScene {
@@ -333,6 +407,7 @@ impl GpuScene {
             chunk_limit,
             node_capacity: bvh.nodes.len().max(1),
             tri_capacity: tris.len().max(1),
+            checked_topology: (Vec::new(), 0),
         })
     }
 
@@ -355,15 +430,25 @@ impl GpuScene {
     /// larger stack, so a depth that wobbles between frames never recompiles anything. A tree
     /// deeper than every stack size is [`GpuError::BvhTooDeep`] and leaves the scene as it was.
     ///
-    /// The structure is always checked (as in [`GpuScene::new`]); a corrupt tree is
-    /// [`GpuError::CorruptBvh`] and leaves the scene as it was.
+    /// The structure is checked (as in [`GpuScene::new`]) unless it equals, node for node,
+    /// the one the previous update checked (a refit: only boxes changed); a corrupt tree is
+    /// [`GpuError::CorruptBvh`] and leaves the scene as it was. Large arrays are copied into
+    /// wgpu's staging memory by several threads.
     pub fn update(
         &mut self,
         ctx: &GpuContext,
         bvh: &Bvh,
         tris: &[GpuTriangle],
     ) -> Result<SceneUpdate> {
-        let depth = checked_depth(bvh, tris.len())?;
+        // A refit keeps the topology the last update checked: skip the structure walk then.
+        // The new topology is recorded only once the update succeeded.
+        let unchanged = self.checked_topology.1 == tris.len()
+            && same_topology(&bvh.nodes, &self.checked_topology.0);
+        let depth = if unchanged {
+            self.depth
+        } else {
+            checked_depth(bvh, tris.len())?
+        };
         let capacity = *STACK_SIZES.last().unwrap_or(&0);
         let Some(&needed) = STACK_SIZES.iter().find(|&&s| s >= depth) else {
             return Err(GpuError::BvhTooDeep { depth, capacity });
@@ -453,6 +538,13 @@ impl GpuScene {
         self.depth = depth;
         self.node_count = node_count;
         self.tri_count = tri_count;
+        if !unchanged {
+            let topo = &mut self.checked_topology;
+            topo.0.clear();
+            topo.0
+                .extend(bvh.nodes.iter().map(|n| [n.left_or_first, n.count]));
+            topo.1 = tris.len();
+        }
         Ok(kind)
     }
 

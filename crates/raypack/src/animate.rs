@@ -18,11 +18,17 @@
 //! # Ok::<(), raypack::Error>(())
 //! ```
 
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 use std::time::Instant;
 
+use glam::Vec3;
+use rayon::prelude::*;
 use raypack_bvh::Bvh;
 use raypack_bvh::build::{BuildConfig, build_triangles};
-use raypack_bvh::refit::{BvhUpdater, UpdateKind, UpdatePolicy};
+use raypack_bvh::refit::{UpdateKind, UpdatePolicy};
 use raypack_gpu::{GpuContext, Kernel, SceneUpdate};
 use raypack_scene::AnimatedScene;
 
@@ -55,6 +61,18 @@ pub struct AnimateOptions {
     /// the tree's SAH cost): no GPU work, no image, the sink is never called and
     /// `upload_ms`, `trace_shade_ms` and `write_ms` are 0.
     pub render_frames: bool,
+    /// Read every rendered frame back and hand it to the sink (default). `false` (GPU only)
+    /// traces and shades every frame and waits for the GPU to finish it, but reads nothing
+    /// back and never calls the sink (`write_ms` is 0): the frame rate of update + upload +
+    /// trace + shade alone. The CPU renderer makes the image anyway and ignores this.
+    pub read_back: bool,
+    /// With [`UpdatePolicy::Auto`]: run a triggered rebuild on a background thread (over a
+    /// copy of that frame's triangles) and keep refitting the current tree until the new one
+    /// is ready; the frame that swaps it in (refitted to its own pose) reports
+    /// [`UpdateKind::Rebuilt`]. Asynchronous BVH construction after Ize, Wald & Parker,
+    /// *Asynchronous BVH Construction for Ray Tracing Dynamic Scenes on Parallel Multi-Core
+    /// Architectures* (EGPGV 2007). Off (default): the rebuild runs inside the frame.
+    pub async_rebuild: bool,
 }
 
 impl Default for AnimateOptions {
@@ -72,6 +90,8 @@ impl Default for AnimateOptions {
             },
             kernel: Kernel::Single,
             render_frames: true,
+            read_back: true,
+            async_rebuild: false,
         }
     }
 }
@@ -103,18 +123,23 @@ pub struct FrameTiming {
     pub frame: usize,
     /// Animation time of the frame, seconds.
     pub time_s: f32,
-    /// Posing the scene ([`AnimatedScene::pose_at`]) and gathering its triangles.
+    /// Posing the scene ([`AnimatedScene::pose_at`]) and gathering its triangles (in
+    /// parallel, into the array reused from the previous frame).
     pub sample_ms: f64,
-    /// Refit or rebuild (for `auto`, the refit and, when triggered, the rebuild), plus
-    /// handing the tree to the renderer.
+    /// Refit or rebuild (for `auto`, the refit and, when triggered, the rebuild — or, with
+    /// [`AnimateOptions::async_rebuild`], starting it / swapping its tree in), and the tree's
+    /// SAH cost (computed in parallel).
     pub update_bvh_ms: f64,
     /// CPU side of the GPU upload: leaf-ordering the triangles, shading data, and
     /// `queue.write_buffer` staging (the copy itself runs with the frame's first submit, so
     /// it lands in `trace_shade_ms`). 0 on the CPU path.
     pub upload_ms: f64,
-    /// Rendering: primary rays, shading rays and resolve, including readback of the pixels.
+    /// Rendering: primary rays, shading rays and resolve, including the upload's copies (they
+    /// run with the frame's first submit) and the read-back of the pixels (none with
+    /// [`AnimateOptions::read_back`] off: then up to the GPU finishing the frame).
     pub trace_shade_ms: f64,
-    /// The caller's sink (writing the PNG).
+    /// The caller's sink (writing the PNG; with a [`PngWriter`] only the sRGB conversion and
+    /// the hand-off to its threads, including any wait for a free queue slot).
     pub write_ms: f64,
     /// Whether the tree was refitted or rebuilt.
     pub kind: UpdateKind,
@@ -157,13 +182,15 @@ pub fn animate(
             anim.animations.len()
         )));
     }
-    let build = |t: &[[glam::Vec3; 3]]| build_triangles(t, &opts.build);
+    let build = |t: &[[Vec3; 3]]| build_triangles(t, &opts.build);
 
     // Pose frame 0, build the first tree, frame the camera once.
     let mut scene = anim.scene();
     anim.pose_at(opts.animation, 0.0, &mut scene);
     let tris = scene.triangles();
-    let mut updater = BvhUpdater::new(opts.policy, &tris, build);
+    // The tree stays in `p` and is refitted in place (leaves in parallel).
+    let first = build(&tris);
+    let mut updater = TreeUpdater::new(opts.policy, opts.async_rebuild, &first);
     let mut render = opts.render.clone();
     let cam = PinholeCamera::for_scene(&scene, &render.camera);
     render.camera.eye = Some(cam.eye);
@@ -174,11 +201,9 @@ pub fn animate(
     let mut p = Prepared {
         scene,
         tris,
-        bvh: Bvh::default(),
+        bvh: first,
         build_ms: 0.0,
     };
-    // The current tree lives in `p` between updates (see `BvhUpdater::exchange`).
-    updater.exchange(&mut p.bvh);
     let mut renderer = match gpu {
         Some(ctx) if opts.render_frames => {
             Some(GpuRenderer::new(ctx, &p, opts.kernel, render.trace)?)
@@ -192,15 +217,21 @@ pub fn animate(
 
         let t0 = Instant::now();
         anim.pose_at(opts.animation, t, &mut p.scene);
-        p.tris = p.scene.triangles();
+        let posed_ms = ms(t0);
+        gather_triangles(&p.scene, &mut p.tris);
         let sample_ms = ms(t0);
+        log::debug!(
+            "frame {i}: pose {posed_ms:.2} ms, gather triangles {:.2} ms",
+            sample_ms - posed_ms
+        );
 
         let t0 = Instant::now();
-        updater.exchange(&mut p.bvh);
-        let kind = updater.update(&p.tris, build);
-        updater.exchange(&mut p.bvh);
+        let (kind, sah_cost) = updater.update(&mut p.bvh, &p.tris, &opts.build);
         let update_bvh_ms = ms(t0);
-        let sah_cost = updater.stats().cost;
+        log::debug!(
+            "frame {i}: BVH {kind:?} {update_bvh_ms:.2} ms ({} nodes)",
+            p.bvh.nodes.len()
+        );
 
         let t0 = Instant::now();
         let gpu_recreated = match renderer.as_mut() {
@@ -213,14 +244,20 @@ pub fn animate(
         if opts.render_frames {
             let t0 = Instant::now();
             let image = match &renderer {
-                Some(r) => r.render(&p, &render)?,
-                None => render_cpu(&p, &render)?,
+                Some(r) if !opts.read_back => {
+                    r.render_no_readback(&p, &render)?;
+                    None
+                }
+                Some(r) => Some(r.render(&p, &render)?),
+                None => Some(render_cpu(&p, &render)?),
             };
             trace_shade_ms = ms(t0);
 
-            let t0 = Instant::now();
-            sink(i, &image)?;
-            write_ms = ms(t0);
+            if let Some(image) = image.filter(|_| opts.read_back) {
+                let t0 = Instant::now();
+                sink(i, &image)?;
+                write_ms = ms(t0);
+            }
         }
 
         out.push(FrameTiming {
@@ -237,6 +274,314 @@ pub fn animate(
         });
     }
     Ok(out)
+}
+
+/// SAH cost of `bvh` with `C_trav = C_isect = 1`, equal to [`Bvh::sah_cost_default`] (up to
+/// the order of the f64 sum) for a tree whose every node is reachable from the root, as the
+/// builders make them: the sum over all nodes runs in parallel instead of walking the tree.
+pub fn sah_cost_par(bvh: &Bvh) -> f32 {
+    let Some(root) = bvh.nodes.first() else {
+        return 0.0;
+    };
+    let root_area = f64::from(root.aabb().half_area());
+    if !(root_area > 0.0) {
+        return 0.0;
+    }
+    let sum: f64 = bvh
+        .nodes
+        .par_iter()
+        .with_min_len(4096)
+        .map(|n| f64::from(n.aabb().half_area()) * f64::from(n.count.max(1)))
+        .sum();
+    (sum / root_area) as f32
+}
+
+/// The per-frame tree update of [`animate`]: [`UpdatePolicy`]'s refit / rebuild / auto with
+/// the same rule as [`raypack_bvh::refit::BvhUpdater`] (rebuild when the refitted cost
+/// exceeds `(1 + threshold)` × the cost right after the last rebuild), with a parallel refit
+/// ([`Bvh::refit_par`]) and SAH cost ([`sah_cost_par`]), and optionally asynchronous rebuilds
+/// (see [`AnimateOptions::async_rebuild`]).
+struct TreeUpdater {
+    policy: UpdatePolicy,
+    async_rebuild: bool,
+    rebuild_cost: f32,
+    /// A background rebuild in flight: its tree and that tree's SAH cost when built.
+    pending: Option<Receiver<(Bvh, f32)>>,
+    /// The rayon pool background rebuilds run on (half the cores), made on first use: on the
+    /// global pool, the frame loop's parallel loops would queue behind the builder's tasks.
+    pool: Option<Arc<rayon::ThreadPool>>,
+}
+
+impl TreeUpdater {
+    fn new(policy: UpdatePolicy, async_rebuild: bool, first: &Bvh) -> Self {
+        Self {
+            policy,
+            async_rebuild: async_rebuild && matches!(policy, UpdatePolicy::Auto { .. }),
+            rebuild_cost: sah_cost_par(first),
+            pending: None,
+            pool: None,
+        }
+    }
+
+    /// Brings `bvh` up to date with `tris`; what was done and the tree's SAH cost after it.
+    fn update(
+        &mut self,
+        bvh: &mut Bvh,
+        tris: &[[Vec3; 3]],
+        config: &BuildConfig,
+    ) -> (UpdateKind, f32) {
+        if bvh.prim_indices.len() != tris.len() {
+            self.pending = None;
+            return self.rebuild(bvh, tris, config);
+        }
+        let threshold = match self.policy {
+            UpdatePolicy::Rebuild => return self.rebuild(bvh, tris, config),
+            UpdatePolicy::Refit => None,
+            UpdatePolicy::Auto { threshold } => Some(threshold.max(0.0)),
+        };
+        // A finished background build: refit it to this frame's pose and swap it in.
+        if let Some(rx) = &self.pending {
+            match rx.try_recv() {
+                Ok((mut fresh, cost)) => {
+                    self.pending = None;
+                    fresh.refit_par(tris);
+                    *bvh = fresh;
+                    self.rebuild_cost = cost;
+                    return (UpdateKind::Rebuilt, sah_cost_par(bvh));
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => {}
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                    log::warn!("background BVH rebuild ended without a tree; refitting on");
+                    self.pending = None;
+                }
+            }
+        }
+        bvh.refit_par(tris);
+        let cost = sah_cost_par(bvh);
+        match threshold {
+            Some(t) if cost > (1.0 + t) * self.rebuild_cost => {
+                if !self.async_rebuild {
+                    return self.rebuild(bvh, tris, config);
+                }
+                if self.pending.is_none() {
+                    self.spawn_rebuild(tris.to_vec(), config.clone());
+                }
+                (UpdateKind::Refit, cost)
+            }
+            _ => (UpdateKind::Refit, cost),
+        }
+    }
+
+    fn rebuild(
+        &mut self,
+        bvh: &mut Bvh,
+        tris: &[[Vec3; 3]],
+        config: &BuildConfig,
+    ) -> (UpdateKind, f32) {
+        *bvh = build_triangles(tris, config);
+        self.rebuild_cost = sah_cost_par(bvh);
+        (UpdateKind::Rebuilt, self.rebuild_cost)
+    }
+
+    /// Builds over `tris` on a new thread, on a rayon pool of its own (see `pool`). The
+    /// thread is detached: a build still running when the loop ends finishes on its own and
+    /// its tree is dropped.
+    fn spawn_rebuild(&mut self, tris: Vec<[Vec3; 3]>, config: BuildConfig) {
+        if self.pool.is_none() {
+            let threads = std::thread::available_parallelism().map_or(1, |n| (n.get() / 2).max(1));
+            match rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|k| format!("raypack rebuild {k}"))
+                .build()
+            {
+                Ok(p) => self.pool = Some(Arc::new(p)),
+                Err(e) => log::warn!("no rebuild pool ({e}); building on the global pool"),
+            }
+        }
+        let pool = self.pool.clone();
+        let (tx, rx) = sync_channel(1);
+        let started = std::thread::Builder::new()
+            .name("raypack bvh rebuild".into())
+            .spawn(move || {
+                let t0 = Instant::now();
+                let bvh = match &pool {
+                    Some(p) => p.install(|| build_triangles(&tris, &config)),
+                    None => build_triangles(&tris, &config),
+                };
+                let cost = sah_cost_par(&bvh);
+                log::debug!("background rebuild: {:.1} ms", ms(t0));
+                let _ = tx.send((bvh, cost));
+            });
+        match started {
+            Ok(_) => self.pending = Some(rx),
+            Err(e) => log::warn!("cannot start a background rebuild ({e}); refitting on"),
+        }
+    }
+}
+
+/// `scene`'s triangles (`[positions[i0], positions[i1], positions[i2]]` per index triple, as
+/// [`raypack_scene::Scene::triangles`]) into `out`, in parallel, reusing its allocation.
+///
+/// # Panics
+/// If an index is out of range (a scene from [`AnimatedScene::scene`] never has one).
+pub fn gather_triangles(scene: &raypack_scene::Scene, out: &mut Vec<[Vec3; 3]>) {
+    let pos = &scene.positions;
+    scene
+        .indices
+        .par_iter()
+        .map(|t| t.map(|i| pos[i as usize]))
+        .collect_into_vec(out);
+}
+
+/// One frame queued for a [`PngWriter`] thread: where, the sRGB bytes, width, height.
+type PngJob = (PathBuf, Vec<u8>, u32, u32);
+
+/// Writes PNG frames on background threads, off the frame loop's critical path: the caller
+/// converts each image to sRGB bytes (in parallel) and queues it; `threads` workers encode and
+/// write. The queue is bounded (`queue` frames), so a loop that renders faster than the disk
+/// and encoders keep up waits in [`submit`](Self::submit) — that wait is part of the frame's
+/// `write_ms`, so the measured frame rate is one the writers sustain. Every file is written
+/// to a temporary name in its folder and renamed, as [`crate::output::write_image`] does.
+#[derive(Debug)]
+pub struct PngWriter {
+    tx: Option<SyncSender<PngJob>>,
+    workers: Vec<JoinHandle<()>>,
+    error: Arc<Mutex<Option<Error>>>,
+    inputs: Vec<PathBuf>,
+}
+
+impl PngWriter {
+    /// `threads` encoder threads (at least 1) behind a queue of `queue` frames (at least 1).
+    /// `inputs`: the scene's files, which no frame may replace.
+    pub fn new(threads: usize, queue: usize, inputs: Vec<PathBuf>) -> Self {
+        let (tx, rx) = sync_channel::<PngJob>(queue.max(1));
+        let rx = Arc::new(Mutex::new(rx));
+        let error = Arc::new(Mutex::new(None));
+        let workers = (0..threads.max(1))
+            .map(|k| {
+                let (rx, error) = (Arc::clone(&rx), Arc::clone(&error));
+                std::thread::Builder::new()
+                    .name(format!("raypack png {k}"))
+                    .spawn(move || png_worker(&rx, &error))
+            })
+            .filter_map(|w| match w {
+                Ok(w) => Some(w),
+                Err(e) => {
+                    log::warn!("cannot start a PNG writer thread: {e}");
+                    None
+                }
+            })
+            .collect();
+        Self {
+            tx: Some(tx),
+            workers,
+            error,
+            inputs,
+        }
+    }
+
+    /// Converts `image` to sRGB bytes and queues it for `path` (waits while the queue is
+    /// full). Returns the first error a writer thread met, if any, so that a failing disk
+    /// stops the loop.
+    pub fn submit(&self, image: &Image, path: PathBuf) -> Result<(), Error> {
+        self.take_error()?;
+        crate::output::check_not_input(&path, &self.inputs)?;
+        let rgb: Vec<u8> = image
+            .color
+            .par_iter()
+            .flat_map_iter(|c| c.map(crate::output::linear_to_srgb8))
+            .collect();
+        let job = (path, rgb, image.width, image.height);
+        let sent = match (&self.tx, self.workers.is_empty()) {
+            (Some(tx), false) => tx.send(job).map_err(|e| e.0),
+            _ => Err(job),
+        };
+        if let Err((path, rgb, w, h)) = sent {
+            // No writer thread: write here.
+            write_png_bytes(&path, &rgb, w, h)?;
+        }
+        Ok(())
+    }
+
+    /// Waits until every queued frame is written; the first error any writer met.
+    pub fn finish(mut self) -> Result<(), Error> {
+        self.tx = None;
+        for w in self.workers.drain(..) {
+            if w.join().is_err() {
+                return Err(Error::Output {
+                    path: PathBuf::from("(PNG writer thread)"),
+                    reason: "a PNG writer thread panicked".into(),
+                });
+            }
+        }
+        self.take_error()
+    }
+
+    fn take_error(&self) -> Result<(), Error> {
+        let mut e = self
+            .error
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        e.take().map_or(Ok(()), Err)
+    }
+}
+
+impl Drop for PngWriter {
+    fn drop(&mut self) {
+        self.tx = None;
+        for w in self.workers.drain(..) {
+            let _ = w.join();
+        }
+    }
+}
+
+fn png_worker(rx: &Mutex<Receiver<PngJob>>, error: &Mutex<Option<Error>>) {
+    loop {
+        let job = {
+            let rx = rx.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            rx.recv()
+        };
+        let Ok((path, rgb, w, h)) = job else { return };
+        if let Err(e) = write_png_bytes(&path, &rgb, w, h) {
+            let mut slot = error
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            slot.get_or_insert(e);
+        }
+    }
+}
+
+/// Encodes sRGB bytes as a PNG at `path` (via a temporary file in the same folder, renamed).
+fn write_png_bytes(path: &Path, rgb: &[u8], w: u32, h: u32) -> Result<(), Error> {
+    let err = |reason: String| Error::Output {
+        path: path.to_owned(),
+        reason,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().ok_or_else(|| err("no file name".into()))?;
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let r = image::save_buffer_with_format(
+        &tmp,
+        rgb,
+        w,
+        h,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| e.to_string())
+    .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
+    if let Err(reason) = r {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(err(reason));
+    }
+    Ok(())
 }
 
 /// Mean and median of one stage over the frames.

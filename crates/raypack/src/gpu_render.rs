@@ -115,7 +115,7 @@ fn normals_into(n: &[Vec3], out: &mut Vec<[f32; 4]>) {
 /// Bytes below which [`write_buffer_par`] is a plain `queue.write_buffer`.
 const PAR_WRITE_MIN: usize = 1 << 20;
 /// Bytes one task of [`write_buffer_par`] copies.
-const PAR_WRITE_CHUNK: usize = 1 << 18;
+const PAR_WRITE_CHUNK: usize = 1 << 16;
 
 /// `queue.write_buffer(buf, 0, bytes)`, with the copy into wgpu's staging memory
 /// (`write_buffer_with`) split over the rayon pool: at 1M triangles a frame stages ~100 MB,
@@ -134,16 +134,17 @@ pub(crate) fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &
     let Some(mut view) = queue.write_buffer_with(buf, 0, size) else {
         return;
     };
-    let mut rest = view.slice(..);
-    let mut parts = Vec::with_capacity(bytes.len().div_ceil(PAR_WRITE_CHUNK));
-    for src in bytes.chunks(PAR_WRITE_CHUNK) {
-        let (dst, tail) = rest.split_at(src.len());
-        parts.push((dst, src));
-        rest = tail;
-    }
-    parts
-        .into_par_iter()
-        .for_each(|(mut dst, src)| dst.copy_from_slice(src));
+    // Fixed-size blocks: `WriteOnly<[u8; N]>` is `Send` (a `WriteOnly<[u8]>` is not).
+    let (blocks, mut tail) = view.slice(..).into_chunks::<PAR_WRITE_CHUNK>();
+    let blocks: Vec<_> = blocks
+        .into_iter()
+        .zip(bytes.chunks_exact(PAR_WRITE_CHUNK))
+        .collect();
+    blocks.into_par_iter().for_each(|(dst, src)| {
+        let mut dst: wgpu::WriteOnly<'_, [u8]> = dst.into();
+        dst.copy_from_slice(src);
+    });
+    tail.copy_from_slice(bytes.chunks_exact(PAR_WRITE_CHUNK).remainder());
 }
 
 /// The material table (one default material when the scene has none).
@@ -350,9 +351,7 @@ impl GpuRenderer {
             .map(|&i| GpuTriangle::new(&tris[i as usize], i))
             .collect_into_vec(&mut self.scratch_tris);
         let t_leaf = t0.elapsed();
-        let mut kind = self
-            .scene
-            .update(&self.ctx, &p.bvh, &self.scratch_tris)?;
+        let mut kind = self.scene.update(&self.ctx, &p.bvh, &self.scratch_tris)?;
         let t_scene = t0.elapsed();
         let device = self.ctx.device();
         let queue = self.ctx.queue();
@@ -501,7 +500,10 @@ impl GpuRenderer {
             normal: Vec::new(),
         };
         if bytes > 0 {
-            let mut enc = self.ctx.device().create_command_encoder(&Default::default());
+            let mut enc = self
+                .ctx
+                .device()
+                .create_command_encoder(&Default::default());
             enc.copy_buffer_to_buffer(pixels, 0, readback, 0, bytes);
             self.ctx.queue().submit([enc.finish()]);
             let slice = readback.slice(..bytes);
@@ -521,12 +523,13 @@ impl GpuRenderer {
             if let Err(e) = mapped {
                 return Err(e.into());
             }
-            let convert = || -> Result<(), Error> {
-                let view = slice
-                    .get_mapped_range()
-                    .map_err(|e| raypack_gpu::GpuError::Readback {
-                        reason: e.to_string(),
-                    })?;
+            let mut convert = || -> Result<(), Error> {
+                let view =
+                    slice
+                        .get_mapped_range()
+                        .map_err(|e| raypack_gpu::GpuError::Readback {
+                            reason: e.to_string(),
+                        })?;
                 // Mapped memory is only 16-byte aligned by contract: read unaligned-safe.
                 let px: &[GpuPixel] = match bytemuck::try_cast_slice(&view) {
                     Ok(px) => px,
