@@ -284,7 +284,7 @@ pub fn sah_cost_par(bvh: &Bvh) -> f32 {
         return 0.0;
     };
     let root_area = f64::from(root.aabb().half_area());
-    if !(root_area > 0.0) {
+    if root_area.is_nan() || root_area <= 0.0 {
         return 0.0;
     }
     let sum: f64 = bvh
