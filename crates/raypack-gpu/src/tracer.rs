@@ -45,10 +45,10 @@ impl Kernel {
     /// rays alike — `Subgroup` reached 0.75–0.89× of it and `Packet` 0.1–0.5×; on lavapipe
     /// (subgroups of 8) `Single` wins too. So `Auto` is `Single` everywhere today; the table
     /// lives here so that a device where packets win changes one line.
-    pub fn resolve(self, camera: bool, has_subgroups: bool) -> Kernel {
-        match (self, camera, has_subgroups) {
-            (Kernel::Auto, _, _) => Kernel::Single,
-            (k, _, _) => k,
+    pub fn resolve(self, _camera: bool, _has_subgroups: bool) -> Kernel {
+        match self {
+            Kernel::Auto => Kernel::Single,
+            k => k,
         }
     }
 }
