@@ -46,6 +46,44 @@ pub fn run(args: &InfoArgs) -> Result<i32> {
             "CPU bytes   {} positions+indices, {} attributes",
             pos, attrs
         );
+        gpu_bytes(s);
     }
     Ok(0)
+}
+
+/// GPU bytes of the scene as `GpuScene` and `GpuRenderer` lay it out (issue 5: "model only what
+/// the scene requires"), split into the BVH, the triangles the kernels test, and the shading
+/// attributes — only those the scene has (no normal buffers without normals).
+fn gpu_bytes(scene: raypack::scene::Scene) {
+    use raypack::bvh::{BvhNode, GpuTriangle};
+    use raypack::gpu_render::{GpuMaterial, ShadeTri};
+    let pb = common::spinner("building the BVH (default builder)");
+    let p = raypack::Prepared::new(scene, &raypack::bvh::build::BuildConfig::balanced());
+    pb.finish_and_clear();
+    let t = p.tris.len().max(1) as f64;
+    let bvh = p.bvh.nodes.len() * size_of::<BvhNode>();
+    let tris = p.tris.len() * size_of::<GpuTriangle>();
+    let shade = p.tris.len() * size_of::<ShadeTri>()
+        + p.scene.materials.len().max(1) * size_of::<GpuMaterial>();
+    let normals = p
+        .scene
+        .normals
+        .as_ref()
+        .map_or(0, |n| p.scene.indices.len() * 12 + n.len() * 16);
+    let per = |b: usize| b as f64 / t;
+    println!(
+        "GPU bytes   trace: BVH {bvh} ({:.1} B/tri) + triangles {tris} ({:.1} B/tri) = {:.1} B/tri",
+        per(bvh),
+        per(tris),
+        per(bvh + tris)
+    );
+    println!(
+        "            shading: per-triangle normal+material {shade} ({:.1} B/tri), vertex normals {normals}{}",
+        per(shade),
+        if p.scene.normals.is_none() {
+            " (none: flat shading)"
+        } else {
+            ""
+        }
+    );
 }

@@ -208,3 +208,25 @@ fn backend_gpu_without_a_usable_adapter_is_a_clear_error() {
         "an image was written anyway"
     );
 }
+
+#[test]
+fn info_splits_gpu_bytes_and_models_only_present_attributes() {
+    let dir = temp("info");
+    // A triangle soup has no vertex normals, so no normal buffers are counted.
+    let o = raypack(&dir, &["info", "gen:soup:n=500,seed=1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("GPU bytes"))
+        .unwrap_or_else(|| panic!("no GPU bytes line in:\n{out}"));
+    // 48-byte triangles and 32-byte nodes (about one node per triangle or more).
+    assert!(line.contains("(48.0 B/tri)"), "{line}");
+    let total: f64 = line
+        .rsplit("= ")
+        .next()
+        .and_then(|s| s.trim_end_matches(" B/tri").parse().ok())
+        .unwrap_or_else(|| panic!("no total in {line}"));
+    assert!(total > 48.0 && total < 48.0 + 2.0 * 32.0, "{line}");
+    assert!(out.contains("(none: flat shading)"), "{out}");
+}
