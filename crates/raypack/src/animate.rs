@@ -296,10 +296,25 @@ pub fn sah_cost_par(bvh: &Bvh) -> f32 {
     (sum / root_area) as f32
 }
 
+/// [`Bvh::refit_par`] to `tris`, returning the refitted tree's SAH cost as [`sah_cost_par`]
+/// does, summed in the refit's own pass over the nodes ([`Bvh::refit_par_area_sum`]) instead
+/// of a second one.
+fn refit_and_cost(bvh: &mut Bvh, tris: &[[Vec3; 3]]) -> f32 {
+    let sum = bvh.refit_par_area_sum(tris);
+    let Some(root) = bvh.nodes.first() else {
+        return 0.0;
+    };
+    let root_area = f64::from(root.aabb().half_area());
+    if root_area.is_nan() || root_area <= 0.0 {
+        return 0.0;
+    }
+    (sum / root_area) as f32
+}
+
 /// The per-frame tree update of [`animate`]: [`UpdatePolicy`]'s refit / rebuild / auto with
 /// the same rule as [`raypack_bvh::refit::BvhUpdater`] (rebuild when the refitted cost
 /// exceeds `(1 + threshold)` × the cost right after the last rebuild), with a parallel refit
-/// ([`Bvh::refit_par`]) and SAH cost ([`sah_cost_par`]), and optionally asynchronous rebuilds
+/// that sums the SAH cost in the same pass ([`refit_and_cost`]), and optionally asynchronous rebuilds
 /// (see [`AnimateOptions::async_rebuild`]).
 struct TreeUpdater {
     policy: UpdatePolicy,
@@ -342,12 +357,11 @@ impl TreeUpdater {
         // A finished background build: refit it to this frame's pose and swap it in.
         if let Some(rx) = &self.pending {
             match rx.try_recv() {
-                Ok((mut fresh, cost)) => {
+                Ok((fresh, cost)) => {
                     self.pending = None;
-                    fresh.refit_par(tris);
                     *bvh = fresh;
                     self.rebuild_cost = cost;
-                    return (UpdateKind::Rebuilt, sah_cost_par(bvh));
+                    return (UpdateKind::Rebuilt, refit_and_cost(bvh, tris));
                 }
                 Err(std::sync::mpsc::TryRecvError::Empty) => {}
                 Err(std::sync::mpsc::TryRecvError::Disconnected) => {
@@ -356,8 +370,7 @@ impl TreeUpdater {
                 }
             }
         }
-        bvh.refit_par(tris);
-        let cost = sah_cost_par(bvh);
+        let cost = refit_and_cost(bvh, tris);
         match threshold {
             Some(t) if cost > (1.0 + t) * self.rebuild_cost => {
                 if !self.async_rebuild {
