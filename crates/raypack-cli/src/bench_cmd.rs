@@ -11,7 +11,7 @@ use raypack::bvh::compare::compare_hits;
 use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Hit, Ray};
 use raypack::gpu::{
-    GpuContext, GpuScene, Kernel, Query, Reduction, TimedWork, TraceConfig, Tracer,
+    GpuContext, GpuScene, Kernel, Query, Reduction, SceneOptions, TimedWork, TraceConfig, Tracer,
 };
 use raypack::gpu_render::GpuRenderer;
 use raypack::reference::{ObvhsPreset, ObvhsReference};
@@ -77,6 +77,10 @@ pub struct BenchArgs {
     /// ray per pixel — the paper's results table.
     #[arg(long)]
     pub frames: bool,
+    /// Upload the compact layout (`GpuScene::new_indexed`: shared vertices + 16-byte index
+    /// quads, ~50–60 B/triangle with the BVH) instead of 48-byte triangles.
+    #[arg(long)]
+    pub indexed: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -200,7 +204,18 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     let ctx =
         common::gpu_context(true, false, args.adapter.as_deref())?.context("no GPU adapter")?;
     let info = ctx.info();
-    let gscene = GpuScene::new(&ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
+    let gscene = if args.indexed {
+        let positions: Vec<[f32; 3]> = p.scene.positions.iter().map(|v| v.to_array()).collect();
+        GpuScene::new_indexed(
+            &ctx,
+            &p.bvh,
+            &positions,
+            &p.scene.indices,
+            &SceneOptions::default(),
+        )?
+    } else {
+        GpuScene::new(&ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?
+    };
     let opts: TraceOptions = args.precision.trace_options();
 
     // Primary rays: the dump's own, else camera rays generated on the GPU.

@@ -77,6 +77,13 @@ fn gpu_bytes(scene: raypack::scene::Scene) {
         per(tris),
         per(bvh + tris)
     );
+    let indexed = p.tris.len() * 16 + p.scene.positions.len() * 12;
+    println!(
+        "            compact (bench --indexed): BVH + indices {} + vertices {} = {:.1} B/tri",
+        p.tris.len() * 16,
+        p.scene.positions.len() * 12,
+        per(bvh + indexed)
+    );
     println!(
         "            shading: per-triangle normal+material {shade} ({:.1} B/tri), vertex normals {normals}{}",
         per(shade),

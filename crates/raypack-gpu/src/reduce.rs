@@ -51,6 +51,7 @@ pub fn run_packet_reduce(
         tri_chunks: 1,
         workgroup_stack: false,
         stack_distances: true,
+        indexed_triangles: false,
     };
     let input: Vec<[i32; 4]> = lanes
         .iter()

@@ -3,7 +3,7 @@
 use raypack_bvh::{Bvh, BvhNode, GpuTriangle};
 use wgpu::util::DeviceExt as _;
 
-use crate::compose::{MAX_CHUNKS, STACK_SIZES, TRI_BINDING_BASE};
+use crate::compose::{MAX_CHUNKS, STACK_SIZES, TRI_BINDING_BASE, VERTEX_BINDING};
 use crate::{GpuContext, GpuError, Result};
 
 /// Upload options.
@@ -48,6 +48,18 @@ pub struct GpuScene {
     /// [`GpuScene::update`] checked: an update with the same topology (a refit) skips the
     /// structure walk. Empty until the first update.
     pub(crate) checked_topology: (Vec<[u32; 2]>, usize),
+    /// The compact layout ([`GpuScene::new_indexed`]): shared vertex positions (3 × f32 each);
+    /// the triangle chunks then hold `(i0, i1, i2, prim)` per triangle instead of 48-byte
+    /// vertex triples.
+    pub(crate) vertices: Option<wgpu::Buffer>,
+}
+
+/// The triangles an upload takes: 48-byte vertex triples, or leaf-ordered index quads over
+/// shared positions.
+#[derive(Clone, Copy)]
+enum TriangleData<'a> {
+    Soup(&'a [GpuTriangle]),
+    Indexed(&'a [[u32; 4]], &'a [[f32; 3]]),
 }
 
 /// What [`GpuScene::update`] did.
@@ -150,6 +162,7 @@ fn scene_bind_group(
     ctx: &GpuContext,
     node_buffers: &[wgpu::Buffer],
     tri_buffers: &[wgpu::Buffer],
+    vertices: Option<&wgpu::Buffer>,
 ) -> Result<(wgpu::BindGroupLayout, wgpu::BindGroup)> {
     let entry = |binding: u32| wgpu::BindGroupLayoutEntry {
         binding,
@@ -171,6 +184,7 @@ fn scene_bind_group(
                 .enumerate()
                 .map(|(i, b)| (TRI_BINDING_BASE + i as u32, b)),
         )
+        .chain(vertices.map(|v| (VERTEX_BINDING, v)))
         .collect();
     ctx.scoped("scene bind group", || {
         let layout = ctx
@@ -339,11 +353,59 @@ impl GpuScene {
         tris: &[GpuTriangle],
         opts: &SceneOptions,
     ) -> Result<Self> {
+        Self::upload(ctx, bvh, TriangleData::Soup(tris), opts)
+    }
+
+    /// The compact layout: `positions` once each (12 bytes a vertex) and, in `bvh`'s leaf
+    /// order, `(i0, i1, i2, prim)` per triangle (16 bytes) instead of 48-byte vertex triples —
+    /// about 50–60 GPU bytes per triangle with the BVH instead of ~82 (`raypack info` prints
+    /// both). The kernels gather a triangle's vertices through its indices (a dependent load;
+    /// the speed cost is measured in benches/NOTES.md). Hits are bit-identical to the 48-byte
+    /// layout's (the same f32 positions reach the same tests). Static scenes only:
+    /// [`GpuScene::update`] refuses an indexed scene.
+    pub fn new_indexed(
+        ctx: &GpuContext,
+        bvh: &Bvh,
+        positions: &[[f32; 3]],
+        indices: &[[u32; 3]],
+        opts: &SceneOptions,
+    ) -> Result<Self> {
+        let nv = positions.len();
+        let mut leaf = Vec::with_capacity(bvh.prim_indices.len());
+        for &p in &bvh.prim_indices {
+            let t = indices
+                .get(p as usize)
+                .ok_or_else(|| GpuError::InvalidConfig {
+                    reason: format!(
+                        "BVH primitive {p} has no triangle ({} given)",
+                        indices.len()
+                    ),
+                })?;
+            if t.iter().any(|&i| i as usize >= nv) {
+                return Err(GpuError::InvalidConfig {
+                    reason: format!("triangle {p} indexes a vertex beyond the {nv} given"),
+                });
+            }
+            leaf.push([t[0], t[1], t[2], p]);
+        }
+        Self::upload(ctx, bvh, TriangleData::Indexed(&leaf, positions), opts)
+    }
+
+    fn upload(
+        ctx: &GpuContext,
+        bvh: &Bvh,
+        data: TriangleData<'_>,
+        opts: &SceneOptions,
+    ) -> Result<Self> {
+        let (tri_bytes, tri_elem, tri_len): (&[u8], usize, usize) = match data {
+            TriangleData::Soup(t) => (bytemuck::cast_slice(t), size_of::<GpuTriangle>(), t.len()),
+            TriangleData::Indexed(t, _) => (bytemuck::cast_slice(t), 16, t.len()),
+        };
         let limits = ctx.device.limits();
         let depth = if opts.skip_structure_check {
             *STACK_SIZES.last().unwrap_or(&0)
         } else {
-            checked_depth(bvh, tris.len())?
+            checked_depth(bvh, tri_len)?
         };
         let capacity = *STACK_SIZES.last().unwrap_or(&0);
         // Ordered traversal pushes at most one node per level below the root.
@@ -353,7 +415,7 @@ impl GpuScene {
         let node_count = u32::try_from(bvh.nodes.len()).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 nodes".into(),
         })?;
-        let tri_count = u32::try_from(tris.len()).map_err(|_| GpuError::InvalidConfig {
+        let tri_count = u32::try_from(tri_len).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 triangles".into(),
         })?;
 
@@ -366,9 +428,25 @@ impl GpuScene {
             .map_or(adapter_chunk, |b| b.min(adapter_chunk));
         let plan = |what, elem, count| plan_chunks(ctx, chunk_limit, what, elem, count);
         let node_chunk_len = plan("BVH nodes", size_of::<BvhNode>(), bvh.nodes.len())?;
-        let tri_chunk_len = plan("triangles", size_of::<GpuTriangle>(), tris.len())?;
+        let tri_chunk_len = plan("triangles", tri_elem, tri_len)?;
+        let vertex_bytes: Option<&[u8]> = match data {
+            TriangleData::Soup(_) => None,
+            TriangleData::Indexed(_, v) => Some(bytemuck::cast_slice(v)),
+        };
+        if let Some(v) = vertex_bytes
+            && v.len() as u64 > chunk_limit
+        {
+            return Err(GpuError::SceneTooLarge {
+                adapter: ctx.info.name.clone(),
+                what: "vertex positions (one binding in the indexed layout)",
+                bytes: v.len() as u64,
+                limit: "max_storage_buffer_binding_size",
+                limit_bytes: chunk_limit,
+                max_bindings: 1,
+            });
+        }
 
-        let (node_buffers, tri_buffers) = ctx.scoped("scene upload", || {
+        let (node_buffers, tri_buffers, vertices) = ctx.scoped("scene upload", || {
             let n = split_upload(
                 ctx,
                 "raypack nodes",
@@ -376,16 +454,20 @@ impl GpuScene {
                 size_of::<BvhNode>(),
                 node_chunk_len,
             );
-            let t = split_upload(
-                ctx,
-                "raypack triangles",
-                bytemuck::cast_slice(tris),
-                size_of::<GpuTriangle>(),
-                tri_chunk_len,
-            );
-            (n, t)
+            let t = split_upload(ctx, "raypack triangles", tri_bytes, tri_elem, tri_chunk_len);
+            let v = vertex_bytes.map(|v| {
+                ctx.device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("raypack vertices"),
+                        // A zero-length storage binding is invalid.
+                        contents: if v.is_empty() { &[0u8; 16] } else { v },
+                        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                    })
+            });
+            (n, t, v)
         })?;
-        let (layout, bind_group) = scene_bind_group(ctx, &node_buffers, &tri_buffers)?;
+        let (layout, bind_group) =
+            scene_bind_group(ctx, &node_buffers, &tri_buffers, vertices.as_ref())?;
         log::debug!(
             "GPU scene: {node_count} nodes in {} chunk(s), {tri_count} triangles in {} chunk(s), \
              depth {depth}, stack {stack_size}",
@@ -406,8 +488,9 @@ impl GpuScene {
             stack_need: exact_stack(depth),
             chunk_limit,
             node_capacity: bvh.nodes.len().max(1),
-            tri_capacity: tris.len().max(1),
+            tri_capacity: tri_len.max(1),
             checked_topology: (Vec::new(), 0),
+            vertices,
         })
     }
 
@@ -440,6 +523,13 @@ impl GpuScene {
         bvh: &Bvh,
         tris: &[GpuTriangle],
     ) -> Result<SceneUpdate> {
+        if self.vertices.is_some() {
+            return Err(GpuError::InvalidConfig {
+                reason: "an indexed (compact) GPU scene is static; upload animated scenes \
+                         with GpuScene::new (48-byte triangles)"
+                    .into(),
+            });
+        }
         // A refit keeps the topology the last update checked: skip the structure walk then.
         // The new topology is recorded only once the update succeeded.
         let unchanged = self.checked_topology.1 == tris.len()
@@ -508,7 +598,8 @@ impl GpuScene {
                 write_chunks(ctx, &t, tri_bytes, tri_chunk_len * tri_el);
                 (n, t)
             })?;
-            let (layout, bind_group) = scene_bind_group(ctx, &node_buffers, &tri_buffers)?;
+            let (layout, bind_group) =
+                scene_bind_group(ctx, &node_buffers, &tri_buffers, self.vertices.as_ref())?;
             log::info!(
                 "GPU scene outgrew its buffers ({} -> {} nodes, {} -> {} triangles): \
                  recreated buffers and bind group",
@@ -582,8 +673,16 @@ impl GpuScene {
 
     /// GPU bytes of the scene (nodes + triangles).
     pub fn bytes(&self) -> u64 {
-        u64::from(self.node_count) * size_of::<BvhNode>() as u64
-            + u64::from(self.tri_count) * size_of::<GpuTriangle>() as u64
+        let tri = match &self.vertices {
+            None => u64::from(self.tri_count) * size_of::<GpuTriangle>() as u64,
+            Some(v) => u64::from(self.tri_count) * 16 + v.size(),
+        };
+        u64::from(self.node_count) * size_of::<BvhNode>() as u64 + tri
+    }
+
+    /// True for the compact layout of [`GpuScene::new_indexed`].
+    pub fn is_indexed(&self) -> bool {
+        self.vertices.is_some()
     }
 
     /// GPU bytes per triangle (nodes and triangles together); 0 for an empty scene.

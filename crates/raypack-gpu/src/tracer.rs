@@ -497,6 +497,7 @@ impl Tracer {
             workgroup_stack,
             stack_distances: self.config.tuning.stack_distances
                 || !matches!(kernel, Kernel::Single | Kernel::Auto | Kernel::Subgroup),
+            indexed_triangles: scene.is_indexed(),
         }
     }
 

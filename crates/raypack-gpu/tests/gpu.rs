@@ -845,3 +845,83 @@ fn timed_runs_report_gpu_time() {
         assert_eq!(occ.hits.len(), s.rays.len());
     }
 }
+
+/// Shared vertices and index triples for a triangle list (vertices with equal bits merged).
+fn indexed(tris: &[[Vec3; 3]]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let mut map = std::collections::HashMap::new();
+    let mut positions = Vec::new();
+    let indices = tris
+        .iter()
+        .map(|t| {
+            t.map(|v| {
+                *map.entry(v.to_array().map(f32::to_bits))
+                    .or_insert_with(|| {
+                        positions.push(v.to_array());
+                        (positions.len() - 1) as u32
+                    })
+            })
+        })
+        .collect();
+    (positions, indices)
+}
+
+#[test]
+fn indexed_layout_gives_bit_identical_hits_in_fewer_bytes() {
+    let Some((ctx, _guard)) = gpu() else { return };
+    for s in scenes() {
+        let soup = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
+        let (positions, indices) = indexed(&s.tris);
+        let compact =
+            GpuScene::new_indexed(ctx, &s.bvh, &positions, &indices, &SceneOptions::default())
+                .expect("indexed upload");
+        assert!(compact.is_indexed() && !soup.is_indexed());
+        // A random soup shares no vertices (16 + 36 bytes a triangle > 48); meshes do.
+        assert!(
+            s.name == "soup" || compact.bytes() < soup.bytes(),
+            "{}: indexed {} B >= soup {} B",
+            s.name,
+            compact.bytes(),
+            soup.bytes()
+        );
+        for cfg in configs(ctx) {
+            let tracer = Tracer::new(ctx, cfg).expect("tracer");
+            let a = tracer.intersect(&soup, &s.rays).expect("soup trace");
+            let b = tracer.intersect(&compact, &s.rays).expect("indexed trace");
+            for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+                assert!(
+                    x.prim == y.prim
+                        && x.t.to_bits() == y.t.to_bits()
+                        && x.u.to_bits() == y.u.to_bits()
+                        && x.v.to_bits() == y.v.to_bits(),
+                    "{} / {cfg:?}: ray {i} {:?}: 48-byte layout {x:?}, indexed {y:?}",
+                    s.name,
+                    s.rays[i]
+                );
+            }
+            let oa = tracer.occluded(&soup, &s.rays).expect("soup any-hit");
+            let ob = tracer.occluded(&compact, &s.rays).expect("indexed any-hit");
+            assert_eq!(oa, ob, "{} / {cfg:?}: any-hit differs", s.name);
+        }
+        if s.name == "bunny" {
+            let bpt = compact.bytes_per_triangle();
+            assert!(bpt <= 64.0, "bunny indexed: {bpt:.1} B/tri");
+        }
+    }
+    // Indexed scenes are static.
+    let s = &scenes()[0];
+    let (positions, indices) = indexed(&s.tris);
+    let mut compact =
+        GpuScene::new_indexed(ctx, &s.bvh, &positions, &indices, &SceneOptions::default())
+            .expect("indexed upload");
+    assert!(matches!(
+        compact.update(ctx, &s.bvh, &s.gpu_tris),
+        Err(GpuError::InvalidConfig { .. })
+    ));
+    // A triangle that indexes past the vertices is an error, not an out-of-bounds read.
+    let mut bad = indices.clone();
+    bad[0][1] = positions.len() as u32;
+    assert!(matches!(
+        GpuScene::new_indexed(ctx, &s.bvh, &positions, &bad, &SceneOptions::default()),
+        Err(GpuError::InvalidConfig { .. })
+    ));
+}

@@ -19,6 +19,7 @@ fn module() -> Module {
         tri_chunks: 1,
         workgroup_stack: false,
         stack_distances: true,
+        indexed_triangles: false,
     };
     let src = compose::compose(&v).source;
     naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)))
@@ -150,6 +151,7 @@ fn composed_errors_map_back_to_files() {
         tri_chunks: 3,
         workgroup_stack: false,
         stack_distances: true,
+        indexed_triangles: false,
     };
     let c = compose::compose(&v);
     let line = c
