@@ -93,16 +93,37 @@ pub fn shade_tris(p: &Prepared) -> Vec<ShadeTri> {
 
 /// [`shade_tris`] into `out` (its allocation reused: `collect_into_vec`), for per-frame updates.
 pub fn shade_tris_into(p: &Prepared, out: &mut Vec<ShadeTri>) {
-    let nmat = p.scene.materials.len();
-    let ids = p.scene.material_ids.as_deref().filter(|_| nmat > 0);
+    let st = ShadeTriFn::new(p);
     p.tris
         .par_iter()
         .enumerate()
-        .map(|(i, [v0, v1, v2])| ShadeTri {
-            ng: (*v1 - *v0).cross(*v2 - *v0).normalize_or_zero().to_array(),
-            material: ids.map_or(0, |ids| ids[i].min(nmat as u32 - 1)),
-        })
+        .map(|(i, t)| st.get(i, t))
         .collect_into_vec(out);
+}
+
+/// Computes one triangle's [`ShadeTri`] (shared by [`shade_tris_into`] and the in-place
+/// upload of [`GpuRenderer::update`], so both give the same bits).
+struct ShadeTriFn<'a> {
+    nmat: usize,
+    ids: Option<&'a [u32]>,
+}
+
+impl<'a> ShadeTriFn<'a> {
+    fn new(p: &'a Prepared) -> Self {
+        let nmat = p.scene.materials.len();
+        Self {
+            nmat,
+            ids: p.scene.material_ids.as_deref().filter(|_| nmat > 0),
+        }
+    }
+
+    #[inline]
+    fn get(&self, i: usize, [v0, v1, v2]: &[Vec3; 3]) -> ShadeTri {
+        ShadeTri {
+            ng: (*v1 - *v0).cross(*v2 - *v0).normalize_or_zero().to_array(),
+            material: self.ids.map_or(0, |ids| ids[i].min(self.nmat as u32 - 1)),
+        }
+    }
 }
 
 /// Vertex normals as the shading kernels read them (`vec4` each, w = 0), in parallel into `out`.
@@ -145,6 +166,54 @@ pub(crate) fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &
         dst.copy_from_slice(src);
     });
     tail.copy_from_slice(bytes.chunks_exact(PAR_WRITE_CHUNK).remainder());
+}
+
+/// Bytes one task of [`write_buffer_fill_par`] computes and copies (a multiple of every
+/// element size it is used with: 16 bytes).
+const PAR_FILL_BLOCK: usize = 1 << 16;
+
+/// Writes `count` elements of `T` into `buf` from offset 0, element `k` being what `fill`
+/// puts at `out[k - start]` in `fill(start, out)`: the elements are computed block by block
+/// on the rayon pool straight into wgpu's staging memory (`queue.write_buffer_with`), through a
+/// 64 KiB scratch block per task that stays in cache — no frame-sized intermediate array and
+/// no second pass over one. `size_of::<T>()` must divide 64 KiB (checked; otherwise the
+/// elements go through one array and [`write_buffer_par`]).
+fn write_buffer_fill_par<T: Pod + Send>(
+    queue: &wgpu::Queue,
+    buf: &wgpu::Buffer,
+    count: usize,
+    fill: impl Fn(usize, &mut [T]) + Sync,
+) {
+    let elem = size_of::<T>();
+    let bytes = count * elem;
+    let size = match wgpu::BufferSize::new(bytes as u64) {
+        Some(s) if elem > 0 && PAR_FILL_BLOCK.is_multiple_of(elem) => s,
+        _ => {
+            let mut v = vec![T::zeroed(); count];
+            fill(0, &mut v);
+            write_buffer_par(queue, buf, bytemuck::cast_slice(&v));
+            return;
+        }
+    };
+    // `None`: wgpu reported a validation error already (as write_buffer would).
+    let Some(mut view) = queue.write_buffer_with(buf, 0, size) else {
+        return;
+    };
+    let per = PAR_FILL_BLOCK / elem;
+    let (blocks, mut tail) = view.slice(..).into_chunks::<PAR_FILL_BLOCK>();
+    let blocks: Vec<_> = blocks.into_iter().enumerate().collect();
+    blocks.into_par_iter().for_each_init(
+        || vec![T::zeroed(); per],
+        |scratch, (b, dst)| {
+            fill(b * per, scratch);
+            let mut dst: wgpu::WriteOnly<'_, [u8]> = dst.into();
+            dst.copy_from_slice(bytemuck::cast_slice(scratch));
+        },
+    );
+    let start = bytes / PAR_FILL_BLOCK * per;
+    let mut rest = vec![T::zeroed(); count - start];
+    fill(start, &mut rest);
+    tail.copy_from_slice(bytemuck::cast_slice(&rest));
 }
 
 /// The material table (one default material when the scene has none).
@@ -355,21 +424,37 @@ impl GpuRenderer {
         let t_scene = t0.elapsed();
         let device = self.ctx.device();
         let queue = self.ctx.queue();
-        shade_tris_into(p, &mut self.scratch_shade);
-        let st_bytes: &[u8] = bytemuck::cast_slice(&self.scratch_shade);
-        if st_bytes.len() as u64 == self.shade_tris.size()
-            || (st_bytes.len() < 16 && self.shade_tris.size() == 16)
-        {
-            write_buffer_par(queue, &self.shade_tris, st_bytes);
+        let st_len = (p.tris.len() * size_of::<ShadeTri>()) as u64;
+        if st_len == self.shade_tris.size() {
+            // Computed straight into the staging memory.
+            let st = ShadeTriFn::new(p);
+            write_buffer_fill_par(queue, &self.shade_tris, p.tris.len(), |start, out| {
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = st.get(start + k, &p.tris[start + k]);
+                }
+            });
+        } else if st_len < 16 && self.shade_tris.size() == 16 {
+            shade_tris_into(p, &mut self.scratch_shade);
+            write_buffer_par(
+                queue,
+                &self.shade_tris,
+                bytemuck::cast_slice(&self.scratch_shade),
+            );
         } else {
+            shade_tris_into(p, &mut self.scratch_shade);
+            let st_bytes: &[u8] = bytemuck::cast_slice(&self.scratch_shade);
             self.shade_tris = storage_init(device, "raypack shade tris", st_bytes);
             kind = SceneUpdate::Recreated;
         }
         let t_shade = t0.elapsed();
         match (&p.scene.normals, &mut self.normals) {
             (Some(n), Some((idx, nrm))) if (n.len() * 16) as u64 == nrm.size() => {
-                normals_into(n, &mut self.scratch_normals);
-                write_buffer_par(queue, nrm, bytemuck::cast_slice(&self.scratch_normals));
+                // Converted straight into the staging memory (as `normals_into`).
+                write_buffer_fill_par(queue, nrm, n.len(), |start, out: &mut [[f32; 4]]| {
+                    for (o, v) in out.iter_mut().zip(&n[start..]) {
+                        *o = [v.x, v.y, v.z, 0.0];
+                    }
+                });
                 let nidx = (p.scene.indices.len() * 12) as u64;
                 if nidx != idx.size() && !(nidx < 16 && idx.size() == 16) {
                     let i: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
