@@ -1,5 +1,6 @@
 //! A BVH and its leaf-ordered triangles uploaded to the GPU.
 
+use bytemuck::Zeroable as _;
 use raypack_bvh::{Bvh, BvhNode, GpuTriangle};
 use wgpu::util::DeviceExt as _;
 
@@ -318,6 +319,51 @@ fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &[u8]) {
     tail.copy_from_slice(bytes.chunks_exact(BLOCK).remainder());
 }
 
+/// Bytes one block of [`write_triangles_filled`] computes and copies: 1024 triangles.
+const FILL_BLOCK: usize = 1024 * size_of::<GpuTriangle>();
+
+/// Writes triangles `first..first + count` (as `fill(start, out)` produces them: `out[k]` is
+/// triangle `start + k`) into `buf` from offset 0, computed block by block straight into the
+/// staging memory of `queue.write_buffer_with` on several threads (a 48 KiB scratch block each,
+/// which stays in cache), so no frame-sized triangle array is written and read again.
+fn write_triangles_filled(
+    queue: &wgpu::Queue,
+    buf: &wgpu::Buffer,
+    first: usize,
+    count: usize,
+    fill: &(dyn Fn(usize, &mut [GpuTriangle]) + Sync),
+) {
+    let Some(size) = wgpu::BufferSize::new((count * size_of::<GpuTriangle>()) as u64) else {
+        return;
+    };
+    // `None`: wgpu has reported the validation error (as `write_buffer` would).
+    let Some(mut view) = queue.write_buffer_with(buf, 0, size) else {
+        return;
+    };
+    const PER: usize = FILL_BLOCK / size_of::<GpuTriangle>();
+    let (blocks, mut tail) = view.slice(..).into_chunks::<FILL_BLOCK>();
+    let mut blocks: Vec<_> = blocks.into_iter().enumerate().collect();
+    let threads = copy_threads();
+    let per = blocks.len().div_ceil(threads).max(1);
+    std::thread::scope(|s| {
+        while !blocks.is_empty() {
+            let mine = blocks.split_off(blocks.len().saturating_sub(per));
+            s.spawn(move || {
+                let mut scratch = vec![GpuTriangle::zeroed(); PER];
+                for (b, dst) in mine {
+                    fill(first + b * PER, &mut scratch);
+                    let mut dst: wgpu::WriteOnly<'_, [u8]> = dst.into();
+                    dst.copy_from_slice(bytemuck::cast_slice(&scratch));
+                }
+            });
+        }
+    });
+    let done = count / PER * PER;
+    let mut rest = vec![GpuTriangle::zeroed(); count - done];
+    fill(first + done, &mut rest);
+    tail.copy_from_slice(bytemuck::cast_slice(&rest));
+}
+
 /// `(left_or_first, count)` of every node, compared with `old` on several threads.
 fn same_topology(nodes: &[BvhNode], old: &[[u32; 2]]) -> bool {
     if nodes.len() != old.len() {
@@ -523,6 +569,45 @@ impl GpuScene {
         bvh: &Bvh,
         tris: &[GpuTriangle],
     ) -> Result<SceneUpdate> {
+        let tri_bytes: &[u8] = bytemuck::cast_slice(tris);
+        self.update_impl(ctx, bvh, tris.len(), &|ctx, buffers, per| {
+            write_chunks(ctx, buffers, tri_bytes, per * size_of::<GpuTriangle>());
+        })
+    }
+
+    /// [`update`](Self::update) without a leaf-ordered triangle array: triangle `k` of the
+    /// `tri_count` is what `fill(start, out)` writes at `out[k - start]` (called on several
+    /// threads for disjoint blocks of about 1024 triangles, in no particular order). The
+    /// triangles are computed straight into wgpu's staging memory — at 1M animated triangles
+    /// this saves writing a 48 MB array and reading it back every frame. Same checks and
+    /// results as `update` with the array `fill` describes.
+    pub fn update_filled(
+        &mut self,
+        ctx: &GpuContext,
+        bvh: &Bvh,
+        tri_count: usize,
+        fill: &(dyn Fn(usize, &mut [GpuTriangle]) + Sync),
+    ) -> Result<SceneUpdate> {
+        self.update_impl(ctx, bvh, tri_count, &|ctx, buffers, per| {
+            for (k, buf) in buffers.iter().enumerate() {
+                let first = k * per;
+                if first >= tri_count {
+                    break;
+                }
+                write_triangles_filled(&ctx.queue, buf, first, per.min(tri_count - first), fill);
+            }
+        })
+    }
+
+    /// The body of [`update`](Self::update): `write_tris(ctx, buffers, chunk_elems)` writes
+    /// the `n_tris` leaf-ordered triangles into `buffers` (chunks of `chunk_elems` each).
+    fn update_impl(
+        &mut self,
+        ctx: &GpuContext,
+        bvh: &Bvh,
+        n_tris: usize,
+        write_tris: &(dyn Fn(&GpuContext, &[wgpu::Buffer], usize) + Sync),
+    ) -> Result<SceneUpdate> {
         if self.vertices.is_some() {
             return Err(GpuError::InvalidConfig {
                 reason: "an indexed (compact) GPU scene is static; upload animated scenes \
@@ -532,12 +617,12 @@ impl GpuScene {
         }
         // A refit keeps the topology the last update checked: skip the structure walk then.
         // The new topology is recorded only once the update succeeded.
-        let unchanged = self.checked_topology.1 == tris.len()
+        let unchanged = self.checked_topology.1 == n_tris
             && same_topology(&bvh.nodes, &self.checked_topology.0);
         let depth = if unchanged {
             self.depth
         } else {
-            checked_depth(bvh, tris.len())?
+            checked_depth(bvh, n_tris)?
         };
         let capacity = *STACK_SIZES.last().unwrap_or(&0);
         let Some(&needed) = STACK_SIZES.iter().find(|&&s| s >= depth) else {
@@ -546,12 +631,11 @@ impl GpuScene {
         let node_count = u32::try_from(bvh.nodes.len()).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 nodes".into(),
         })?;
-        let tri_count = u32::try_from(tris.len()).map_err(|_| GpuError::InvalidConfig {
+        let tri_count = u32::try_from(n_tris).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 triangles".into(),
         })?;
         let node_bytes: &[u8] = bytemuck::cast_slice(&bvh.nodes);
-        let tri_bytes: &[u8] = bytemuck::cast_slice(tris);
-        let fits = bvh.nodes.len() <= self.node_capacity && tris.len() <= self.tri_capacity;
+        let fits = bvh.nodes.len() <= self.node_capacity && n_tris <= self.tri_capacity;
         let kind = if fits {
             ctx.scoped("scene update", || {
                 write_chunks(
@@ -560,19 +644,14 @@ impl GpuScene {
                     node_bytes,
                     self.node_chunk_len as usize * size_of::<BvhNode>(),
                 );
-                write_chunks(
-                    ctx,
-                    &self.tri_buffers,
-                    tri_bytes,
-                    self.tri_chunk_len as usize * size_of::<GpuTriangle>(),
-                );
+                write_tris(ctx, &self.tri_buffers, self.tri_chunk_len as usize);
             })?;
             SceneUpdate::InPlace
         } else {
             // Grow: capacity with headroom, falling back to the exact size at the limit.
             let grow = |n: usize| n + n / 8;
             let node_cap = grow(bvh.nodes.len()).max(self.node_capacity);
-            let tri_cap = grow(tris.len()).max(self.tri_capacity);
+            let tri_cap = grow(n_tris).max(self.tri_capacity);
             let node_el = size_of::<BvhNode>();
             let tri_el = size_of::<GpuTriangle>();
             let (node_cap, node_chunk_len) =
@@ -587,15 +666,15 @@ impl GpuScene {
                 match plan_chunks(ctx, self.chunk_limit, "triangles", tri_el, tri_cap) {
                     Ok(per) => (tri_cap, per),
                     Err(_) => (
-                        tris.len(),
-                        plan_chunks(ctx, self.chunk_limit, "triangles", tri_el, tris.len())?,
+                        n_tris,
+                        plan_chunks(ctx, self.chunk_limit, "triangles", tri_el, n_tris)?,
                     ),
                 };
             let (node_buffers, tri_buffers) = ctx.scoped("scene reallocation", || {
                 let n = alloc_chunks(ctx, "raypack nodes", node_el, node_chunk_len, node_cap);
                 let t = alloc_chunks(ctx, "raypack triangles", tri_el, tri_chunk_len, tri_cap);
                 write_chunks(ctx, &n, node_bytes, node_chunk_len * node_el);
-                write_chunks(ctx, &t, tri_bytes, tri_chunk_len * tri_el);
+                write_tris(ctx, &t, tri_chunk_len);
                 (n, t)
             })?;
             let (layout, bind_group) =
@@ -634,7 +713,7 @@ impl GpuScene {
             topo.0.clear();
             topo.0
                 .extend(bvh.nodes.iter().map(|n| [n.left_or_first, n.count]));
-            topo.1 = tris.len();
+            topo.1 = n_tris;
         }
         Ok(kind)
     }

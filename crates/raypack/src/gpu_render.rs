@@ -249,9 +249,8 @@ pub struct GpuRenderer {
     accumulate_pipe: wgpu::ComputePipeline,
     resolve_pipe: wgpu::ComputePipeline,
     frame: std::sync::Mutex<Option<FrameBuffers>>,
-    /// Reused CPU-side arrays of [`GpuRenderer::update`]: leaf-ordered triangles, shading data,
-    /// vertex normals (no per-frame allocation).
-    scratch_tris: Vec<GpuTriangle>,
+    /// Reused CPU-side arrays of [`GpuRenderer::update`] for the cases that recreate buffers
+    /// (the in-place path writes straight into staging memory): shading data, vertex normals.
     scratch_shade: Vec<ShadeTri>,
     scratch_normals: Vec<[f32; 4]>,
 }
@@ -381,7 +380,6 @@ impl GpuRenderer {
             accumulate_pipe: pipe("shade_accumulate"),
             resolve_pipe: pipe("shade_resolve"),
             frame: std::sync::Mutex::new(None),
-            scratch_tris: Vec::new(),
             scratch_shade: Vec::new(),
             scratch_normals: Vec::new(),
         })
@@ -414,13 +412,18 @@ impl GpuRenderer {
                 "GpuRenderer::update: the tree references triangle {bad} of {n_tris}"
             )));
         }
-        p.bvh
-            .prim_indices
-            .par_iter()
-            .map(|&i| GpuTriangle::new(&tris[i as usize], i))
-            .collect_into_vec(&mut self.scratch_tris);
         let t_leaf = t0.elapsed();
-        let mut kind = self.scene.update(&self.ctx, &p.bvh, &self.scratch_tris)?;
+        // Leaf-ordered triangles (as `Bvh::gpu_triangles`) computed straight into the staging
+        // memory by `GpuScene::update_filled`, block by block on several threads.
+        let prims = &p.bvh.prim_indices[..];
+        let fill = |start: usize, out: &mut [GpuTriangle]| {
+            for (o, &i) in out.iter_mut().zip(&prims[start..]) {
+                *o = GpuTriangle::new(&tris[i as usize], i);
+            }
+        };
+        let mut kind = self
+            .scene
+            .update_filled(&self.ctx, &p.bvh, prims.len(), &fill)?;
         let t_scene = t0.elapsed();
         let device = self.ctx.device();
         let queue = self.ctx.queue();
@@ -487,8 +490,8 @@ impl GpuRenderer {
         }
         let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
         log::debug!(
-            "GpuRenderer::update: leaf triangles {:.2} ms, BVH+triangles {:.2} ms, shade tris {:.2} ms, \
-             normals {:.2} ms",
+            "GpuRenderer::update: index check {:.2} ms, BVH + leaf-ordered triangles {:.2} ms, \
+             shade tris {:.2} ms, normals {:.2} ms",
             ms(t_leaf),
             ms(t_scene - t_leaf),
             ms(t_shade - t_scene),
