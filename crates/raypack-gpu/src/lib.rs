@@ -35,7 +35,7 @@ mod tracer;
 pub use context::{AdapterInfoReport, ContextOptions, GpuContext};
 pub use params::{CameraParams, TraceParams};
 pub use reduce::{LaneVote, run_packet_reduce};
-pub use scene::{GpuScene, SceneOptions, SceneUpdate};
+pub use scene::{GpuScene, SceneOptions, SceneUpdate, write_buffer_par};
 pub use tracer::{
     Kernel, Query, Reduction, TimedRun, TimedWork, TimingSource, TraceConfig, Tracer, Tuning,
     WARMUP_MIN,

@@ -284,7 +284,7 @@ fn copy_threads() -> usize {
 /// `queue.write_buffer(buf, 0, bytes)` with the copy into the staging memory of
 /// `queue.write_buffer_with` split over scoped threads: at 1M animated triangles a frame
 /// stages ~100 MB, which one thread copies in ~10 ms.
-fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &[u8]) {
+pub fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &[u8]) {
     let threads = copy_threads();
     let size = match wgpu::BufferSize::new(bytes.len() as u64) {
         Some(s) if bytes.len() >= PAR_WRITE_MIN && threads > 1 => s,

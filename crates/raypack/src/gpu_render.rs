@@ -11,7 +11,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 use raypack_bvh::{GpuTriangle, INVALID_PRIM};
 use raypack_gpu::{GpuContext, GpuScene, TraceOptions};
-use raypack_gpu::{Kernel, Query, TraceConfig, Tracer};
+use raypack_gpu::{Kernel, Query, TraceConfig, Tracer, write_buffer_par};
 use wgpu::util::DeviceExt as _;
 
 use crate::Error;
@@ -131,41 +131,6 @@ fn normals_into(n: &[Vec3], out: &mut Vec<[f32; 4]>) {
     n.par_iter()
         .map(|v| [v.x, v.y, v.z, 0.0])
         .collect_into_vec(out);
-}
-
-/// Bytes below which [`write_buffer_par`] is a plain `queue.write_buffer`.
-const PAR_WRITE_MIN: usize = 1 << 20;
-/// Bytes one task of [`write_buffer_par`] copies.
-const PAR_WRITE_CHUNK: usize = 1 << 16;
-
-/// `queue.write_buffer(buf, 0, bytes)`, with the copy into wgpu's staging memory
-/// (`write_buffer_with`) split over the rayon pool: at 1M triangles a frame stages ~100 MB,
-/// which one thread copies in ~10 ms.
-pub(crate) fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &[u8]) {
-    let size = match wgpu::BufferSize::new(bytes.len() as u64) {
-        Some(s) if bytes.len() >= PAR_WRITE_MIN => s,
-        _ => {
-            if !bytes.is_empty() {
-                queue.write_buffer(buf, 0, bytes);
-            }
-            return;
-        }
-    };
-    // `None`: wgpu reported a validation error already (as write_buffer would).
-    let Some(mut view) = queue.write_buffer_with(buf, 0, size) else {
-        return;
-    };
-    // Fixed-size blocks: `WriteOnly<[u8; N]>` is `Send` (a `WriteOnly<[u8]>` is not).
-    let (blocks, mut tail) = view.slice(..).into_chunks::<PAR_WRITE_CHUNK>();
-    let blocks: Vec<_> = blocks
-        .into_iter()
-        .zip(bytes.chunks_exact(PAR_WRITE_CHUNK))
-        .collect();
-    blocks.into_par_iter().for_each(|(dst, src)| {
-        let mut dst: wgpu::WriteOnly<'_, [u8]> = dst.into();
-        dst.copy_from_slice(src);
-    });
-    tail.copy_from_slice(bytes.chunks_exact(PAR_WRITE_CHUNK).remainder());
 }
 
 /// Bytes one task of [`write_buffer_fill_par`] computes and copies (a multiple of every
