@@ -85,7 +85,9 @@ impl Default for Tuning {
     fn default() -> Self {
         Self {
             fast_box: true,
-            split_percent: 25,
+            // Measured on the H100 (benches/NOTES.md, call 8): splitting as soon as one lane
+            // leaves the packet beat 75 % and 25 % on every input (+3–13 % over 25 %).
+            split_percent: 100,
             min_stack: 0,
             workgroup_stack: false,
             stack_distances: true,
