@@ -566,35 +566,10 @@ fn png_worker(rx: &Mutex<Receiver<PngJob>>, error: &Mutex<Option<Error>>) {
 
 /// Encodes sRGB bytes as a PNG at `path` (via a temporary file in the same folder, renamed).
 fn write_png_bytes(path: &Path, rgb: &[u8], w: u32, h: u32) -> Result<(), Error> {
-    let err = |reason: String| Error::Output {
+    crate::output::write_rgb8_png_atomically(path, rgb, w, h).map_err(|reason| Error::Output {
         path: path.to_owned(),
         reason,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
-        _ => PathBuf::from("."),
-    };
-    let name = path.file_name().ok_or_else(|| err("no file name".into()))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let r = image::save_buffer_with_format(
-        &tmp,
-        rgb,
-        w,
-        h,
-        image::ExtendedColorType::Rgb8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| e.to_string())
-    .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
-    if let Err(reason) = r {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err(reason));
-    }
-    Ok(())
+    })
 }
 
 /// Mean and median of one stage over the frames.

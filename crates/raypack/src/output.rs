@@ -114,33 +114,61 @@ pub fn check_not_input(path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
 pub fn write_image(image: &Image, path: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
     check_not_input(path, inputs)?;
     let format = Format::from_path(path)?;
-    let err = |reason: String| Error::Output {
+    write_atomically(path, |tmp| match format {
+        Format::Png => write_png(image, tmp),
+        Format::Exr => write_exr(image, tmp),
+    })
+    .map_err(|reason| Error::Output {
         path: path.to_owned(),
         reason,
-    };
+    })
+}
+
+/// Writes `path` through `write(tmp)` on a temporary file in the same directory, renamed into
+/// place once complete: a failed or interrupted write never leaves a half-written `path` (the
+/// temporary is removed on error). The error is the reason, for the caller's error type.
+pub(crate) fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), String> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
         _ => PathBuf::from("."),
     };
     if !dir.is_dir() {
-        return Err(err(format!("directory {} does not exist", dir.display())));
+        return Err(format!("directory {} does not exist", dir.display()));
     }
-    let file_name = path.file_name().ok_or_else(|| err("no file name".into()))?;
+    let file_name = path.file_name().ok_or_else(|| "no file name".to_string())?;
     let tmp = dir.join(format!(
         ".{}.{}.tmp",
         file_name.to_string_lossy(),
         std::process::id()
     ));
-    let result = match format {
-        Format::Png => write_png(image, &tmp),
-        Format::Exr => write_exr(image, &tmp),
-    };
-    let result = result.and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
-    if let Err(reason) = result {
+    let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
+    if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
-        return Err(err(reason));
     }
-    Ok(())
+    result
+}
+
+/// Encodes 8-bit RGB pixels as a PNG at `path`, atomically ([`write_atomically`]).
+pub(crate) fn write_rgb8_png_atomically(
+    path: &Path,
+    rgb: &[u8],
+    width: u32,
+    height: u32,
+) -> Result<(), String> {
+    write_atomically(path, |tmp| {
+        image::save_buffer_with_format(
+            tmp,
+            rgb,
+            width,
+            height,
+            image::ExtendedColorType::Rgb8,
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| e.to_string())
+    })
 }
 
 fn write_png(image: &Image, path: &Path) -> Result<(), String> {

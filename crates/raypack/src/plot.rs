@@ -423,38 +423,12 @@ fn draw_panel<DB: DrawingBackend>(
 }
 
 fn write_atomic(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), PlotError> {
-    let err = |reason: String| PlotError::Io {
-        path: path.to_owned(),
-        reason,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
-        _ => PathBuf::from("."),
-    };
-    if !dir.is_dir() {
-        return Err(err(format!("directory {} does not exist", dir.display())));
-    }
-    let file_name = path.file_name().ok_or_else(|| err("no file name".into()))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        file_name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = image::save_buffer_with_format(
-        &tmp,
-        rgb,
-        width,
-        height,
-        image::ExtendedColorType::Rgb8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| e.to_string())
-    .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
-    if let Err(reason) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err(reason));
-    }
-    Ok(())
+    crate::output::write_rgb8_png_atomically(path, rgb, width, height).map_err(|reason| {
+        PlotError::Io {
+            path: path.to_owned(),
+            reason,
+        }
+    })
 }
 
 #[cfg(test)]
