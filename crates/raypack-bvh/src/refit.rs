@@ -220,34 +220,11 @@ impl Bvh {
     /// If the tree references a triangle index `>= tris.len()` or a child outside `nodes`
     /// (a tree that passes [`Bvh::validate`] for `tris.len()` primitives never does).
     pub fn refit(&mut self, tris: &[[Vec3; 3]]) {
-        let nodes = &mut self.nodes[..];
-        let prims = &self.prim_indices[..];
-        // Reverse index order: children (higher indices) are final before their parent.
-        for i in (0..nodes.len()).rev() {
-            let n = nodes[i];
-            if n.is_leaf() {
-                // Leaves come in (roughly) decreasing slot order: prefetch the triangles a few
-                // slots below this leaf, since the gather through prim_indices defeats the
-                // hardware prefetcher once the triangles outgrow the cache. (Measured against
-                // no prefetch and a node look-ahead; this was the fastest, see anim_stats.)
-                let f = n.left_or_first as usize;
-                for k in 1..=PREFETCH_AHEAD {
-                    prefetch(prims, tris, f.wrapping_sub(k * PREFETCH_STRIDE));
-                }
-                let (lo, hi) = leaf_box(&n, prims, tris);
-                nodes[i].min = lo.to_array();
-                nodes[i].max = hi.to_array();
-            } else if (n.left_or_first as usize) > i {
-                union_children(nodes, i);
-            } else {
-                // A child before its parent: this tree is not in builder order.
-                log::debug!(
-                    "refit: node {i} has children at {} (before it); post-order walk",
-                    n.left_or_first
-                );
-                self.refit_post_order(tris);
-                return;
-            }
+        // One reverse pass over the whole array (children, at higher indices, are final before
+        // their parent); `None` when a child sits before its parent: not the builders' order.
+        if refit_range(&mut self.nodes, 0, &self.prim_indices, tris, false).is_none() {
+            log::debug!("refit: a node's children come before it; post-order walk");
+            self.refit_post_order(tris);
         }
     }
 
