@@ -6,7 +6,7 @@ use raypack::bvh::build::BuildConfig;
 use raypack::bvh::compare::compare_hits;
 use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Aabb, Ray};
-use raypack::gpu::{GpuScene, Kernel, Reduction, TraceConfig, Tracer};
+use raypack::gpu::{GpuScene, TraceConfig, Tracer};
 use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 
@@ -83,21 +83,7 @@ pub fn run(args: &VerifyArgs) -> Result<i32> {
     // closest hits, and any-hit answers against closest-hit existence.
     if let Some(ctx) = common::gpu_context(false, args.no_gpu, args.adapter.as_deref())? {
         let gscene = GpuScene::new(&ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
-        let mut configs = vec![
-            ("plain", TraceConfig::for_kernel(Kernel::Plain, &ctx)),
-            ("single", TraceConfig::default()),
-        ];
-        configs.push((
-            "packet/workgroup",
-            TraceConfig::packet(Reduction::Workgroup, 64),
-        ));
-        if ctx.has_subgroups() {
-            configs.push((
-                "packet/subgroup",
-                TraceConfig::packet(Reduction::Subgroup, 64),
-            ));
-            configs.push(("subgroup", TraceConfig::for_kernel(Kernel::Subgroup, &ctx)));
-        }
+        let configs = TraceConfig::every_kernel(&ctx);
         for (name, config) in configs {
             let tracer = Tracer::new(&ctx, config)?;
             let pb = common::spinner(&format!("tracing: GPU {name}"));

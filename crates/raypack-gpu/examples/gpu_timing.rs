@@ -7,8 +7,7 @@ use glam::Vec3;
 use raypack_bvh::Aabb;
 use raypack_bvh::build::{BuildConfig, build_triangles};
 use raypack_gpu::{
-    CameraParams, ContextOptions, GpuContext, GpuScene, Query, Reduction, TimedWork, TraceConfig,
-    Tracer,
+    CameraParams, ContextOptions, GpuContext, GpuScene, Query, TimedWork, TraceConfig, Tracer,
 };
 
 fn load_obj(path: &str) -> Result<Vec<[Vec3; 3]>, Box<dyn std::error::Error>> {
@@ -56,17 +55,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ctx.name(),
         tris.len()
     );
-    let mut configs = vec![("single", TraceConfig::default())];
-    configs.push((
-        "packet/workgroup",
-        TraceConfig::packet(Reduction::Workgroup, 64),
-    ));
-    if ctx.has_subgroups() {
-        configs.push((
-            "packet/subgroup",
-            TraceConfig::packet(Reduction::Subgroup, 64),
-        ));
-    }
+    let configs = TraceConfig::every_kernel(&ctx);
     for (name, cfg) in configs {
         let tracer = Tracer::new(&ctx, cfg)?;
         let run = tracer.trace_timed(&scene, Query::Closest, TimedWork::Camera(cam), 2, 5)?;

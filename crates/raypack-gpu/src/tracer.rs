@@ -187,6 +187,21 @@ impl TraceConfig {
         }
     }
 
+    /// Every kernel (and each reduction of the workgroup packet kernel) this device runs, with
+    /// a short name: what `raypack verify` and the GPU examples check against the CPU.
+    pub fn every_kernel(ctx: &GpuContext) -> Vec<(&'static str, Self)> {
+        let mut v = vec![
+            ("plain", Self::for_kernel(Kernel::Plain, ctx)),
+            ("single", Self::for_kernel(Kernel::Single, ctx)),
+            ("packet/workgroup", Self::packet(Reduction::Workgroup, 64)),
+        ];
+        if ctx.has_subgroups() {
+            v.push(("packet/subgroup", Self::packet(Reduction::Subgroup, 64)));
+            v.push(("subgroup", Self::for_kernel(Kernel::Subgroup, ctx)));
+        }
+        v
+    }
+
     #[must_use]
     pub fn with_options(mut self, options: TraceOptions) -> Self {
         self.options = options;
