@@ -21,7 +21,12 @@ mod common;
 )]
 mod harness;
 
-use std::sync::{Arc, OnceLock, mpsc};
+#[path = "common/mod.rs"]
+mod gpu_common;
+
+use std::sync::{Arc, mpsc};
+
+use gpu_common::gpu;
 use std::time::{Duration, Instant};
 
 use glam::Vec3;
@@ -29,46 +34,10 @@ use harness::{CPU_MODES, Case, Expect, Mode, Offset, Outcome};
 use raypack_bvh::reference64;
 use raypack_bvh::traverse::{self, TraceOptions};
 use raypack_bvh::{Hit, Ray};
-use raypack_gpu::{
-    ContextOptions, GpuContext, GpuScene, Kernel, Reduction, TraceConfig, Tracer as GpuTracer,
-};
+use raypack_gpu::{GpuContext, GpuScene, Kernel, Reduction, TraceConfig, Tracer as GpuTracer};
 
 // ---------------------------------------------------------------------------------------------
 // Context and tracers
-
-/// The shared context and a lock that runs these tests one at a time (lavapipe and the f64
-/// reference share 2 cores), or `None` (with a notice) when GPU tests are turned off.
-fn gpu() -> Option<(&'static GpuContext, std::sync::MutexGuard<'static, ()>)> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let ctx = context()?;
-    Some((
-        ctx,
-        LOCK.lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner),
-    ))
-}
-
-fn context() -> Option<&'static GpuContext> {
-    static CTX: OnceLock<Option<GpuContext>> = OnceLock::new();
-    CTX.get_or_init(|| {
-        if std::env::var("RAYPACK_GPU_TESTS").is_ok_and(|v| v == "off") {
-            use std::io::Write as _;
-            let _ = writeln!(
-                std::io::stderr(),
-                "RAYPACK_GPU_TESTS=off: skipping the GPU extremes suite"
-            );
-            return None;
-        }
-        match GpuContext::new(&ContextOptions::default()) {
-            Ok(c) => Some(c),
-            Err(e) => panic!(
-                "no GPU adapter ({e}); install a Vulkan driver (Debian: mesa-vulkan-drivers) or \
-                 set RAYPACK_GPU_TESTS=off to skip the GPU tests"
-            ),
-        }
-    })
-    .as_ref()
-}
 
 /// One GPU configuration under test: a kernel in a precision mode.
 struct GpuMode {

@@ -12,54 +12,21 @@
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
+mod common;
+use common::gpu;
+
 use glam::Vec3;
 use raypack_bvh::build::{BuildConfig, build_triangles};
 use raypack_bvh::compare::{Agreement, classify, compare_hits};
 use raypack_bvh::traverse::{self, TraceOptions, TriangleTest};
 use raypack_bvh::{Aabb, Bvh, BvhNode, GpuTriangle, Hit, Ray};
 use raypack_gpu::{
-    CameraParams, ContextOptions, GpuContext, GpuError, GpuScene, Kernel, LaneVote, Query,
-    Reduction, SceneOptions, TimedWork, TraceConfig, Tracer, Tuning, run_packet_reduce,
+    CameraParams, GpuContext, GpuError, GpuScene, Kernel, LaneVote, Query, Reduction, SceneOptions,
+    TimedWork, TraceConfig, Tracer, Tuning, run_packet_reduce,
 };
 
 // ---------------------------------------------------------------------------------------------
 // Context
-
-/// The shared context and a lock that runs the GPU tests one at a time (lavapipe and the CPU
-/// reference share 2 cores; interleaving them only thrashes), or `None` (with a notice) when
-/// GPU tests are turned off.
-fn gpu() -> Option<(&'static GpuContext, std::sync::MutexGuard<'static, ()>)> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let ctx = context()?;
-    Some((
-        ctx,
-        LOCK.lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner),
-    ))
-}
-
-fn context() -> Option<&'static GpuContext> {
-    static CTX: OnceLock<Option<GpuContext>> = OnceLock::new();
-    CTX.get_or_init(|| {
-        if std::env::var("RAYPACK_GPU_TESTS").is_ok_and(|v| v == "off") {
-            // Written past the test harness's capture so the skip is visible in every run.
-            use std::io::Write as _;
-            let _ = writeln!(
-                std::io::stderr(),
-                "RAYPACK_GPU_TESTS=off: skipping the GPU tests"
-            );
-            return None;
-        }
-        match GpuContext::new(&ContextOptions::default()) {
-            Ok(c) => Some(c),
-            Err(e) => panic!(
-                "no GPU adapter ({e}); install a Vulkan driver (Debian: mesa-vulkan-drivers) or \
-                 set RAYPACK_GPU_TESTS=off to skip the GPU tests"
-            ),
-        }
-    })
-    .as_ref()
-}
 
 // ---------------------------------------------------------------------------------------------
 // Scenes and rays
