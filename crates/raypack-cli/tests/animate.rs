@@ -4,7 +4,6 @@
 //! exit 2, never a panic.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 fn shared() -> PathBuf {
     let dir = std::env::var_os("RAYPACK_SHARED")
@@ -24,40 +23,8 @@ fn scene(rel: &str) -> String {
     p.to_string_lossy().into_owned()
 }
 
-fn raypack(dir: &Path, gpu: bool, args: &[&str]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_raypack"));
-    c.args(args).current_dir(dir);
-    if !gpu {
-        c.env("RAYPACK_GPU", "off");
-    }
-    c.output().expect("run raypack")
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("raypack-anim-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn assert_user_error(o: &Output, needle: &str) {
-    let err = stderr(o);
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "expected exit 2, got {:?}; stderr: {err}",
-        o.status
-    );
-    assert!(
-        err.contains(needle),
-        "stderr should mention '{needle}': {err}"
-    );
-    assert!(!err.contains("panicked"), "panic: {err}");
-}
+mod common;
+use common::{assert_user_error, raypack_with as raypack, stderr, temp};
 
 /// Width and height from a PNG's IHDR chunk, after checking the signature.
 fn png_size(path: &Path) -> (u32, u32) {

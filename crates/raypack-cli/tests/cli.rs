@@ -1,45 +1,10 @@
 //! The `raypack` binary end to end: the no-argument default, bad input giving a clear message
 //! and a non-zero exit (never a panic), outputs that would replace inputs refused.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn raypack(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_raypack"))
-        .args(args)
-        .current_dir(dir)
-        .env("RAYPACK_GPU", "off")
-        .output()
-        .expect("run raypack")
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("raypack-cli-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A user error: exit code 2 (1 is reserved for "verify found mismatches"), a message, and no
-/// panic.
-fn assert_user_error(o: &Output, needle: &str) {
-    let err = stderr(o);
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "expected exit 2, got {:?}; stderr: {err}",
-        o.status
-    );
-    assert!(
-        err.contains(needle),
-        "stderr should mention '{needle}': {err}"
-    );
-    assert!(!err.contains("panicked"), "panic: {err}");
-}
+mod common;
+use common::{assert_user_error, raypack, stderr, temp};
 
 #[test]
 fn no_arguments_renders_the_cornell_box() {

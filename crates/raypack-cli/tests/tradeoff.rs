@@ -2,34 +2,8 @@
 //! valid JSON; bad input (a missing scene, an output folder that is an input file or cannot
 //! be written) exits 2 with a clear message, writes nothing and never panics.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn raypack(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_raypack"))
-        .args(args)
-        .current_dir(dir)
-        .env("RAYPACK_GPU", "off")
-        .output()
-        .expect("run raypack")
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("raypack-tradeoff-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn user_error(o: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "expected exit 2; stderr: {err}");
-    assert!(
-        err.contains(needle),
-        "stderr should mention '{needle}': {err}"
-    );
-    assert!(!err.contains("panicked"), "{err}");
-}
+mod common;
+use common::{assert_user_error as user_error, raypack, temp};
 
 const TRIANGLE_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
 
