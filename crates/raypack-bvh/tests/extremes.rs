@@ -283,26 +283,13 @@ fn axis_parallel_in_plane_and_grazing_rays_agree_with_f64() {
     );
 }
 
-/// Rays of `o` that hit a triangle of exactly zero area (its f64 normal is zero).
-fn zero_area_hits(case: &Case, o: &Outcome) -> Vec<usize> {
-    (0..o.hits.len())
-        .filter(|&i| {
-            let h = &o.hits[i];
-            h.is_hit() && {
-                let t = case.tris[h.prim as usize];
-                (t[1] - t[0]).as_dvec3().cross((t[2] - t[0]).as_dvec3()) == glam::DVec3::ZERO
-            }
-        })
-        .collect()
-}
-
 #[test]
 fn degenerate_triangles_never_give_false_hits_or_nan() {
     let case = harness::degenerate_case(600, 12, 0xDE6);
     let (reference, outs) = run_modes(&case);
     for (name, o) in &outs {
         assert_no_nan(&case, &reference, o);
-        let zero = zero_area_hits(&case, o);
+        let zero = harness::zero_area_hits(&case, o);
         println!(
             "{:<10} {} rays: {} hits, {} on zero-area triangles, {} false hits, {} false misses, {} ties, {} within f32 resolution",
             name,

@@ -270,19 +270,6 @@ fn gpu_axis_parallel_in_plane_and_grazing_rays_agree_with_f64() {
     assert!(failures.is_empty(), "{failures}");
 }
 
-/// Rays of `o` that hit a triangle of exactly zero area (its f64 normal is zero).
-fn zero_area_hits(case: &Case, o: &Outcome) -> Vec<usize> {
-    (0..o.hits.len())
-        .filter(|&i| {
-            let h = &o.hits[i];
-            h.is_hit() && {
-                let t = case.tris[h.prim as usize];
-                (t[1] - t[0]).as_dvec3().cross((t[2] - t[0]).as_dvec3()) == glam::DVec3::ZERO
-            }
-        })
-        .collect()
-}
-
 #[test]
 fn gpu_degenerate_triangles_never_give_false_hits_or_nan() {
     let Some((ctx, _serial)) = gpu() else { return };
@@ -293,7 +280,7 @@ fn gpu_degenerate_triangles_never_give_false_hits_or_nan() {
     for g in gpu_modes(ctx) {
         let o = run_gpu(&g, &scene, &case, &reference);
         failures += &describe_nan(&case, &reference, &o);
-        let zero = zero_area_hits(&case, &o);
+        let zero = harness::zero_area_hits(&case, &o);
         println!(
             "{:<18} {} rays: {} hits, {} on zero-area triangles, {} false hits, {} false misses, {} ties, {} within f32 resolution",
             g.name,

@@ -786,3 +786,16 @@ pub fn rescaled_tracer(
             .collect()
     }
 }
+
+/// Rays of `o` that hit a triangle of exactly zero area (its f64 normal is zero).
+pub fn zero_area_hits(case: &Case, o: &Outcome) -> Vec<usize> {
+    (0..o.hits.len())
+        .filter(|&i| {
+            let h = &o.hits[i];
+            h.is_hit() && {
+                let t = case.tris[h.prim as usize];
+                (t[1] - t[0]).as_dvec3().cross((t[2] - t[0]).as_dvec3()) == DVec3::ZERO
+            }
+        })
+        .collect()
+}
