@@ -14,7 +14,7 @@ use raypack::{CameraOverrides, RenderOptions, Shading};
 use serde_json::json;
 
 use crate::common;
-use crate::render_cmd::{Backend, KernelArg, Precision, ShadingArg};
+use crate::render_cmd::{DeviceArgs, Precision, ShadingArg};
 
 #[derive(Args, Debug, Clone)]
 pub struct AnimateArgs {
@@ -49,14 +49,8 @@ pub struct AnimateArgs {
     pub ao_samples: u32,
     #[arg(long, value_enum, default_value_t = Precision::Standard)]
     pub precision: Precision,
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
-    pub backend: Backend,
-    /// GPU traversal kernel.
-    #[arg(long, value_enum, default_value_t = KernelArg::Single)]
-    pub kernel: KernelArg,
-    /// Use the first GPU adapter whose name contains this (also env RAYPACK_ADAPTER).
-    #[arg(long)]
-    pub adapter: Option<String>,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Write every frame's timings (and a summary) as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -227,11 +221,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         (None, None) => ((duration * args.fps).round() as usize).max(1),
     };
 
-    let ctx = common::gpu_context(
-        args.backend == Backend::Gpu,
-        args.backend == Backend::Cpu,
-        args.adapter.as_deref(),
-    )?;
+    let ctx = args.device.context()?;
     let base = AnimateOptions {
         animation: index,
         fps: args.fps,
@@ -250,7 +240,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             camera: CameraOverrides::default(),
             trace: args.precision.trace_options(),
         },
-        kernel: args.kernel.kernel(),
+        kernel: args.device.kernel.kernel(),
         render_frames: !args.no_render,
         read_back: !args.no_write,
         async_rebuild: args.async_rebuild,

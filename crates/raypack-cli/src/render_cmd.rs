@@ -89,6 +89,30 @@ impl KernelArg {
     }
 }
 
+/// Where rays are traced: the options `render` and `animate` share.
+#[derive(Args, Debug, Clone, Default)]
+pub struct DeviceArgs {
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// GPU traversal kernel.
+    #[arg(long, value_enum, default_value_t = KernelArg::Single)]
+    pub kernel: KernelArg,
+    /// Use the first GPU adapter whose name contains this (also env RAYPACK_ADAPTER).
+    #[arg(long)]
+    pub adapter: Option<String>,
+}
+
+impl DeviceArgs {
+    /// The GPU context these options ask for (`None`: trace on the CPU).
+    pub fn context(&self) -> Result<Option<raypack::gpu::GpuContext>> {
+        common::gpu_context(
+            self.backend == Backend::Gpu,
+            self.backend == Backend::Cpu,
+            self.adapter.as_deref(),
+        )
+    }
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
     /// The scene (see `raypack --help`); default: the built-in Cornell box.
@@ -99,14 +123,8 @@ pub struct RenderArgs {
     /// Image size, WxH or N.
     #[arg(long, default_value = "1024x1024", value_parser = common::parse_size)]
     pub size: (u32, u32),
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
-    pub backend: Backend,
-    /// GPU traversal kernel.
-    #[arg(long, value_enum, default_value_t = KernelArg::Single)]
-    pub kernel: KernelArg,
-    /// Use the first GPU adapter whose name contains this (also env RAYPACK_ADAPTER).
-    #[arg(long)]
-    pub adapter: Option<String>,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     #[arg(long, value_enum, default_value_t = ShadingArg::Eyelight)]
     pub shading: ShadingArg,
     /// Ambient-occlusion rays per pixel (implies --shading ao when given).
@@ -137,9 +155,7 @@ impl Default for RenderArgs {
             scene: None,
             output: PathBuf::from("raypack.png"),
             size: (1024, 1024),
-            backend: Backend::Auto,
-            kernel: KernelArg::Single,
-            adapter: None,
+            device: DeviceArgs::default(),
             shading: ShadingArg::Eyelight,
             ao_samples: None,
             precision: Precision::Standard,
@@ -190,14 +206,15 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
     raypack::output::check_not_input(&args.output, &scene.source)?;
     let prepared = Prepared::new(scene, &BuildConfig::balanced());
     let t0 = Instant::now();
-    let image = match common::gpu_context(
-        args.backend == Backend::Gpu,
-        args.backend == Backend::Cpu,
-        args.adapter.as_deref(),
-    )? {
+    let image = match args.device.context()? {
         Some(ctx) => {
             log::info!("rendering on {}", ctx.name());
-            let r = raypack::GpuRenderer::new(&ctx, &prepared, args.kernel.kernel(), opts.trace)?;
+            let r = raypack::GpuRenderer::new(
+                &ctx,
+                &prepared,
+                args.device.kernel.kernel(),
+                opts.trace,
+            )?;
             r.render(&prepared, &opts)?
         }
         None => raypack::render_cpu(&prepared, &opts)?,
