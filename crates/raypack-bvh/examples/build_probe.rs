@@ -7,7 +7,7 @@
 //!     # SAH cost and quality; two builds with the same fingerprint are bit-identical
 //! cargo run --release -p raypack-bvh --example build_probe -- --loop binned_3d 1
 //!     # build the bunny N times, single thread (for `valgrind --tool=callgrind
-//!     #   --toggle-collect='raypack_bvh::build::build_triangles*'`)
+//!     #   --toggle-collect='build_probe::build_once'`)
 //! cargo run --release -p raypack-bvh --example build_probe -- --time 15
 //!     # bunny, single thread: median and best of N builds per strategy, obvhs PLOC fastest
 //!     # interleaved in the same rounds (its time gives the machine's scale)
@@ -32,6 +32,13 @@ fn fingerprint(bvh: &Bvh) -> u64 {
     eat(bytemuck::cast_slice(&bvh.nodes));
     eat(bytemuck::cast_slice(&bvh.prim_indices));
     h
+}
+
+/// One build, never inlined, so a profiler can count exactly it
+/// (`--toggle-collect='build_probe::build_once'`).
+#[inline(never)]
+fn build_once(tris: &[[glam::Vec3; 3]], cfg: &BuildConfig) -> Bvh {
+    build_triangles(tris, cfg)
 }
 
 fn strategy(name: Option<&String>) -> Strategy {
@@ -89,7 +96,7 @@ fn main() {
         let cfg = BuildConfig::balanced().with_strategy(s).with_threads(1);
         let t = Instant::now();
         for _ in 0..n {
-            std::hint::black_box(build_triangles(&tris, &cfg));
+            std::hint::black_box(build_once(&tris, &cfg));
         }
         println!(
             "{s}: {:.2} ms per build",

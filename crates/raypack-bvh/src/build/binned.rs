@@ -5,9 +5,12 @@
 //! axis of largest centroid extent only; [`Strategy::Binned3d`] bins all three axes in the same
 //! pass and takes the cheapest (Günther, Popov, Seidel & Slusallek 2007 compare the two).
 //!
-//! As in Wald's builder the primitive references (box + centroid) are partitioned in place, so
-//! every pass reads memory sequentially; the children's bounds and centroid bounds are
-//! accumulated during the partition, so each level costs two passes (bin, partition).
+//! As in Wald's builder the primitive references are partitioned in place, so every pass reads
+//! memory sequentially; the children's bounds and centroid bounds are accumulated during the
+//! partition, so each level costs two passes (bin, partition). A reference is just the box
+//! (32 bytes, [`BoxRef`]) when every centroid is its box centre — always so for triangles —
+//! and box + centroid (48 bytes, [`CentroidRef`]) otherwise; both give the same tree for the
+//! same centroids. The two bin sweeps evaluate the three axes at once, one SIMD lane per axis.
 //! A node of `n < bins` primitives uses `max(n, 2)` bins (a node of `n` primitives has at most
 //! `n - 1` distinct object splits; fewer bins keep the per-node bin sweep from dominating the
 //! small nodes near the leaves).
@@ -15,37 +18,87 @@
 use std::cell::RefCell;
 use std::cmp::Ordering;
 
-use glam::Vec3A;
+use glam::{UVec4, Vec3A, Vec4};
 
 use super::{Box3A, Ctx, Decision, NodeTask, Strategy, decide, sweep};
 use crate::BvhNode;
 
-/// A primitive reference: its box and centroid (48 bytes). Its index travels in a parallel
-/// `ids` array permuted in lockstep.
+/// A primitive reference as the binned builder moves it: a box and a centroid. Its index
+/// travels in a parallel `ids` array permuted in lockstep.
+pub(crate) trait PrimRef: Copy + Send + Sync + std::fmt::Debug {
+    fn new(b: Box3A, c: Vec3A) -> Self;
+    fn bounds(&self) -> Box3A;
+    fn centroid(&self) -> Vec3A;
+}
+
+/// The box only (32 bytes); the centroid is the box centre `(min + max) · 0.5`, computed with
+/// the same arithmetic as the stored centroids it replaces, so it is bit-identical to them.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct PrimRef {
+pub(crate) struct BoxRef(Box3A);
+
+impl PrimRef for BoxRef {
+    #[inline(always)]
+    fn new(b: Box3A, _c: Vec3A) -> Self {
+        Self(b)
+    }
+    #[inline(always)]
+    fn bounds(&self) -> Box3A {
+        self.0
+    }
+    #[inline(always)]
+    fn centroid(&self) -> Vec3A {
+        (self.0.min + self.0.max) * 0.5
+    }
+}
+
+/// A box and a caller-given centroid (48 bytes).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CentroidRef {
     b: Box3A,
     c: Vec3A,
+}
+
+impl PrimRef for CentroidRef {
+    #[inline(always)]
+    fn new(b: Box3A, c: Vec3A) -> Self {
+        Self { b, c }
+    }
+    #[inline(always)]
+    fn bounds(&self) -> Box3A {
+        self.b
+    }
+    #[inline(always)]
+    fn centroid(&self) -> Vec3A {
+        self.c
+    }
+}
+
+/// True when `c` is bit for bit the centre [`BoxRef::centroid`] computes for `b`.
+#[inline]
+pub(crate) fn is_box_centre(b: &Box3A, c: Vec3A) -> bool {
+    let m = (b.min + b.max) * 0.5;
+    m.to_array().map(f32::to_bits) == c.to_array().map(f32::to_bits)
 }
 
 const MAX_BINS: usize = super::MAX_BINS as usize;
 
 /// Per-thread scratch space, reused across nodes so no node allocates: the bins of all three
-/// axes as separate arrays of boxes and counts (structure of arrays; only the first `nb` of
-/// each are reset and read per node), and `A(R)·|R|` of the right side of each boundary.
+/// axes as separate arrays of boxes, their counts (one lane per axis), and `A(R)·|R|` of the
+/// right side of each boundary (one lane per axis). Every bin is empty between nodes: the
+/// left-to-right sweep, the last reader of a bin, resets it, so no node fills its bins first.
 #[derive(Debug)]
 struct Scratch {
     bounds: [[Box3A; MAX_BINS]; 3],
-    counts: [[u32; MAX_BINS]; 3],
-    right: [f32; MAX_BINS],
+    counts: [[u32; 4]; MAX_BINS],
+    right: [Vec4; MAX_BINS],
 }
 
 impl Default for Scratch {
     fn default() -> Self {
         Self {
             bounds: [[Box3A::EMPTY; MAX_BINS]; 3],
-            counts: [[0; MAX_BINS]; 3],
-            right: [0.0; MAX_BINS],
+            counts: [[0; 4]; MAX_BINS],
+            right: [Vec4::ZERO; MAX_BINS],
         }
     }
 }
@@ -54,30 +107,18 @@ thread_local! {
     static SCRATCH: RefCell<Box<Scratch>> = RefCell::new(Box::default());
 }
 
-/// The references of all primitives, in input order.
-pub(crate) fn prim_refs(ctx: &Ctx<'_>) -> (Vec<PrimRef>, Vec<u32>) {
-    let p = ctx.prims;
-    let refs = p
-        .boxes
-        .iter()
-        .zip(&p.centroids)
-        .map(|(&b, &c)| PrimRef { b, c })
-        .collect();
-    (refs, (0..p.len() as u32).collect())
-}
-
 /// One node's range of the references.
 #[derive(Debug)]
-pub(crate) struct BinnedTask<'a> {
-    refs: &'a mut [PrimRef],
+pub(crate) struct BinnedTask<'a, R> {
+    refs: &'a mut [R],
     ids: &'a mut [u32],
     first: u32,
     bounds: Box3A,
     centroid_bounds: Box3A,
 }
 
-impl<'a> BinnedTask<'a> {
-    pub fn root(refs: &'a mut [PrimRef], ids: &'a mut [u32]) -> Self {
+impl<'a, R: PrimRef> BinnedTask<'a, R> {
+    pub fn root(refs: &'a mut [R], ids: &'a mut [u32]) -> Self {
         let (b, cb) = bounds_of(refs);
         Self {
             refs,
@@ -89,29 +130,43 @@ impl<'a> BinnedTask<'a> {
     }
 }
 
-fn bounds_of(refs: &[PrimRef]) -> (Box3A, Box3A) {
+fn bounds_of<R: PrimRef>(refs: &[R]) -> (Box3A, Box3A) {
     refs.iter()
         .fold((Box3A::EMPTY, Box3A::EMPTY), |(b, cb), r| {
-            (b.union(r.b), cb.grow(r.c))
+            (b.union(r.bounds()), cb.grow(r.centroid()))
         })
 }
 
-/// Bin indices of a centroid on all three axes: `min(last, floor((c - cmin) · scale))`
-/// (a NaN product, impossible with sanitized input, lands in bin 0). Clamping in float to
-/// `[0, last]` before truncating gives exactly the saturating `as u32` then `min(last)` of
-/// [`bin_of`], with the clamps done once in SIMD for the three axes.
+/// Bin indices of a centroid on all three axes: `min(last, floor((c - cmin) · scale))`, a
+/// negative or NaN product (impossible with sanitized input) in bin 0. The clamps run in
+/// float, once in SIMD for the three axes (`max` returns its second argument for a NaN lane:
+/// SSE `maxps` semantics, as glam documents), so the truncation only ever sees values in
+/// `[0, last]` and one `cvttps2dq` converts all lanes.
 #[inline(always)]
-fn bins_of(c: Vec3A, cmin: Vec3A, scale: Vec3A, last: Vec3A) -> [u32; 3] {
-    // `max` returns its argument for a NaN lane (SSE `maxps` semantics, as glam documents).
+fn bins_of(c: Vec3A, cmin: Vec3A, scale: Vec3A, last: Vec3A) -> [usize; 3] {
     let x = ((c - cmin) * scale).max(Vec3A::ZERO).min(last);
-    let k = x.to_array();
-    [k[0] as u32, k[1] as u32, k[2] as u32]
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE2 is part of the x86_64 baseline, so the instruction always exists.
+    let k: [u32; 4] = bytemuck::cast(unsafe { std::arch::x86_64::_mm_cvttps_epi32(x.into()) });
+    #[cfg(not(target_arch = "x86_64"))]
+    let k = [x.x as u32, x.y as u32, x.z as u32, 0];
+    // `k < nb <= MAX_BINS`: the masks only drop bounds checks.
+    [
+        k[0] as usize & (MAX_BINS - 1),
+        k[1] as usize & (MAX_BINS - 1),
+        k[2] as usize & (MAX_BINS - 1),
+    ]
 }
 
-/// [`bins_of`] on one axis (the same arithmetic, so partition and binning agree).
+/// Half areas of three boxes, one per lane (`x, y, z` = boxes 0, 1, 2; lane `w` is
+/// don't-care), with the arithmetic of [`Box3A::half_area`] lane by lane.
 #[inline(always)]
-fn bin_of(c: f32, cmin: f32, scale: f32, last: u32) -> u32 {
-    (((c - cmin) * scale) as u32).min(last)
+fn half_areas(b: &[Box3A; 3]) -> Vec4 {
+    let e = b.map(|b| (b.max - b.min).max(Vec3A::ZERO));
+    let ex = Vec4::new(e[0].x, e[1].x, e[2].x, 0.0);
+    let ey = Vec4::new(e[0].y, e[1].y, e[2].y, 0.0);
+    let ez = Vec4::new(e[0].z, e[1].z, e[2].z, 0.0);
+    ex * ey + ey * ez + ez * ex
 }
 
 struct Best {
@@ -121,7 +176,7 @@ struct Best {
     boundary: u32,
 }
 
-impl NodeTask for BinnedTask<'_> {
+impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
     fn bounds(&self) -> Box3A {
         self.bounds
     }
@@ -148,7 +203,7 @@ impl NodeTask for BinnedTask<'_> {
         {
             return Err(self);
         }
-        let items = self.refs.iter().map(|r| (r.b, r.c));
+        let items = self.refs.iter().map(|r| (r.bounds(), r.centroid()));
         sweep::build_local(ctx, items, self.ids, self.first, node, depth, out);
         Ok(())
     }
@@ -161,7 +216,7 @@ impl NodeTask for BinnedTask<'_> {
         }
         // A node that is a leaf whatever its best split costs needs no binning.
         if n <= ctx.config.max_leaf_size as usize {
-            let prim_areas: f32 = self.refs.iter().map(|r| r.b.half_area()).sum();
+            let prim_areas: f32 = self.refs.iter().map(|r| r.bounds().half_area()).sum();
             if ctx.leaf_wins_anyway(depth, n, area, prim_areas) {
                 return Decision::Leaf;
             }
@@ -170,6 +225,7 @@ impl NodeTask for BinnedTask<'_> {
         let cmin = self.centroid_bounds.min;
         let cext = (self.centroid_bounds.max - cmin).max(Vec3A::ZERO);
         let scale = Vec3A::splat(nb as f32) / cext;
+        let last = Vec3A::splat((nb - 1) as f32);
         let mut axes = [false; 3];
         match ctx.config.strategy {
             Strategy::Binned1d => axes[self.centroid_bounds.largest_axis()] = true,
@@ -208,9 +264,10 @@ impl NodeTask for BinnedTask<'_> {
         } = self;
         let mut split = None;
         if let (true, Some(b)) = (sah, &best) {
-            let (a, k, last) = (b.axis, b.boundary, nb - 1);
-            let (cm, sc) = (cmin[a], scale[a]);
-            split = Some(partition(refs, ids, |r| bin_of(r.c[a], cm, sc, last) < k));
+            let (a, k) = (b.axis, b.boundary as usize);
+            split = Some(partition(refs, ids, |c| {
+                bins_of(c, cmin, scale, last)[a] < k
+            }));
         }
         let (mid, lb, lcb, rb, rcb) = match split {
             Some(s) if s.0 > 0 && s.0 < n => s,
@@ -244,12 +301,12 @@ impl NodeTask for BinnedTask<'_> {
 }
 
 /// Reorders so that `refs[..mid]` hold the `mid` smallest by (centroid on `axis`, index).
-fn median_split(refs: &mut [PrimRef], ids: &mut [u32], axis: usize, mid: usize) {
+fn median_split<R: PrimRef>(refs: &mut [R], ids: &mut [u32], axis: usize, mid: usize) {
     let mut order: Vec<(f32, u32, usize)> = refs
         .iter()
         .zip(ids.iter())
         .enumerate()
-        .map(|(k, (r, &id))| (r.c[axis], id, k))
+        .map(|(k, (r, &id))| (r.centroid()[axis], id, k))
         .collect();
     order.select_nth_unstable_by(mid, |x, y| cmp_key((x.0, x.1), (y.0, y.1)));
     let old_refs = refs.to_vec();
@@ -264,110 +321,130 @@ pub(crate) fn cmp_key(a: (f32, u32), b: (f32, u32)) -> Ordering {
 }
 
 /// Bins the node's centroids on the enabled axes and returns the cheapest boundary (the
-/// smallest `A(L)·|L| + A(R)·|R|`; the first one on ties, axes in x, y, z order).
+/// smallest `A(L)·|L| + A(R)·|R|`; the first one on ties, axes in x, y, z order). Leaves every
+/// bin empty again.
 #[expect(
     clippy::too_many_arguments,
     reason = "one hot helper, all arguments are plain data"
 )]
-fn find_best_split(
+fn find_best_split<R: PrimRef>(
     ctx: &Ctx<'_>,
     s: &mut Scratch,
-    refs: &[PrimRef],
+    refs: &[R],
     nb: u32,
     axes: [bool; 3],
     cmin: Vec3A,
     scale: Vec3A,
     area: f32,
 ) -> Option<Best> {
-    let last_v = Vec3A::splat((nb - 1) as f32);
+    let last = Vec3A::splat((nb - 1) as f32);
     let nb = nb as usize;
-    for a in 0..3 {
-        s.bounds[a][..nb].fill(Box3A::EMPTY);
-        s.counts[a][..nb].fill(0);
-    }
+    let Scratch {
+        bounds,
+        counts,
+        right,
+    } = s;
 
     // Project every centroid into its bin: on the one enabled axis, or on all three (cheaper
-    // than branching per axis). `k < nb <= MAX_BINS`, so the masks only drop bounds checks.
+    // than branching per axis). The bins of a disabled axis stay empty.
     if let [true, false, false] | [false, true, false] | [false, false, true] = axes {
         let a = axes.iter().position(|&x| x).unwrap_or(0);
-        let (bounds, counts) = (&mut s.bounds[a], &mut s.counts[a]);
+        let b = &mut bounds[a];
         for r in refs {
-            let k = bins_of(r.c, cmin, scale, last_v)[a] as usize & (MAX_BINS - 1);
-            bounds[k] = bounds[k].union(r.b);
-            counts[k] += 1;
+            let k = bins_of(r.centroid(), cmin, scale, last)[a];
+            b[k] = b[k].union(r.bounds());
+            counts[k][a] += 1;
         }
     } else {
-        let [b0, b1, b2] = &mut s.bounds;
-        let [n0, n1, n2] = &mut s.counts;
+        let [b0, b1, b2] = bounds;
         for r in refs {
-            let [k0, k1, k2] =
-                bins_of(r.c, cmin, scale, last_v).map(|k| k as usize & (MAX_BINS - 1));
-            b0[k0] = b0[k0].union(r.b);
-            n0[k0] += 1;
-            b1[k1] = b1[k1].union(r.b);
-            n1[k1] += 1;
-            b2[k2] = b2[k2].union(r.b);
-            n2[k2] += 1;
+            let bx = r.bounds();
+            let [k0, k1, k2] = bins_of(r.centroid(), cmin, scale, last);
+            b0[k0] = b0[k0].union(bx);
+            counts[k0][0] += 1;
+            b1[k1] = b1[k1].union(bx);
+            counts[k1][1] += 1;
+            b2[k2] = b2[k2].union(bx);
+            counts[k2][2] += 1;
         }
     }
 
+    // Sweep right to left, all three axes at once: right[k] = A(R)·|R| for boundary k (bins
+    // k.. on the right), one lane per axis.
+    let (mut rb, mut rn) = ([Box3A::EMPTY; 3], UVec4::ZERO);
+    for k in (1..nb).rev() {
+        for (a, acc) in rb.iter_mut().enumerate() {
+            *acc = acc.union(bounds[a][k]);
+        }
+        rn += UVec4::from_array(counts[k]);
+        right[k] = half_areas(&rb) * rn.as_vec4();
+    }
+    // Sweep left to right over boundaries 1..nb, emptying each bin after its last read. Bins
+    // 0 and nb - 1 hold the extreme centroids, so both sides of every boundary are non-empty
+    // (the partition falls back to a median split should rounding ever leave one empty).
+    let (mut lb, mut ln) = ([Box3A::EMPTY; 3], UVec4::ZERO);
+    let (mut min_children, mut min_k) = (Vec4::INFINITY, Vec4::ZERO);
+    for k in 0..nb - 1 {
+        for (a, acc) in lb.iter_mut().enumerate() {
+            *acc = acc.union(bounds[a][k]);
+            bounds[a][k] = Box3A::EMPTY;
+        }
+        ln += UVec4::from_array(counts[k]);
+        counts[k] = [0; 4];
+        let children = half_areas(&lb) * ln.as_vec4() + right[k + 1];
+        let better = children.cmplt(min_children);
+        min_children = Vec4::select(better, children, min_children);
+        min_k = Vec4::select(better, Vec4::splat((k + 1) as f32), min_k);
+    }
+    for b in bounds.iter_mut() {
+        b[nb - 1] = Box3A::EMPTY;
+    }
+    counts[nb - 1] = [0; 4];
+
+    let (min_children, min_k) = (min_children.to_array(), min_k.to_array());
     let mut best: Option<Best> = None;
-    for (a, _) in axes.iter().enumerate().filter(|&(_, &on)| on) {
-        let (bounds, counts) = (&s.bounds[a][..nb], &s.counts[a][..nb]);
-        let right = &mut s.right[..nb];
-        // Sweep right to left: A(R)·|R| for boundary k (bins k.. on the right).
-        let (mut rb, mut rn) = (Box3A::EMPTY, 0u32);
-        for ((r, b), &c) in right.iter_mut().zip(bounds).zip(counts).skip(1).rev() {
-            rb = rb.union(*b);
-            rn += c;
-            *r = rb.half_area() * rn as f32;
-        }
-        // Sweep left to right over boundaries 1..nb. Bins 0 and nb - 1 hold the extreme
-        // centroids, so both sides of every boundary are non-empty (the partition falls back
-        // to a median split should rounding ever leave one empty).
-        let (mut lb, mut ln) = (Box3A::EMPTY, 0u32);
-        let (mut min_children, mut min_k) = (f32::INFINITY, 0);
-        for (k, ((b, &c), &r)) in bounds.iter().zip(counts).zip(&right[1..]).enumerate() {
-            lb = lb.union(*b);
-            ln += c;
-            let children = lb.half_area() * ln as f32 + r;
-            if children < min_children {
-                min_children = children;
-                min_k = k + 1;
-            }
-        }
-        if min_k > 0 && best.as_ref().is_none_or(|b| min_children < b.children) {
+    for a in (0..3).filter(|&a| axes[a]) {
+        let (children, k) = (min_children[a], min_k[a] as u32);
+        if k > 0 && best.as_ref().is_none_or(|b| children < b.children) {
             best = Some(Best {
-                cost: ctx.split_cost(area, min_children),
-                children: min_children,
+                cost: ctx.split_cost(area, children),
+                children,
                 axis: a,
-                boundary: min_k as u32,
+                boundary: k,
             });
         }
     }
     best
 }
 
-/// Hoare-style in-place partition of `refs` (and `ids` in lockstep); left = `is_left`.
-/// Returns the left count and the bounds and centroid bounds of both sides, each element being
-/// classified exactly once. Deterministic: depends only on the input order.
-fn partition(
-    refs: &mut [PrimRef],
+/// Hoare-style in-place partition of `refs` (and `ids` in lockstep); left = `is_left` of the
+/// centroid. Returns the left count and the bounds and centroid bounds of both sides, each
+/// element being classified exactly once. Deterministic: depends only on the input order.
+fn partition<R: PrimRef>(
+    refs: &mut [R],
     ids: &mut [u32],
-    is_left: impl Fn(&PrimRef) -> bool,
+    is_left: impl Fn(Vec3A) -> bool,
 ) -> (usize, Box3A, Box3A, Box3A, Box3A) {
     let (mut lb, mut lcb, mut rb, mut rcb) =
         (Box3A::EMPTY, Box3A::EMPTY, Box3A::EMPTY, Box3A::EMPTY);
     let (mut i, mut j) = (0usize, refs.len());
     loop {
-        while i < j && is_left(&refs[i]) {
-            lb = lb.union(refs[i].b);
-            lcb = lcb.grow(refs[i].c);
+        while i < j {
+            let c = refs[i].centroid();
+            if !is_left(c) {
+                break;
+            }
+            lb = lb.union(refs[i].bounds());
+            lcb = lcb.grow(c);
             i += 1;
         }
-        while i < j && !is_left(&refs[j - 1]) {
-            rb = rb.union(refs[j - 1].b);
-            rcb = rcb.grow(refs[j - 1].c);
+        while i < j {
+            let c = refs[j - 1].centroid();
+            if is_left(c) {
+                break;
+            }
+            rb = rb.union(refs[j - 1].bounds());
+            rcb = rcb.grow(c);
             j -= 1;
         }
         if i >= j {
@@ -376,10 +453,10 @@ fn partition(
         // refs[i] belongs right, refs[j - 1] left: swap and count both.
         refs.swap(i, j - 1);
         ids.swap(i, j - 1);
-        lb = lb.union(refs[i].b);
-        lcb = lcb.grow(refs[i].c);
-        rb = rb.union(refs[j - 1].b);
-        rcb = rcb.grow(refs[j - 1].c);
+        lb = lb.union(refs[i].bounds());
+        lcb = lcb.grow(refs[i].centroid());
+        rb = rb.union(refs[j - 1].bounds());
+        rcb = rcb.grow(refs[j - 1].centroid());
         i += 1;
         j -= 1;
     }

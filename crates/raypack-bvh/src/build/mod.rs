@@ -273,9 +273,50 @@ pub fn build_triangles(tris: &[[Vec3; 3]], config: &BuildConfig) -> Bvh {
     let config = config.sanitized();
     with_threads(config.threads, || {
         let tris = &tris[..tris.len().min(u32::MAX as usize - 1)];
-        let prims = Prims::from_triangles(tris, config.threads != 1);
+        let parallel = config.threads != 1;
+        if config.strategy != Strategy::SweepSah {
+            // Binned: the 32-byte references straight from the triangles, in one pass.
+            if let Some(refs) = binned_refs_of_triangles(tris, parallel) {
+                return build_binned(refs, &config);
+            }
+        }
+        let prims = Prims::from_triangles(tris, parallel);
         build_prims(&prims, &config)
     })
+}
+
+/// The boxes of `tris` as binned references ([`binned::BoxRef`]: centroid = box centre, as
+/// [`Prims::from_triangles`] computes it), or `None` when a vertex is not finite (the caller
+/// then sanitizes through [`Prims`]).
+fn binned_refs_of_triangles(tris: &[[Vec3; 3]], parallel: bool) -> Option<Vec<binned::BoxRef>> {
+    use binned::PrimRef;
+    let one = |t: &[Vec3; 3]| {
+        let b = tri_box(t);
+        (
+            binned::BoxRef::new(b, Vec3A::ZERO),
+            b.min.is_finite() && b.max.is_finite(),
+        )
+    };
+    let mut refs = Vec::with_capacity(tris.len());
+    let ok = if parallel && tris.len() >= PARALLEL_MIN_PRIMS {
+        use rayon::prelude::*;
+        tris.par_iter()
+            .map(|t| one(t).0)
+            .collect_into_vec(&mut refs);
+        refs.par_iter().all(|r| {
+            let b = r.bounds();
+            b.min.is_finite() && b.max.is_finite()
+        })
+    } else {
+        let mut ok = true;
+        refs.extend(tris.iter().map(|t| {
+            let (r, o) = one(t);
+            ok &= o;
+            r
+        }));
+        ok
+    };
+    ok.then_some(refs)
 }
 
 /// Runs `f` single-threaded, on the ambient pool, or on a dedicated pool of `threads`.
@@ -297,35 +338,66 @@ fn build_prims(prims: &Prims, config: &BuildConfig) -> Bvh {
     if n == 0 {
         return Bvh::default();
     }
-    let ctx = Ctx {
-        prims,
-        config,
-        parallel: config.threads != 1,
-    };
-    let mut nodes = Vec::with_capacity(2 * n.div_ceil(config.min_leaf_size as usize).max(1));
-    nodes.push(BvhNode::zeroed());
-    let indices = match config.strategy {
+    match config.strategy {
         Strategy::SweepSah => {
+            let ctx = Ctx {
+                config,
+                parallel: config.threads != 1,
+            };
+            let mut nodes = new_nodes(n, config);
             let mut sorted = sweep::SortedAxes::new(prims, ctx.parallel);
             let task = sweep::SweepTask::root(prims, &mut sorted);
             grow(&ctx, task, 0, 1, &mut nodes);
-            sorted.into_order()
+            Bvh {
+                nodes,
+                prim_indices: sorted.into_order(),
+            }
         }
         Strategy::Binned1d | Strategy::Binned3d | Strategy::Binned3dSweep => {
-            let (mut refs, mut ids) = binned::prim_refs(&ctx);
-            grow(
-                &ctx,
-                binned::BinnedTask::root(&mut refs, &mut ids),
-                0,
-                1,
-                &mut nodes,
-            );
-            ids
+            use binned::PrimRef;
+            let pairs = prims.boxes.iter().zip(&prims.centroids);
+            if pairs.clone().all(|(b, &c)| binned::is_box_centre(b, c)) {
+                let refs = pairs.map(|(&b, &c)| binned::BoxRef::new(b, c)).collect();
+                build_binned(refs, config)
+            } else {
+                let refs = pairs
+                    .map(|(&b, &c)| binned::CentroidRef::new(b, c))
+                    .collect();
+                build_binned(refs, config)
+            }
         }
+    }
+}
+
+/// The node vector with room for every node a build can make, the root slot pushed.
+fn new_nodes(n: usize, config: &BuildConfig) -> Vec<BvhNode> {
+    let mut nodes = Vec::with_capacity(2 * n.div_ceil(config.min_leaf_size as usize).max(1));
+    nodes.push(BvhNode::zeroed());
+    nodes
+}
+
+/// A binned build over the references (primitive `i` = `refs[i]`).
+fn build_binned<R: binned::PrimRef>(mut refs: Vec<R>, config: &BuildConfig) -> Bvh {
+    let n = refs.len();
+    if n == 0 {
+        return Bvh::default();
+    }
+    let ctx = Ctx {
+        config,
+        parallel: config.threads != 1,
     };
+    let mut nodes = new_nodes(n, config);
+    let mut ids: Vec<u32> = (0..n as u32).collect();
+    grow(
+        &ctx,
+        binned::BinnedTask::root(&mut refs, &mut ids),
+        0,
+        1,
+        &mut nodes,
+    );
     Bvh {
         nodes,
-        prim_indices: indices,
+        prim_indices: ids,
     }
 }
 
@@ -444,14 +516,19 @@ impl Prims {
     /// Boxes and box centres of triangles; falls back to [`Prims::new`]'s sanitizing when a
     /// triangle has a non-finite vertex.
     fn from_triangles(tris: &[[Vec3; 3]], parallel: bool) -> Self {
-        let boxes: Vec<Box3A> = if parallel && tris.len() >= PARALLEL_MIN_PRIMS {
-            use rayon::prelude::*;
-            tris.par_iter().map(tri_box).collect()
-        } else {
-            tris.iter().map(tri_box).collect()
+        // Boxes and centres in one pass; the finiteness check after it.
+        let one = |t: &[Vec3; 3]| {
+            let b = tri_box(t);
+            (b, (b.min + b.max) * 0.5)
         };
+        let (boxes, centroids): (Vec<Box3A>, Vec<Vec3A>) =
+            if parallel && tris.len() >= PARALLEL_MIN_PRIMS {
+                use rayon::prelude::*;
+                tris.par_iter().map(one).unzip()
+            } else {
+                tris.iter().map(one).unzip()
+            };
         if boxes.iter().all(|b| b.min.is_finite() && b.max.is_finite()) {
-            let centroids = boxes.iter().map(|b| (b.min + b.max) * 0.5).collect();
             return Self { boxes, centroids };
         }
         let boxes: Vec<Aabb> = boxes.into_iter().map(Box3A::to_aabb).collect();
@@ -476,7 +553,6 @@ fn tri_box(t: &[Vec3; 3]) -> Box3A {
 /// What every recursive step can read.
 #[derive(Debug)]
 pub(crate) struct Ctx<'a> {
-    pub prims: &'a Prims,
     pub config: &'a BuildConfig,
     pub parallel: bool,
 }

@@ -372,7 +372,6 @@ pub(crate) fn build_local(
     s.areas.resize(n, 0.0);
     {
         let local = Ctx {
-            prims: ctx.prims,
             config: ctx.config,
             parallel: false,
         };
