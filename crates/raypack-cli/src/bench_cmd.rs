@@ -36,7 +36,10 @@ pub struct BenchArgs {
     /// +wgstack (the stack in workgroup memory), +nodist (4-byte stack entries), +unchecked (no
     /// wgpu runtime checks), +split=P (subgroup: split below P % active lanes), +wg=N
     /// (workgroup size; packet size for packet kernels), e.g. `single+fastbox+unchecked`; +stack=N
-    /// (a stack of at least N entries, to measure what the stack's size costs).
+    /// (a stack of at least N entries, to measure what the stack's size costs); +spv (compiled by
+    /// raypack's own naga call and passed to the driver as SPIR-V), +noinit / +zerofill (the
+    /// private stack left uninitialised through that path — the default where the device takes
+    /// SPIR-V as it is — or zero-filled as WGSL does).
     #[arg(
         long,
         default_value = "plain,single,subgroup,packet",
@@ -171,6 +174,9 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
             None if m == "wgstack" => config.tuning.workgroup_stack = true,
             None if m == "nodist" => config.tuning.stack_distances = false,
             None if m == "nofastbox" => config.tuning.fast_box = false,
+            None if m == "spv" => config.tuning.own_spirv = true,
+            None if m == "noinit" => config.tuning.uninit_stack = true,
+            None if m == "zerofill" => config.tuning.uninit_stack = false,
             Some(("split", v)) => {
                 config.tuning.split_percent = v
                     .parse()
@@ -190,7 +196,7 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
             }
             _ => bail!(
                 "unknown kernel suffix '+{m}' in '{spec}': use +fastbox, +nofastbox, \
-                 +unchecked, +wgstack, +nodist, +split=P, +stack=N or +wg=N"
+                 +unchecked, +wgstack, +nodist, +spv, +noinit, +zerofill, +split=P, +stack=N or +wg=N"
             ),
         }
     }

@@ -312,7 +312,7 @@ fn stack_decls(v: &ShaderVariant) -> String {
         if d {
             s.push_str("    t: array<f32, STACK_SIZE>,\n");
         }
-        s.push_str("    sp: u32,\n}\nfn stack_init(s: ptr<function, RayStack>, lid: u32) {}\n");
+        s.push_str("    sp: u32,\n}\nfn stack_init(s: ptr<function, RayStack>, lid: u32) {\n    (*s).sp = 0u;\n}\n");
         ("(*s).node[#]", "(*s).t[#]")
     };
     let at = |e: &str, i: &str| e.replace('#', i);

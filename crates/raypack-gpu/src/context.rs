@@ -110,7 +110,7 @@ fn type_rank(t: wgpu::DeviceType) -> u8 {
 }
 
 /// Features raypack enables when the adapter has them.
-const WANTED_FEATURES: [(&str, wgpu::Features); 5] = [
+const WANTED_FEATURES: [(&str, wgpu::Features); 6] = [
     ("SUBGROUP", wgpu::Features::SUBGROUP),
     ("SUBGROUP_BARRIER", wgpu::Features::SUBGROUP_BARRIER),
     ("TIMESTAMP_QUERY", wgpu::Features::TIMESTAMP_QUERY),
@@ -119,6 +119,8 @@ const WANTED_FEATURES: [(&str, wgpu::Features); 5] = [
         wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
     ),
     ("SHADER_F16", wgpu::Features::SHADER_F16),
+    // Kernels compiled by raypack itself (`Tuning::own_spirv`).
+    ("PASSTHROUGH_SHADERS", wgpu::Features::PASSTHROUGH_SHADERS),
 ];
 
 impl GpuContext {
@@ -235,6 +237,14 @@ impl GpuContext {
     /// True when the device has subgroup operations (the packet kernel's subgroup path).
     pub fn has_subgroups(&self) -> bool {
         self.device.features().contains(wgpu::Features::SUBGROUP)
+    }
+
+    /// True when the device takes SPIR-V modules as they are (`Features::PASSTHROUGH_SHADERS`,
+    /// needed by `Tuning::own_spirv`).
+    pub fn has_passthrough(&self) -> bool {
+        self.device
+            .features()
+            .contains(wgpu::Features::PASSTHROUGH_SHADERS)
     }
 
     /// True when the device has GPU timestamp queries.

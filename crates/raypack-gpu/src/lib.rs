@@ -30,6 +30,7 @@ mod context;
 mod params;
 mod reduce;
 mod scene;
+mod spirv;
 mod tracer;
 
 pub use context::{AdapterInfoReport, ContextOptions, GpuContext};

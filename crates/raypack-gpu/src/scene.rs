@@ -158,6 +158,15 @@ fn split_upload(
         .collect()
 }
 
+/// The binding numbers of group 1: node chunks from 0, triangle chunks from
+/// `TRI_BINDING_BASE`, the shared vertices (indexed layout) at `VERTEX_BINDING`.
+fn binding_numbers(node_chunks: usize, tri_chunks: usize, vertices: bool) -> Vec<u32> {
+    (0..node_chunks as u32)
+        .chain((0..tri_chunks as u32).map(|i| TRI_BINDING_BASE + i))
+        .chain(vertices.then_some(VERTEX_BINDING))
+        .collect()
+}
+
 /// The bind group layout and bind group (group 1) over the node and triangle chunks.
 fn scene_bind_group(
     ctx: &GpuContext,
@@ -175,18 +184,9 @@ fn scene_bind_group(
         },
         count: None,
     };
-    let bindings: Vec<(u32, &wgpu::Buffer)> = node_buffers
-        .iter()
-        .enumerate()
-        .map(|(i, b)| (i as u32, b))
-        .chain(
-            tri_buffers
-                .iter()
-                .enumerate()
-                .map(|(i, b)| (TRI_BINDING_BASE + i as u32, b)),
-        )
-        .chain(vertices.map(|v| (VERTEX_BINDING, v)))
-        .collect();
+    let buffers = node_buffers.iter().chain(tri_buffers).chain(vertices);
+    let numbers = binding_numbers(node_buffers.len(), tri_buffers.len(), vertices.is_some());
+    let bindings: Vec<(u32, &wgpu::Buffer)> = numbers.into_iter().zip(buffers).collect();
     ctx.scoped("scene bind group", || {
         let layout = ctx
             .device
@@ -757,6 +757,15 @@ impl GpuScene {
             Some(v) => u64::from(self.tri_count) * 16 + v.size(),
         };
         u64::from(self.node_count) * size_of::<BvhNode>() as u64 + tri
+    }
+
+    /// The binding numbers of the scene's bind group layout (group 1).
+    pub(crate) fn binding_numbers(&self) -> Vec<u32> {
+        binding_numbers(
+            self.node_buffers.len(),
+            self.tri_buffers.len(),
+            self.vertices.is_some(),
+        )
     }
 
     /// True for the compact layout of [`GpuScene::new_indexed`].

@@ -79,6 +79,19 @@ pub struct Tuning {
     /// hit are skipped without a load). `false`: node indices only (4 bytes, half the per-ray
     /// zero-fill) and a popped node's box is tested again.
     pub stack_distances: bool,
+    /// Compile the kernel with raypack's own naga call (src/spirv.rs) and hand the SPIR-V to
+    /// the driver as it is (`Features::PASSTHROUGH_SHADERS`) instead of through wgpu's shader
+    /// path: the same WGSL, the same naga, the same runtime checks as
+    /// [`TraceConfig::bounds_checks`] asks for. Alone it is the control for `uninit_stack`.
+    pub own_spirv: bool,
+    /// Leave the private ray stack uninitialised (implies `own_spirv`; the kernels on
+    /// shaders/traverse.wgsl only): WGSL zero-fills it for every ray that enters the root and
+    /// no WGSL construct avoids that, so the SPIR-V's initializer is removed
+    /// (`spirv::strip_array_initializers`). Sound because an entry is read only below the stack
+    /// pointer, which `stack_init` sets to 0: every entry read was pushed first. On by default:
+    /// +2–6 % on every PEERS input, +10 % on the framed bunny, identical hits (H100, session 3,
+    /// benches/NOTES.md). A device without `PASSTHROUGH_SHADERS` runs the zero-filled stack.
+    pub uninit_stack: bool,
 }
 
 impl Default for Tuning {
@@ -91,6 +104,8 @@ impl Default for Tuning {
             min_stack: 0,
             workgroup_stack: false,
             stack_distances: true,
+            own_spirv: false,
+            uninit_stack: true,
         }
     }
 }
@@ -199,6 +214,18 @@ impl TraceConfig {
             v.push(("packet/subgroup", Self::packet(Reduction::Subgroup, 64)));
             v.push(("subgroup", Self::for_kernel(Kernel::Subgroup, ctx)));
         }
+        if ctx.has_passthrough() {
+            // The defaults compile through raypack's own SPIR-V; keep wgpu's path checked too.
+            let zerofill = |kernel| {
+                let mut c = Self::for_kernel(kernel, ctx);
+                c.tuning.uninit_stack = false;
+                c
+            };
+            v.push(("single+zerofill", zerofill(Kernel::Single)));
+            if ctx.has_subgroups() {
+                v.push(("subgroup+zerofill", zerofill(Kernel::Subgroup)));
+            }
+        }
         v
     }
 
@@ -302,6 +329,9 @@ impl Source<'_> {
     }
 }
 
+/// The binding numbers of the tracer's group 0 (params, camera, rays, hits, bits, status).
+const GROUP0_BINDINGS: [u32; 6] = [0, 1, 2, 3, 4, 5];
+
 fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
@@ -378,6 +408,13 @@ impl Tracer {
                 needed_for: "the subgroup packet kernel",
             });
         }
+        if config.tuning.own_spirv && !ctx.has_passthrough() {
+            return Err(GpuError::MissingFeature {
+                adapter: name,
+                feature: "PASSTHROUGH_SHADERS",
+                needed_for: "kernels compiled by raypack (own SPIR-V)",
+            });
+        }
         if config.tuning.split_percent > 100 {
             return Err(GpuError::InvalidConfig {
                 reason: format!(
@@ -415,12 +452,12 @@ impl Tracer {
         let group0 = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raypack dispatch"),
             entries: &[
-                uniform_entry(0),
-                uniform_entry(1),
-                storage_entry(2, true),
-                storage_entry(3, false),
-                storage_entry(4, false),
-                storage_entry(5, false),
+                uniform_entry(GROUP0_BINDINGS[0]),
+                uniform_entry(GROUP0_BINDINGS[1]),
+                storage_entry(GROUP0_BINDINGS[2], true),
+                storage_entry(GROUP0_BINDINGS[3], false),
+                storage_entry(GROUP0_BINDINGS[4], false),
+                storage_entry(GROUP0_BINDINGS[5], false),
             ],
         });
         let status = device.create_buffer(&wgpu::BufferDescriptor {
@@ -542,7 +579,6 @@ impl Tracer {
         if let Some(p) = pipelines.get(&key) {
             return Ok(p.clone());
         }
-        let module = self.module(&variant)?;
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
         let mut constants = vec![
             ("WG_SIZE", f64::from(key.workgroup_size)),
@@ -564,6 +600,24 @@ impl Tracer {
         if variant.kernel == ShaderKernel::TraceSubgroup {
             constants.push(("SPLIT_PERCENT", f64::from(key.tuning.split_percent)));
         }
+        let on_traverse = matches!(
+            variant.kernel,
+            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup
+        );
+        let uninit = key.tuning.uninit_stack
+            && on_traverse
+            && !variant.workgroup_stack
+            && self.ctx.has_passthrough();
+        let own = key.tuning.own_spirv || uninit;
+        // Our own SPIR-V comes with its overrides resolved.
+        let (module, constants) = if own {
+            let scene_bindings = scene.binding_numbers();
+            let layouts: [&[u32]; 2] = [&GROUP0_BINDINGS, &scene_bindings];
+            let module = self.own_module(&variant, &constants, &layouts, uninit)?;
+            (module, Vec::new())
+        } else {
+            (self.module(&variant)?, constants)
+        };
         let device = &self.ctx.device;
         let pipeline = self.ctx.scoped("pipeline creation", || {
             let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -623,6 +677,58 @@ impl Tracer {
         })?;
         modules.insert(*variant, module.clone());
         Ok(module)
+    }
+
+    /// `variant` compiled by `spirv::compile` with `constants` and passed to the driver as it
+    /// is (see [`Tuning::own_spirv`]); one module per pipeline, as the overrides are baked in.
+    fn own_module(
+        &self,
+        variant: &ShaderVariant,
+        constants: &[(&str, f64)],
+        layouts: &[&[u32]],
+        uninit_stack: bool,
+    ) -> Result<wgpu::ShaderModule> {
+        let composed = compose::compose(variant);
+        let opts = crate::spirv::SpirvOptions {
+            bounds_checks: self.config.bounds_checks,
+            uninit_arrays: uninit_stack,
+            zero_init_workgroup: !variant.workgroup_stack,
+        };
+        let entry = variant.entry_point();
+        let (words, stripped) =
+            crate::spirv::compile(&composed.source, entry, constants, layouts, opts).map_err(
+                |message| GpuError::Wgpu {
+                    during: "SPIR-V generation",
+                    message,
+                },
+            )?;
+        if uninit_stack && stripped == 0 {
+            return Err(GpuError::Wgpu {
+                during: "SPIR-V generation",
+                message: format!("{}: found no stack initializer to remove", variant.label()),
+            });
+        }
+        log::debug!(
+            "{}: own SPIR-V, {} words, {stripped} array initializers removed",
+            variant.label(),
+            words.len()
+        );
+        let label = variant.label();
+        let desc = wgpu::ShaderModuleDescriptorPassthrough {
+            label: Some(&label),
+            entry_points: std::borrow::Cow::Owned(vec![wgpu::PassthroughShaderEntryPoint {
+                name: entry.into(),
+                workgroup_size: (self.config.workgroup_size, 1, 1),
+            }]),
+            spirv: Some(std::borrow::Cow::Owned(words)),
+            ..Default::default()
+        };
+        self.ctx.scoped("shader module creation", || {
+            // SAFETY: the words are naga's own output for a module that naga validated, with
+            // the runtime checks `TraceConfig::bounds_checks` asks for; the only edit removes
+            // initializers of stacks that are written before they are read (`Tuning`).
+            unsafe { self.ctx.device.create_shader_module_passthrough(desc) }
+        })
     }
 
     /// Records one traversal dispatch into `encoder`.

@@ -290,6 +290,15 @@ fn configs(ctx: &GpuContext) -> Vec<TraceConfig> {
             ..TraceConfig::default()
         },
         TraceConfig::packet(Reduction::Workgroup, 64),
+        // wgpu's own shader path with WGSL's zero-filled stack (the default leaves the stack
+        // uninitialised through raypack's SPIR-V where the device takes SPIR-V as it is).
+        TraceConfig {
+            tuning: Tuning {
+                uninit_stack: false,
+                ..Tuning::default()
+            },
+            ..TraceConfig::default()
+        },
     ];
     if ctx.has_subgroups() {
         c.push(TraceConfig::packet(Reduction::Subgroup, 64));
@@ -830,6 +839,67 @@ fn indexed(tris: &[[Vec3; 3]]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         })
         .collect();
     (positions, indices)
+}
+
+#[test]
+fn uninitialised_stack_gives_bit_identical_hits() {
+    let Some((ctx, _guard)) = gpu() else { return };
+    // lavapipe (CI) and the NVIDIA driver both take SPIR-V as it is; without it the default
+    // would silently be the zero-filled stack and this test would compare a path with itself.
+    assert!(
+        ctx.has_passthrough(),
+        "{} lacks PASSTHROUGH_SHADERS",
+        ctx.name()
+    );
+    let mut kernels = vec![Kernel::Single];
+    if ctx.has_subgroups() {
+        kernels.push(Kernel::Subgroup);
+    }
+    for s in scenes() {
+        let scene = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
+        for &kernel in &kernels {
+            for bounds_checks in [true, false] {
+                let run = |uninit_stack: bool, own_spirv: bool| {
+                    let cfg = TraceConfig {
+                        bounds_checks,
+                        tuning: Tuning {
+                            uninit_stack,
+                            own_spirv,
+                            ..Tuning::default()
+                        },
+                        ..TraceConfig::for_kernel(kernel, ctx)
+                    };
+                    let tracer = Tracer::new(ctx, cfg).expect("tracer");
+                    let hits = tracer.intersect(&scene, &s.rays).expect("intersect");
+                    let occ = tracer.occluded(&scene, &s.rays).expect("occluded");
+                    (hits, occ)
+                };
+                let (zero, zero_occ) = run(false, false);
+                for (what, (hits, occ)) in [
+                    ("own SPIR-V, zero-filled", run(false, true)),
+                    ("uninitialised", run(true, false)),
+                ] {
+                    for (i, (x, y)) in zero.iter().zip(&hits).enumerate() {
+                        assert!(
+                            x.prim == y.prim
+                                && x.t.to_bits() == y.t.to_bits()
+                                && x.u.to_bits() == y.u.to_bits()
+                                && x.v.to_bits() == y.v.to_bits(),
+                            "{} {kernel:?} checks {bounds_checks}: ray {i} {:?}: wgpu path \
+                             {x:?}, {what} {y:?}",
+                            s.name,
+                            s.rays[i]
+                        );
+                    }
+                    assert_eq!(
+                        zero_occ, occ,
+                        "{} {kernel:?}: any-hit differs ({what})",
+                        s.name
+                    );
+                }
+            }
+        }
+    }
 }
 
 #[test]
