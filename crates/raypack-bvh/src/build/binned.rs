@@ -85,7 +85,7 @@ const MAX_BINS: usize = super::MAX_BINS as usize;
 /// Per-thread scratch space, reused across nodes so no node allocates: the bins of all three
 /// axes as separate arrays of boxes, their counts (one lane per axis), and `A(R)·|R|` of the
 /// right side of each boundary (one lane per axis). Every bin is empty between nodes: the
-/// left-to-right sweep, the last reader of a bin, resets it, so no node fills its bins first.
+/// node that used a bin empties it after its last read, so no node fills its bins first.
 #[derive(Debug)]
 struct Scratch {
     bounds: [[Box3A; MAX_BINS]; 3],
@@ -174,6 +174,10 @@ struct Best {
     children: f32,
     axis: usize,
     boundary: u32,
+    /// The children's boxes: the unions of the bins left and right of `boundary` on `axis`
+    /// (exactly the unions of their primitives' boxes, as the partition uses the same bins).
+    left: Box3A,
+    right: Box3A,
 }
 
 impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
@@ -225,7 +229,6 @@ impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
         let cmin = self.centroid_bounds.min;
         let cext = (self.centroid_bounds.max - cmin).max(Vec3A::ZERO);
         let scale = Vec3A::splat(nb as f32) / cext;
-        let last = Vec3A::splat((nb - 1) as f32);
         let mut axes = [false; 3];
         match ctx.config.strategy {
             Strategy::Binned1d => axes[self.centroid_bounds.largest_axis()] = true,
@@ -264,10 +267,16 @@ impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
         } = self;
         let mut split = None;
         if let (true, Some(b)) = (sah, &best) {
-            let (a, k) = (b.axis, b.boundary as usize);
-            split = Some(partition(refs, ids, |c| {
-                bins_of(c, cmin, scale, last)[a] < k
-            }));
+            // Left = bin index below the boundary, i.e. `!(x >= k)` for the unclamped bin
+            // coordinate `x = (c - cmin) · scale`: for `0 <= x` the truncation `floor(x) < k`
+            // of an integer `k` is `x < k`, and a negative or NaN `x` (bin 0) is left, exactly
+            // as [`bins_of`] bins it (`k <= last`, so the upper clamp never matters).
+            let bit = 1u32 << b.axis;
+            let kv = Vec3A::splat(b.boundary as f32);
+            let (mid, lcb, rcb) = partition(refs, ids, |c| {
+                ((c - cmin) * scale).cmpge(kv).bitmask() & bit == 0
+            });
+            split = Some((mid, b.left, lcb, b.right, rcb));
         }
         let (mid, lb, lcb, rb, rcb) = match split {
             Some(s) if s.0 > 0 && s.0 < n => s,
@@ -321,8 +330,8 @@ pub(crate) fn cmp_key(a: (f32, u32), b: (f32, u32)) -> Ordering {
 }
 
 /// Bins the node's centroids on the enabled axes and returns the cheapest boundary (the
-/// smallest `A(L)·|L| + A(R)·|R|`; the first one on ties, axes in x, y, z order). Leaves every
-/// bin empty again.
+/// smallest `A(L)·|L| + A(R)·|R|`; the first one on ties, axes in x, y, z order) with its
+/// children's boxes. Leaves every bin empty again.
 #[expect(
     clippy::too_many_arguments,
     reason = "one hot helper, all arguments are plain data"
@@ -369,6 +378,18 @@ fn find_best_split<R: PrimRef>(
         }
     }
 
+    // Bin counts as floats, one lane per axis: `cvtdq2ps` where every count fits an `i32`.
+    let small = refs.len() <= i32::MAX as usize;
+    let to_f32 = |v: UVec4| -> Vec4 {
+        #[cfg(target_arch = "x86_64")]
+        if small {
+            use std::arch::x86_64::{__m128i, _mm_cvtepi32_ps};
+            // SAFETY: SSE2 is part of the x86_64 baseline; every lane is below 2^31.
+            return Vec4::from(unsafe { _mm_cvtepi32_ps(bytemuck::cast::<UVec4, __m128i>(v)) });
+        }
+        v.as_vec4()
+    };
+
     // Sweep right to left, all three axes at once: right[k] = A(R)·|R| for boundary k (bins
     // k.. on the right), one lane per axis.
     let (mut rb, mut rn) = ([Box3A::EMPTY; 3], UVec4::ZERO);
@@ -377,29 +398,23 @@ fn find_best_split<R: PrimRef>(
             *acc = acc.union(bounds[a][k]);
         }
         rn += UVec4::from_array(counts[k]);
-        right[k] = half_areas(&rb) * rn.as_vec4();
+        right[k] = half_areas(&rb) * to_f32(rn);
     }
-    // Sweep left to right over boundaries 1..nb, emptying each bin after its last read. Bins
-    // 0 and nb - 1 hold the extreme centroids, so both sides of every boundary are non-empty
-    // (the partition falls back to a median split should rounding ever leave one empty).
+    // Sweep left to right over boundaries 1..nb. Bins 0 and nb - 1 hold the extreme
+    // centroids, so both sides of every boundary are non-empty (the partition falls back to a
+    // median split should rounding ever leave one empty).
     let (mut lb, mut ln) = ([Box3A::EMPTY; 3], UVec4::ZERO);
     let (mut min_children, mut min_k) = (Vec4::INFINITY, Vec4::ZERO);
     for k in 0..nb - 1 {
         for (a, acc) in lb.iter_mut().enumerate() {
             *acc = acc.union(bounds[a][k]);
-            bounds[a][k] = Box3A::EMPTY;
         }
         ln += UVec4::from_array(counts[k]);
-        counts[k] = [0; 4];
-        let children = half_areas(&lb) * ln.as_vec4() + right[k + 1];
+        let children = half_areas(&lb) * to_f32(ln) + right[k + 1];
         let better = children.cmplt(min_children);
         min_children = Vec4::select(better, children, min_children);
         min_k = Vec4::select(better, Vec4::splat((k + 1) as f32), min_k);
     }
-    for b in bounds.iter_mut() {
-        b[nb - 1] = Box3A::EMPTY;
-    }
-    counts[nb - 1] = [0; 4];
 
     let (min_children, min_k) = (min_children.to_array(), min_k.to_array());
     let mut best: Option<Best> = None;
@@ -411,22 +426,33 @@ fn find_best_split<R: PrimRef>(
                 children,
                 axis: a,
                 boundary: k,
+                left: Box3A::EMPTY,
+                right: Box3A::EMPTY,
             });
         }
     }
+    // The winner's child boxes from its bins; then empty every bin used.
+    if let Some(b) = best.as_mut() {
+        let (l, r) = bounds[b.axis][..nb].split_at(b.boundary as usize);
+        b.left = l.iter().fold(Box3A::EMPTY, |u, &x| u.union(x));
+        b.right = r.iter().fold(Box3A::EMPTY, |u, &x| u.union(x));
+    }
+    for b in bounds.iter_mut() {
+        b[..nb].fill(Box3A::EMPTY);
+    }
+    counts[..nb].fill([0; 4]);
     best
 }
 
 /// Hoare-style in-place partition of `refs` (and `ids` in lockstep); left = `is_left` of the
-/// centroid. Returns the left count and the bounds and centroid bounds of both sides, each
-/// element being classified exactly once. Deterministic: depends only on the input order.
+/// centroid. Returns the left count and the centroid bounds of both sides, each element being
+/// classified exactly once. Deterministic: depends only on the input order.
 fn partition<R: PrimRef>(
     refs: &mut [R],
     ids: &mut [u32],
     is_left: impl Fn(Vec3A) -> bool,
-) -> (usize, Box3A, Box3A, Box3A, Box3A) {
-    let (mut lb, mut lcb, mut rb, mut rcb) =
-        (Box3A::EMPTY, Box3A::EMPTY, Box3A::EMPTY, Box3A::EMPTY);
+) -> (usize, Box3A, Box3A) {
+    let (mut lcb, mut rcb) = (Box3A::EMPTY, Box3A::EMPTY);
     let (mut i, mut j) = (0usize, refs.len());
     loop {
         while i < j {
@@ -434,7 +460,6 @@ fn partition<R: PrimRef>(
             if !is_left(c) {
                 break;
             }
-            lb = lb.union(refs[i].bounds());
             lcb = lcb.grow(c);
             i += 1;
         }
@@ -443,19 +468,16 @@ fn partition<R: PrimRef>(
             if is_left(c) {
                 break;
             }
-            rb = rb.union(refs[j - 1].bounds());
             rcb = rcb.grow(c);
             j -= 1;
         }
         if i >= j {
-            return (i, lb, lcb, rb, rcb);
+            return (i, lcb, rcb);
         }
         // refs[i] belongs right, refs[j - 1] left: swap and count both.
         refs.swap(i, j - 1);
         ids.swap(i, j - 1);
-        lb = lb.union(refs[i].bounds());
         lcb = lcb.grow(refs[i].centroid());
-        rb = rb.union(refs[j - 1].bounds());
         rcb = rcb.grow(refs[j - 1].centroid());
         i += 1;
         j -= 1;
