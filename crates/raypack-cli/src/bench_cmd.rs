@@ -161,10 +161,11 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
         "single" => TraceConfig::for_kernel(Kernel::Single, ctx),
         "subgroup" => TraceConfig::for_kernel(Kernel::Subgroup, ctx),
         "auto" => TraceConfig::for_kernel(Kernel::Auto, ctx),
+        "wide" => TraceConfig::for_kernel(Kernel::Wide, ctx),
         "packet" => TraceConfig::packet(Reduction::best(ctx), packet_size),
         "packet-wg" => TraceConfig::packet(Reduction::Workgroup, packet_size),
         other => bail!(
-            "unknown kernel '{other}': use plain, single, subgroup, auto, packet or packet-wg"
+            "unknown kernel '{other}': use plain, single, subgroup, auto, wide, packet or packet-wg"
         ),
     };
     for m in parts {
@@ -261,6 +262,31 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         };
         kernels.push((name, Tracer::new(&ctx, config)?));
     }
+    // The 4-wide kernel traces the same leaves through the collapsed tree, uploaded once.
+    let wide_scene = if kernels
+        .iter()
+        .any(|(_, t)| t.config().kernel == Kernel::Wide)
+    {
+        if args.indexed {
+            bail!("--kernel wide takes the 48-byte triangle layout, not --indexed");
+        }
+        let wide = raypack::bvh::WideBvh::from_binary(&p.bvh);
+        let s = GpuScene::new_wide(
+            &ctx,
+            &wide,
+            &p.bvh.gpu_triangles(&p.tris),
+            &SceneOptions::default(),
+        )?;
+        log::info!(
+            "4-wide tree: {} slots ({} binary nodes), {:.1} GPU B/triangle",
+            wide.nodes.len(),
+            p.bvh.nodes.len(),
+            s.bytes_per_triangle()
+        );
+        Some(s)
+    } else {
+        None
+    };
 
     // The secondary ray sets are made once, on the CPU, from the CPU reference's primary hits,
     // so that every kernel traces identical rays.
@@ -354,7 +380,11 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 ("primary", None) => TimedWork::Camera(camera),
                 _ => TimedWork::Rays(rays),
             };
-            let run = tracer.trace_timed(&gscene, *query, work, args.warmup, args.repeats)?;
+            let on = match &wide_scene {
+                Some(w) if tracer.config().kernel == Kernel::Wide => w,
+                _ => &gscene,
+            };
+            let run = tracer.trace_timed(on, *query, work, args.warmup, args.repeats)?;
             let (hits, sum_t) = stats(&run.hits);
             let in_rays = if ray_type == "primary" {
                 &primary_cpu
@@ -393,6 +423,11 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         let bar = common::bar((args.kernel.len() * 2) as u64, "timing frames");
         for k in &args.kernel {
             let config = kernel_spec(k, &ctx, args.packet_size)?.with_options(opts);
+            if config.kernel == Kernel::Wide {
+                log::warn!("--frames: the renderer has no 4-wide scene; '{k}' is skipped");
+                bar.inc(2);
+                continue;
+            }
             let renderer = GpuRenderer::with_config(&ctx, &p, config)?;
             for (shading, mode) in [("primary", Shading::EyeLight), ("shaded", Shading::Lambert)] {
                 bar.set_message(format!("{k} / {shading}"));

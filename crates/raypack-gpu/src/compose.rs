@@ -26,6 +26,9 @@ pub const VERTEX_BINDING: u32 = TRI_BINDING_BASE + MAX_CHUNKS;
 /// The primitive index of a miss (`raypack_bvh::INVALID_PRIM`).
 pub const INVALID_PRIM: u32 = u32::MAX;
 
+/// `left_or_first` of an unused slot of a 4-wide node (`raypack_bvh::wide::EMPTY_SLOT`).
+pub const EMPTY_SLOT: u32 = u32::MAX;
+
 /// Index of the error bits in the status buffer.
 pub const STATUS_ERRORS: u32 = 0;
 /// Index of the largest loop iteration count in the status buffer.
@@ -58,6 +61,9 @@ pub enum ShaderKernel {
     TraceSubgroup,
     /// `shaders/trace_packet.wgsl`, entry `trace_packet`.
     TracePacket,
+    /// `shaders/trace_wide.wgsl` (+ `traverse.wgsl`), entry `trace_wide`: one ray per
+    /// invocation over a 4-wide BVH (`raypack_bvh::WideBvh`).
+    TraceWide,
     /// `shaders/reduce_test.wgsl`, entry `reduce_test`: the packet reductions alone.
     ReduceTest,
 }
@@ -117,6 +123,7 @@ impl ShaderVariant {
             ShaderKernel::TraceSingle => "trace_single",
             ShaderKernel::TraceSubgroup => "trace_subgroup",
             ShaderKernel::TracePacket => "trace_packet",
+            ShaderKernel::TraceWide => "trace_wide",
             ShaderKernel::ReduceTest => "reduce_test",
         }
     }
@@ -124,7 +131,7 @@ impl ShaderVariant {
     /// True when the source uses subgroup built-ins (needs `Features::SUBGROUP`).
     pub fn uses_subgroups(&self) -> bool {
         match self.kernel {
-            ShaderKernel::TracePlain | ShaderKernel::TraceSingle => false,
+            ShaderKernel::TracePlain | ShaderKernel::TraceSingle | ShaderKernel::TraceWide => false,
             ShaderKernel::TraceSubgroup => true,
             ShaderKernel::TracePacket | ShaderKernel::ReduceTest => {
                 self.reduction == ShaderReduction::Subgroup
@@ -167,6 +174,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderKernel::TraceSingle,
         ShaderKernel::TraceSubgroup,
         ShaderKernel::TracePacket,
+        ShaderKernel::TraceWide,
     ];
     for kernel in kernels {
         for reduction in reductions {
@@ -231,7 +239,11 @@ pub fn all_variants() -> Vec<ShaderVariant> {
     }
     // Workgroup-memory stacks for the kernels built on traverse.wgsl, at the sizes that fit
     // 48 KiB.
-    for kernel in [ShaderKernel::TraceSingle, ShaderKernel::TraceSubgroup] {
+    for kernel in [
+        ShaderKernel::TraceSingle,
+        ShaderKernel::TraceSubgroup,
+        ShaderKernel::TraceWide,
+    ] {
         for source in [ShaderRaySource::Buffer, ShaderRaySource::Camera] {
             for stack_size in [STACK_SIZES[0], STACK_SIZES[1]] {
                 for chunks in [1, MAX_CHUNKS] {
@@ -405,10 +417,11 @@ const TRACE_PLAIN: (&str, &str) = shader!("trace_plain.wgsl");
 const TRACE_SINGLE: (&str, &str) = shader!("trace_single.wgsl");
 const TRACE_SUBGROUP: (&str, &str) = shader!("trace_subgroup.wgsl");
 const TRACE_PACKET: (&str, &str) = shader!("trace_packet.wgsl");
+const TRACE_WIDE: (&str, &str) = shader!("trace_wide.wgsl");
 const REDUCE_TEST: (&str, &str) = shader!("reduce_test.wgsl");
 
 /// Every WGSL file composition reads (for `build.rs`'s `rerun-if-changed`).
-pub const SHADER_FILES: [&str; 15] = [
+pub const SHADER_FILES: [&str; 16] = [
     TYPES.0,
     OVERRIDES.0,
     RAY_BOX.0,
@@ -423,6 +436,7 @@ pub const SHADER_FILES: [&str; 15] = [
     TRACE_SINGLE.0,
     TRACE_SUBGROUP.0,
     TRACE_PACKET.0,
+    TRACE_WIDE.0,
     REDUCE_TEST.0,
 ];
 
@@ -446,6 +460,7 @@ fn prelude_constants(v: &ShaderVariant) -> String {
     );
     // `{:?}` prints the shortest decimal that reads back as the same f32.
     let _ = writeln!(s, "const IZE_FAR_SCALE: f32 = {IZE_FAR_SCALE:?};");
+    let _ = writeln!(s, "const EMPTY_SLOT: u32 = {EMPTY_SLOT}u;");
     s
 }
 
@@ -575,6 +590,11 @@ pub fn compose(v: &ShaderVariant) -> Composed {
         ShaderKernel::TracePacket => {
             c.push(reduce.0, &reduce.1);
             c.push(TRACE_PACKET.0, TRACE_PACKET.1);
+        }
+        ShaderKernel::TraceWide => {
+            c.push("<generated stack>", &stack_decls(v));
+            c.push(TRAVERSE.0, TRAVERSE.1);
+            c.push(TRACE_WIDE.0, TRACE_WIDE.1);
         }
         ShaderKernel::ReduceTest => {}
     }

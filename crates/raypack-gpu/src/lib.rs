@@ -46,6 +46,7 @@ pub use raypack_bvh::traverse::{TraceOptions, TriangleTest};
 
 // The constants composed into WGSL must equal the shared ones.
 const _: () = assert!(compose::INVALID_PRIM == raypack_bvh::INVALID_PRIM);
+const _: () = assert!(compose::EMPTY_SLOT == raypack_bvh::wide::EMPTY_SLOT);
 const _: () = assert!(
     compose::IZE_FAR_SCALE.to_bits() == raypack_bvh::traverse::CONSERVATIVE_FAR_SCALE.to_bits()
 );

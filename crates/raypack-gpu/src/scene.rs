@@ -1,7 +1,8 @@
 //! A BVH and its leaf-ordered triangles uploaded to the GPU.
 
 use bytemuck::Zeroable as _;
-use raypack_bvh::{Bvh, BvhNode, GpuTriangle};
+use raypack_bvh::wide::{WIDTH, is_empty_slot};
+use raypack_bvh::{Bvh, BvhNode, GpuTriangle, WideBvh};
 use wgpu::util::DeviceExt as _;
 
 use crate::compose::{MAX_CHUNKS, STACK_SIZES, TRI_BINDING_BASE, VERTEX_BINDING};
@@ -53,6 +54,9 @@ pub struct GpuScene {
     /// the triangle chunks then hold `(i0, i1, i2, prim)` per triangle instead of 48-byte
     /// vertex triples.
     pub(crate) vertices: Option<wgpu::Buffer>,
+    /// The node array is a [`WideBvh`] (4 slots per inner node, `trace_wide`) instead of a
+    /// binary tree. Static only, like the indexed layout.
+    pub(crate) wide: bool,
 }
 
 /// The triangles an upload takes: 48-byte vertex triples, or leaf-ordered index quads over
@@ -120,6 +124,62 @@ fn checked_depth(bvh: &Bvh, tri_count: usize) -> Result<u32> {
         }
     }
     Ok(depth)
+}
+
+/// [`checked_depth`] for a [`WideBvh`]'s node array: levels of the deepest leaf and the most
+/// stack entries an ordered traversal can push on the way down (a wide node pushes all of
+/// its used children but the nearest: at most 3), checking every index and slot.
+fn checked_wide(nodes: &[BvhNode], tri_count: usize) -> Result<(u32, u32)> {
+    if nodes.is_empty() {
+        return Ok((0, 0));
+    }
+    let mut visited = vec![false; nodes.len()];
+    let mut stack = vec![(0usize, 1u32, 0u32)];
+    let (mut depth, mut need) = (0, 0);
+    while let Some((i, d, pushed)) = stack.pop() {
+        if std::mem::replace(&mut visited[i], true) {
+            return Err(GpuError::CorruptBvh {
+                reason: format!("slot {i} is reached twice"),
+            });
+        }
+        depth = depth.max(d);
+        need = need.max(pushed);
+        let n = &nodes[i];
+        let first = n.left_or_first as usize;
+        if n.is_leaf() {
+            if first + n.count as usize > tri_count {
+                return Err(GpuError::CorruptBvh {
+                    reason: format!(
+                        "leaf {i}: triangles {first}..{} out of range ({tri_count})",
+                        first + n.count as usize
+                    ),
+                });
+            }
+        } else if is_empty_slot(n) {
+            return Err(GpuError::CorruptBvh {
+                reason: format!("slot {i}: an empty slot is referenced"),
+            });
+        } else {
+            if first == 0 || first + WIDTH > nodes.len() {
+                return Err(GpuError::CorruptBvh {
+                    reason: format!("slot {i}: children {first}..{} out of range", first + WIDTH),
+                });
+            }
+            let used: Vec<usize> = (first..first + WIDTH)
+                .filter(|&k| !is_empty_slot(&nodes[k]))
+                .collect();
+            if used.is_empty() {
+                return Err(GpuError::CorruptBvh {
+                    reason: format!("slot {i}: a wide node without children"),
+                });
+            }
+            let below = pushed + used.len() as u32 - 1;
+            for k in used {
+                stack.push((k, d + 1, below));
+            }
+        }
+    }
+    Ok((depth, need))
 }
 
 fn split_upload(
@@ -437,9 +497,35 @@ impl GpuScene {
         Self::upload(ctx, bvh, TriangleData::Indexed(&leaf, positions), opts)
     }
 
+    /// A [`WideBvh`] and its leaf-ordered triangles (the binary tree's [`Bvh::gpu_triangles`]:
+    /// the collapse keeps the leaves) for [`Kernel::Wide`](crate::Kernel::Wide). Static only.
+    pub fn new_wide(
+        ctx: &GpuContext,
+        wide: &WideBvh,
+        tris: &[GpuTriangle],
+        opts: &SceneOptions,
+    ) -> Result<Self> {
+        let tree = Bvh {
+            nodes: wide.nodes.clone(),
+            prim_indices: Vec::new(),
+        };
+        Self::upload_tree(ctx, &tree, true, TriangleData::Soup(tris), opts)
+    }
+
     fn upload(
         ctx: &GpuContext,
         bvh: &Bvh,
+        data: TriangleData<'_>,
+        opts: &SceneOptions,
+    ) -> Result<Self> {
+        Self::upload_tree(ctx, bvh, false, data, opts)
+    }
+
+    /// `bvh.nodes` is a binary tree, or a [`WideBvh`]'s node array when `wide`.
+    fn upload_tree(
+        ctx: &GpuContext,
+        bvh: &Bvh,
+        wide: bool,
         data: TriangleData<'_>,
         opts: &SceneOptions,
     ) -> Result<Self> {
@@ -448,15 +534,21 @@ impl GpuScene {
             TriangleData::Indexed(t, _) => (bytemuck::cast_slice(t), 16, t.len()),
         };
         let limits = ctx.device.limits();
-        let depth = if opts.skip_structure_check {
-            *STACK_SIZES.last().unwrap_or(&0)
-        } else {
-            checked_depth(bvh, tri_len)?
-        };
         let capacity = *STACK_SIZES.last().unwrap_or(&0);
-        // Ordered traversal pushes at most one node per level below the root.
-        let Some(&stack_size) = STACK_SIZES.iter().find(|&&s| s >= depth) else {
-            return Err(GpuError::BvhTooDeep { depth, capacity });
+        let (depth, pushes) = if opts.skip_structure_check {
+            (capacity, capacity)
+        } else if wide {
+            checked_wide(&bvh.nodes, tri_len)?
+        } else {
+            let d = checked_depth(bvh, tri_len)?;
+            (d, d.saturating_sub(1))
+        };
+        // Ordered binary traversal pushes at most one node per level below the root.
+        let Some(&stack_size) = STACK_SIZES.iter().find(|&&s| s >= pushes.max(depth)) else {
+            return Err(GpuError::BvhTooDeep {
+                depth: pushes.max(depth),
+                capacity,
+            });
         };
         let node_count = u32::try_from(bvh.nodes.len()).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 nodes".into(),
@@ -531,12 +623,17 @@ impl GpuScene {
             tri_chunk_len: tri_chunk_len as u32,
             depth,
             stack_size,
-            stack_need: exact_stack(depth),
+            stack_need: if wide {
+                pushes.max(1).next_multiple_of(4)
+            } else {
+                exact_stack(depth)
+            },
             chunk_limit,
             node_capacity: bvh.nodes.len().max(1),
             tri_capacity: tri_len.max(1),
             checked_topology: (Vec::new(), 0),
             vertices,
+            wide,
         })
     }
 
@@ -608,6 +705,13 @@ impl GpuScene {
         n_tris: usize,
         write_tris: &(dyn Fn(&GpuContext, &[wgpu::Buffer], usize) + Sync),
     ) -> Result<SceneUpdate> {
+        if self.wide {
+            return Err(GpuError::InvalidConfig {
+                reason: "a wide (4-ary) GPU scene is static; upload animated scenes with \
+                         GpuScene::new"
+                    .into(),
+            });
+        }
         if self.vertices.is_some() {
             return Err(GpuError::InvalidConfig {
                 reason: "an indexed (compact) GPU scene is static; upload animated scenes \
@@ -766,6 +870,11 @@ impl GpuScene {
             self.tri_buffers.len(),
             self.vertices.is_some(),
         )
+    }
+
+    /// True for the 4-wide tree of [`GpuScene::new_wide`].
+    pub fn is_wide(&self) -> bool {
+        self.wide
     }
 
     /// True for the compact layout of [`GpuScene::new_indexed`].

@@ -34,6 +34,9 @@ pub enum Kernel {
     /// Picks per ray source, from the measurements in benches/NOTES.md: see
     /// [`Kernel::resolve`].
     Auto,
+    /// `trace_wide`: one ray per invocation over a 4-wide BVH (a scene uploaded with
+    /// [`GpuScene::new_wide`]): half the steps of the binary tree, four box tests per step.
+    Wide,
 }
 
 impl Kernel {
@@ -514,7 +517,10 @@ impl Tracer {
         // WGSL zero-fills a private stack for every ray, so its size is a cost: the kernels on
         // traverse.wgsl get exactly what the tree can push (benches/NOTES.md); the baseline and
         // the workgroup packet kernel keep the fixed sizes.
-        let stack_size = if matches!(kernel, Kernel::Single | Kernel::Auto | Kernel::Subgroup) {
+        let stack_size = if matches!(
+            kernel,
+            Kernel::Single | Kernel::Auto | Kernel::Subgroup | Kernel::Wide
+        ) {
             scene
                 .stack_need
                 .max(self.config.tuning.min_stack.next_multiple_of(4))
@@ -526,7 +532,10 @@ impl Tracer {
                 .unwrap_or(scene.stack_size)
         };
         let workgroup_stack = self.config.tuning.workgroup_stack
-            && matches!(kernel, Kernel::Single | Kernel::Auto | Kernel::Subgroup)
+            && matches!(
+                kernel,
+                Kernel::Single | Kernel::Auto | Kernel::Subgroup | Kernel::Wide
+            )
             && self.config.workgroup_size <= compose::STACK_LANES
             && stack_size <= compose::STACK_SIZES[1]
             && compose::workgroup_stack_bytes(stack_size)
@@ -537,6 +546,7 @@ impl Tracer {
                 Kernel::Single | Kernel::Auto => ShaderKernel::TraceSingle,
                 Kernel::Subgroup => ShaderKernel::TraceSubgroup,
                 Kernel::Packet => ShaderKernel::TracePacket,
+                Kernel::Wide => ShaderKernel::TraceWide,
             },
             reduction: match (kernel, self.config.reduction) {
                 (Kernel::Packet, Reduction::Subgroup) | (Kernel::Subgroup, _) => {
@@ -550,7 +560,10 @@ impl Tracer {
             tri_chunks,
             workgroup_stack,
             stack_distances: self.config.tuning.stack_distances
-                || !matches!(kernel, Kernel::Single | Kernel::Auto | Kernel::Subgroup),
+                || !matches!(
+                    kernel,
+                    Kernel::Single | Kernel::Auto | Kernel::Subgroup | Kernel::Wide
+                ),
             indexed_triangles: scene.is_indexed(),
         }
     }
@@ -562,6 +575,19 @@ impl Tracer {
         source: ShaderRaySource,
         query: Query,
     ) -> Result<Arc<wgpu::ComputePipeline>> {
+        let wide_kernel = self.config.kernel == Kernel::Wide;
+        if wide_kernel != scene.is_wide() {
+            return Err(GpuError::InvalidConfig {
+                reason: if wide_kernel {
+                    "the wide kernel needs a 4-wide scene (GpuScene::new_wide)".into()
+                } else {
+                    format!(
+                        "a 4-wide scene needs the wide kernel, not {:?}",
+                        self.config.kernel
+                    )
+                },
+            });
+        }
         let variant = self.variant(scene, source);
         let key = PipelineKey {
             variant,
@@ -590,7 +616,7 @@ impl Tracer {
         // Overrides only the kernels built on shaders/traverse.wgsl declare.
         if matches!(
             variant.kernel,
-            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup
+            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup | ShaderKernel::TraceWide
         ) {
             // Watertight modes always use Ize's conservative far distance (ray_box.wgsl).
             let fast_box =
@@ -602,7 +628,7 @@ impl Tracer {
         }
         let on_traverse = matches!(
             variant.kernel,
-            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup
+            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup | ShaderKernel::TraceWide
         );
         let uninit = key.tuning.uninit_stack
             && on_traverse

@@ -842,6 +842,64 @@ fn indexed(tris: &[[Vec3; 3]]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
 }
 
 #[test]
+fn wide_bvh_matches_cpu_reference() {
+    let Some((ctx, _guard)) = gpu() else { return };
+    for s in scenes() {
+        let wide = raypack_bvh::WideBvh::from_binary(&s.bvh);
+        let scene =
+            GpuScene::new_wide(ctx, &wide, &s.gpu_tris, &SceneOptions::default()).expect("upload");
+        assert!(scene.is_wide());
+        for opts in OPTIONS {
+            let cpu_hits = traverse::intersect(&s.bvh, &s.tris, &s.rays, &opts);
+            let cpu_occ = traverse::occluded(&s.bvh, &s.tris, &s.rays, &opts);
+            for (bounds_checks, uninit_stack) in [(true, true), (false, false)] {
+                let cfg = TraceConfig {
+                    bounds_checks,
+                    tuning: Tuning {
+                        uninit_stack,
+                        ..Tuning::default()
+                    },
+                    ..TraceConfig::for_kernel(Kernel::Wide, ctx)
+                }
+                .with_options(opts);
+                let what = format!("{} wide {:?} checks {bounds_checks}", s.name, opts.test);
+                let tracer = Tracer::new(ctx, cfg).expect("tracer");
+                let hits = tracer.intersect(&scene, &s.rays).expect("intersect");
+                assert_agree(
+                    &format!("{what} closest"),
+                    &s.rays,
+                    &cpu_hits,
+                    &hits,
+                    &s.tris,
+                );
+                let bits = tracer.occluded(&scene, &s.rays).expect("occluded");
+                assert_occlusion_agrees(
+                    &format!("{what} any"),
+                    s,
+                    &cpu_occ,
+                    &bits,
+                    &cpu_hits,
+                    &hits,
+                );
+            }
+        }
+        // A wide scene with a binary kernel (and the reverse) is an error, not garbage.
+        let single = Tracer::new(ctx, TraceConfig::default()).expect("tracer");
+        assert!(matches!(
+            single.intersect(&scene, &s.rays),
+            Err(GpuError::InvalidConfig { .. })
+        ));
+        let binary = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
+        let wide_tracer =
+            Tracer::new(ctx, TraceConfig::for_kernel(Kernel::Wide, ctx)).expect("tracer");
+        assert!(matches!(
+            wide_tracer.intersect(&binary, &s.rays),
+            Err(GpuError::InvalidConfig { .. })
+        ));
+    }
+}
+
+#[test]
 fn uninitialised_stack_gives_bit_identical_hits() {
     let Some((ctx, _guard)) = gpu() else { return };
     // lavapipe (CI) and the NVIDIA driver both take SPIR-V as it is; without it the default

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Session 3, call 2: the 4-wide BVH kernel (wide) against single (uninitialised stack now default).
+set -u
+for f in .gl/*.deb; do dpkg -x $f / >/dev/null 2>&1; done; ldconfig
+export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+R=./.carry/raypack; LOG=$OUT/log.txt; D=/tmp/peers; mkdir -p $D
+nvidia-smi --query-gpu=name,driver_version,clocks.sm,clocks.max.sm --format=csv > $OUT/info.txt 2>&1
+gen() { python3 .carry/scene.py --obj .carry/bunny.obj --copies $1 --size 1024 --rays $2 --dump $D/$2$1 >/dev/null 2>>$LOG; }
+for c in 1 16 64; do gen $c camera & gen $c random & done; gen 256 camera & wait
+K=plain,single+unchecked,wide+unchecked,single,wide,subgroup+unchecked,single+zerofill+unchecked
+for s in camera1 camera16 camera64 camera256 random1 random16 random64; do
+  echo "== $s $(date +%T)" >> $LOG
+  RUST_LOG=info timeout 100 $R bench raw:$D/$s --kernel $K --rays primary --no-baseline --json > $OUT/wide_$s.json 2>>$LOG; echo "exit $?" >> $LOG
+done
+RUST_LOG=info timeout 100 $R bench .carry/bunny.obj --fill --kernel $K --rays primary,shadow,diffuse --no-baseline --json > $OUT/wide_fill_bunny.json 2>>$LOG
+RUST_LOG=info timeout 150 $R bench "gen:copies:src=.carry/bunny.obj,tris=12700000" --fill --kernel plain,single+unchecked,wide+unchecked --rays primary,shadow,diffuse --no-baseline --json > $OUT/wide_fill_12m.json 2>>$LOG
+cd $OUT && tar czf results.tgz *.json *.txt && find . -maxdepth 1 -type f ! -name results.tgz -delete
