@@ -5,9 +5,9 @@
 //! axis of largest centroid extent only; [`Strategy::Binned3d`] bins all three axes in the same
 //! pass and takes the cheapest (Günther, Popov, Seidel & Slusallek 2007 compare the two).
 //!
-//! As in Wald's builder the primitive references are partitioned in place, so every pass reads
-//! memory sequentially; the children's bounds and centroid bounds are accumulated during the
-//! partition, so each level costs two passes (bin, partition). A reference is just the box
+//! Every pass reads memory sequentially: a node's references are binned, then partitioned out
+//! of place into a second buffer (branch-free) with the children's centroid bounds taken in a
+//! short pass over the result; the children's boxes come from the winning bins. A reference is just the box
 //! (32 bytes, [`BoxRef`]) when every centroid is its box centre — always so for triangles —
 //! and box + centroid (48 bytes, [`CentroidRef`]) otherwise; both give the same tree for the
 //! same centroids. The two bin sweeps evaluate the three axes at once, one SIMD lane per axis.
@@ -83,13 +83,14 @@ pub(crate) fn is_box_centre(b: &Box3A, c: Vec3A) -> bool {
 const MAX_BINS: usize = super::MAX_BINS as usize;
 
 /// Per-thread scratch space, reused across nodes so no node allocates: the bins of all three
-/// axes as separate arrays of boxes, their counts (one lane per axis), and `A(R)·|R|` of the
+/// axes as separate arrays of boxes, their counts (lanes 0..3, one per axis; 32 bytes a bin,
+/// like a box, so the binning loop addresses both with one scaled index), and `A(R)·|R|` of the
 /// right side of each boundary (one lane per axis). Every bin is empty between nodes: the
 /// node that used a bin empties it after its last read, so no node fills its bins first.
 #[derive(Debug)]
 struct Scratch {
     bounds: [[Box3A; MAX_BINS]; 3],
-    counts: [[u32; 4]; MAX_BINS],
+    counts: [[u32; 8]; MAX_BINS],
     right: [Vec4; MAX_BINS],
 }
 
@@ -97,7 +98,7 @@ impl Default for Scratch {
     fn default() -> Self {
         Self {
             bounds: [[Box3A::EMPTY; MAX_BINS]; 3],
-            counts: [[0; 4]; MAX_BINS],
+            counts: [[0; 8]; MAX_BINS],
             right: [Vec4::ZERO; MAX_BINS],
         }
     }
@@ -107,27 +108,60 @@ thread_local! {
     static SCRATCH: RefCell<Box<Scratch>> = RefCell::new(Box::default());
 }
 
-/// One node's range of the references.
+/// One node's range of the references, in one of two buffers: the partition moves a node's
+/// references from the buffer they are in to the same range of the other one (out of place,
+/// so it needs no data-dependent branch), and the children continue there.
 #[derive(Debug)]
 pub(crate) struct BinnedTask<'a, R> {
+    /// The node's references and their primitive indices, where they are now.
     refs: &'a mut [R],
     ids: &'a mut [u32],
+    /// The same range of the other buffer.
+    alt_refs: &'a mut [R],
+    alt_ids: &'a mut [u32],
+    /// True when `ids` lies in the output index array (else `alt_ids` does, and a finished
+    /// leaf copies its indices there).
+    primary: bool,
     first: u32,
     bounds: Box3A,
     centroid_bounds: Box3A,
 }
 
 impl<'a, R: PrimRef> BinnedTask<'a, R> {
-    pub fn root(refs: &'a mut [R], ids: &'a mut [u32]) -> Self {
+    /// The root over all references; `ids` is the output index array, `alt_*` the second
+    /// buffer (same lengths; contents irrelevant).
+    pub fn root(
+        refs: &'a mut [R],
+        ids: &'a mut [u32],
+        alt_refs: &'a mut [R],
+        alt_ids: &'a mut [u32],
+    ) -> Self {
         let (b, cb) = bounds_of(refs);
         Self {
             refs,
             ids,
+            alt_refs,
+            alt_ids,
+            primary: true,
             first: 0,
             bounds: b,
             centroid_bounds: cb,
         }
     }
+
+    /// Ends the node as a leaf: its indices go to the output array.
+    fn leaf(self) -> Decision<Self> {
+        if !self.primary {
+            self.alt_ids.copy_from_slice(self.ids);
+        }
+        Decision::Leaf
+    }
+}
+
+/// The centroid bounds of `refs`.
+fn centroid_bounds_of<R: PrimRef>(refs: &[R]) -> Box3A {
+    refs.iter()
+        .fold(Box3A::EMPTY, |cb, r| cb.grow(r.centroid()))
 }
 
 fn bounds_of<R: PrimRef>(refs: &[R]) -> (Box3A, Box3A) {
@@ -158,14 +192,36 @@ fn bins_of(c: Vec3A, cmin: Vec3A, scale: Vec3A, last: Vec3A) -> [usize; 3] {
     ]
 }
 
-/// Half areas of three boxes, one per lane (`x, y, z` = boxes 0, 1, 2; lane `w` is
-/// don't-care), with the arithmetic of [`Box3A::half_area`] lane by lane.
+/// Half areas of three non-empty boxes, one per lane (`x, y, z` = boxes 0, 1, 2; lane `w` is
+/// don't-care), with the arithmetic of [`Box3A::half_area`] lane by lane (the clamp of the
+/// extent at zero is a no-op for a non-empty box: `max - min >= 0`, never `-0.0`).
 #[inline(always)]
 fn half_areas(b: &[Box3A; 3]) -> Vec4 {
-    let e = b.map(|b| (b.max - b.min).max(Vec3A::ZERO));
-    let ex = Vec4::new(e[0].x, e[1].x, e[2].x, 0.0);
-    let ey = Vec4::new(e[0].y, e[1].y, e[2].y, 0.0);
-    let ez = Vec4::new(e[0].z, e[1].z, e[2].z, 0.0);
+    let [e0, e1, e2] = b.map(|b| b.max - b.min);
+    #[cfg(target_arch = "x86_64")]
+    let (ex, ey, ez) = {
+        use std::arch::x86_64::{
+            __m128, _mm_movelh_ps, _mm_shuffle_ps, _mm_unpackhi_ps, _mm_unpacklo_ps,
+        };
+        let (e0, e1, e2) = (__m128::from(e0), __m128::from(e1), __m128::from(e2));
+        // SAFETY: SSE is part of the x86_64 baseline.
+        unsafe {
+            // Transpose: t0 = (e0x e1x e0y e1y), t1 = (e0z e1z e0w e1w).
+            let t0 = _mm_unpacklo_ps(e0, e1);
+            let t1 = _mm_unpackhi_ps(e0, e1);
+            (
+                Vec4::from(_mm_movelh_ps(t0, e2)),
+                Vec4::from(_mm_shuffle_ps::<0b11_01_11_10>(t0, e2)),
+                Vec4::from(_mm_shuffle_ps::<0b11_10_01_00>(t1, e2)),
+            )
+        }
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let (ex, ey, ez) = (
+        Vec4::new(e0.x, e1.x, e2.x, 0.0),
+        Vec4::new(e0.y, e1.y, e2.y, 0.0),
+        Vec4::new(e0.z, e1.z, e2.z, 0.0),
+    );
     ex * ey + ey * ez + ez * ex
 }
 
@@ -209,6 +265,9 @@ impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
         }
         let items = self.refs.iter().map(|r| (r.bounds(), r.centroid()));
         sweep::build_local(ctx, items, self.ids, self.first, node, depth, out);
+        if !self.primary {
+            self.alt_ids.copy_from_slice(self.ids);
+        }
         Ok(())
     }
 
@@ -216,13 +275,13 @@ impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
         let n = self.refs.len();
         let area = self.bounds.half_area();
         if n <= ctx.config.min_leaf_size as usize || n <= 1 {
-            return Decision::Leaf;
+            return self.leaf();
         }
         // A node that is a leaf whatever its best split costs needs no binning.
         if n <= ctx.config.max_leaf_size as usize {
             let prim_areas: f32 = self.refs.iter().map(|r| r.bounds().half_area()).sum();
             if ctx.leaf_wins_anyway(depth, n, area, prim_areas) {
-                return Decision::Leaf;
+                return self.leaf();
             }
         }
         let nb = ctx.bins_for(n);
@@ -256,11 +315,14 @@ impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
             best.as_ref().map(|b| (b.cost, b.children)),
         );
         let Some(sah) = take else {
-            return Decision::Leaf;
+            return self.leaf();
         };
         let Self {
-            refs,
-            ids,
+            mut refs,
+            mut ids,
+            mut alt_refs,
+            mut alt_ids,
+            mut primary,
             first,
             centroid_bounds,
             ..
@@ -273,14 +335,21 @@ impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
             // as [`bins_of`] bins it (`k <= last`, so the upper clamp never matters).
             let bit = 1u32 << b.axis;
             let kv = Vec3A::splat(b.boundary as f32);
-            let (mid, lcb, rcb) = partition(refs, ids, |c| {
+            let mid = partition_into(refs, ids, alt_refs, alt_ids, |c| {
                 ((c - cmin) * scale).cmpge(kv).bitmask() & bit == 0
             });
-            split = Some((mid, b.left, lcb, b.right, rcb));
+            std::mem::swap(&mut refs, &mut alt_refs);
+            std::mem::swap(&mut ids, &mut alt_ids);
+            primary = !primary;
+            if mid > 0 && mid < n {
+                let lcb = centroid_bounds_of(&refs[..mid]);
+                let rcb = centroid_bounds_of(&refs[mid..]);
+                split = Some((mid, b.left, lcb, b.right, rcb));
+            }
         }
         let (mid, lb, lcb, rb, rcb) = match split {
-            Some(s) if s.0 > 0 && s.0 < n => s,
-            _ => {
+            Some(s) => s,
+            None => {
                 let mid = n / 2;
                 median_split(refs, ids, centroid_bounds.largest_axis(), mid);
                 let (lb, lcb) = bounds_of(&refs[..mid]);
@@ -290,10 +359,15 @@ impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
         };
         let (lr, rr) = refs.split_at_mut(mid);
         let (li, ri) = ids.split_at_mut(mid);
+        let (alr, arr) = alt_refs.split_at_mut(mid);
+        let (ali, ari) = alt_ids.split_at_mut(mid);
         Decision::Split(
             BinnedTask {
                 refs: lr,
                 ids: li,
+                alt_refs: alr,
+                alt_ids: ali,
+                primary,
                 first,
                 bounds: lb,
                 centroid_bounds: lcb,
@@ -301,6 +375,9 @@ impl<R: PrimRef> NodeTask for BinnedTask<'_, R> {
             BinnedTask {
                 refs: rr,
                 ids: ri,
+                alt_refs: arr,
+                alt_ids: ari,
+                primary,
                 first: first + mid as u32,
                 bounds: rb,
                 centroid_bounds: rcb,
@@ -397,23 +474,24 @@ fn find_best_split<R: PrimRef>(
         for (a, acc) in rb.iter_mut().enumerate() {
             *acc = acc.union(bounds[a][k]);
         }
-        rn += UVec4::from_array(counts[k]);
+        rn += UVec4::from_slice(&counts[k][..4]);
         right[k] = half_areas(&rb) * to_f32(rn);
     }
     // Sweep left to right over boundaries 1..nb. Bins 0 and nb - 1 hold the extreme
     // centroids, so both sides of every boundary are non-empty (the partition falls back to a
     // median split should rounding ever leave one empty).
     let (mut lb, mut ln) = ([Box3A::EMPTY; 3], UVec4::ZERO);
-    let (mut min_children, mut min_k) = (Vec4::INFINITY, Vec4::ZERO);
+    let (mut min_children, mut min_k, mut boundary) = (Vec4::INFINITY, Vec4::ZERO, Vec4::ONE);
     for k in 0..nb - 1 {
         for (a, acc) in lb.iter_mut().enumerate() {
             *acc = acc.union(bounds[a][k]);
         }
-        ln += UVec4::from_array(counts[k]);
+        ln += UVec4::from_slice(&counts[k][..4]);
         let children = half_areas(&lb) * to_f32(ln) + right[k + 1];
         let better = children.cmplt(min_children);
         min_children = Vec4::select(better, children, min_children);
-        min_k = Vec4::select(better, Vec4::splat((k + 1) as f32), min_k);
+        min_k = Vec4::select(better, boundary, min_k);
+        boundary += Vec4::ONE;
     }
 
     let (min_children, min_k) = (min_children.to_array(), min_k.to_array());
@@ -440,46 +518,37 @@ fn find_best_split<R: PrimRef>(
     for b in bounds.iter_mut() {
         b[..nb].fill(Box3A::EMPTY);
     }
-    counts[..nb].fill([0; 4]);
+    counts[..nb].fill([0; 8]);
     best
 }
 
-/// Hoare-style in-place partition of `refs` (and `ids` in lockstep); left = `is_left` of the
-/// centroid. Returns the left count and the centroid bounds of both sides, each element being
-/// classified exactly once. Deterministic: depends only on the input order.
-fn partition<R: PrimRef>(
-    refs: &mut [R],
-    ids: &mut [u32],
+/// Out-of-place partition of `src` (and `src_ids` in lockstep) into `dst`: the elements with
+/// `is_left` of their centroid go to the front of `dst` in their order, the others to the back
+/// in reverse order. Returns the left count. No data-dependent branch (the destination is a
+/// select), so a random left/right pattern costs no mispredictions — the in-place Hoare
+/// partition it replaces spent more time mispredicting than computing. Deterministic: depends
+/// only on the input order.
+fn partition_into<R: PrimRef>(
+    src: &[R],
+    src_ids: &[u32],
+    dst: &mut [R],
+    dst_ids: &mut [u32],
     is_left: impl Fn(Vec3A) -> bool,
-) -> (usize, Box3A, Box3A) {
-    let (mut lcb, mut rcb) = (Box3A::EMPTY, Box3A::EMPTY);
-    let (mut i, mut j) = (0usize, refs.len());
-    loop {
-        while i < j {
-            let c = refs[i].centroid();
-            if !is_left(c) {
-                break;
-            }
-            lcb = lcb.grow(c);
-            i += 1;
+) -> usize {
+    let n = src.len();
+    assert!(src_ids.len() == n && dst.len() == n && dst_ids.len() == n);
+    let (mut l, mut r) = (0usize, n);
+    for (x, &id) in src.iter().zip(src_ids) {
+        let left = is_left(x.centroid());
+        let d = if left { l } else { r - 1 };
+        // SAFETY: `l + (n - r)` elements are placed before this one, fewer than `n`, so
+        // `l < r <= n` and `d < n`, the length of both destination slices (asserted above).
+        unsafe {
+            *dst.get_unchecked_mut(d) = *x;
+            *dst_ids.get_unchecked_mut(d) = id;
         }
-        while i < j {
-            let c = refs[j - 1].centroid();
-            if is_left(c) {
-                break;
-            }
-            rcb = rcb.grow(c);
-            j -= 1;
-        }
-        if i >= j {
-            return (i, lcb, rcb);
-        }
-        // refs[i] belongs right, refs[j - 1] left: swap and count both.
-        refs.swap(i, j - 1);
-        ids.swap(i, j - 1);
-        lcb = lcb.grow(refs[i].centroid());
-        rcb = rcb.grow(refs[j - 1].centroid());
-        i += 1;
-        j -= 1;
+        l += usize::from(left);
+        r -= usize::from(!left);
     }
+    l
 }

@@ -388,9 +388,11 @@ fn build_binned<R: binned::PrimRef>(mut refs: Vec<R>, config: &BuildConfig) -> B
     };
     let mut nodes = new_nodes(n, config);
     let mut ids: Vec<u32> = (0..n as u32).collect();
+    let mut alt_refs = refs.clone();
+    let mut alt_ids = vec![0u32; n];
     grow(
         &ctx,
-        binned::BinnedTask::root(&mut refs, &mut ids),
+        binned::BinnedTask::root(&mut refs, &mut ids, &mut alt_refs, &mut alt_ids),
         0,
         1,
         &mut nodes,
