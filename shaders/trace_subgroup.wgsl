@@ -15,7 +15,9 @@
 // Beyond the paper, divergence ends the packet: when fewer than SPLIT_PERCENT % of the lanes
 // are active in the node the packet enters, every lane goes on alone with the single-ray loop
 // of shaders/traverse.wgsl, from that node (if it is active in it) and its copy of the stack —
-// the same stack, since the lanes' copies are identical. SPLIT_PERCENT = 0 never splits.
+// the same stack, since the lanes' copies are identical. The share is tested before every
+// step, the root's children included, and a packet whose active rays point into different
+// direction octants splits before its first step. SPLIT_PERCENT = 0 never splits.
 
 override SPLIT_PERCENT: u32 = 0u;
 
@@ -35,8 +37,26 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
     var done = !takes_part;
     var packet = subgroupAny(lane_on);
     var split = false;
+    // Rays of different direction octants order children differently and soon part ways: such
+    // a packet goes single-ray at once (random rays, mostly), before its first step.
+    if SPLIT_PERCENT > 0u && packet {
+        let d = ray.dir;
+        let octant = select(0u, 1u, d.x < 0.0) | select(0u, 2u, d.y < 0.0) | select(0u, 4u, d.z < 0.0);
+        let lo = subgroupMin(select(8u, octant, lane_on));
+        let hi = subgroupMax(select(0u, octant, lane_on));
+        split = lo != hi;
+    }
     var iterations = 0u;
-    while packet {
+    while packet && !split {
+        // Divergence ends the packet, tested before every step, the root's children included:
+        // a packet whose rays do not all enter the root goes single-ray at once.
+        if SPLIT_PERCENT > 0u {
+            let lanes = subgroupAdd(select(0u, 1u, lane_on));
+            if lanes * 100u < SPLIT_PERCENT * sg_size {
+                split = true;
+                break;
+            }
+        }
         iterations += 1u;
         if iterations > params.iteration_cap {
             report_error(STATUS_ITERATION_CAP);
@@ -106,13 +126,6 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
                     packet = true;
                     break;
                 }
-            }
-        }
-        if packet && SPLIT_PERCENT > 0u {
-            let lanes = subgroupAdd(select(0u, 1u, lane_on));
-            if lanes * 100u < SPLIT_PERCENT * sg_size {
-                split = true;
-                break;
             }
         }
     }
