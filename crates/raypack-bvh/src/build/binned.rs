@@ -196,7 +196,7 @@ fn bins_of(c: Vec3A, cmin: Vec3A, scale: Vec3A, last: Vec3A) -> [usize; 3] {
 /// don't-care), with the arithmetic of [`Box3A::half_area`] lane by lane (the clamp of the
 /// extent at zero is a no-op for a non-empty box: `max - min >= 0`, never `-0.0`).
 #[inline(always)]
-fn half_areas(b: &[Box3A; 3]) -> Vec4 {
+pub(crate) fn half_areas(b: &[Box3A; 3]) -> Vec4 {
     let [e0, e1, e2] = b.map(|b| b.max - b.min);
     #[cfg(target_arch = "x86_64")]
     let (ex, ey, ez) = {

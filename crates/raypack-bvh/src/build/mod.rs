@@ -36,6 +36,8 @@
 mod binned;
 mod sweep;
 
+use binned::half_areas;
+
 use glam::{Vec3, Vec3A};
 
 use crate::validate::MAX_DEPTH;

@@ -8,9 +8,9 @@
 //! order). After a split the two other axis orders are stably partitioned by their rank on the
 //! split axis, so every node's three ranges stay sorted with no re-sort: O(n log n) overall.
 
-use glam::Vec3A;
+use glam::{Vec3A, Vec4};
 
-use super::{Box3A, Ctx, Decision, NodeTask, Prims, decide};
+use super::{Box3A, Ctx, Decision, NodeTask, Prims, decide, half_areas};
 
 /// The three per-axis sorted orders plus the rank of each primitive in them.
 #[derive(Debug)]
@@ -18,7 +18,7 @@ pub(crate) struct SortedAxes {
     orders: [Vec<u32>; 3],
     ranks: [Vec<u32>; 3],
     scratch: Vec<u32>,
-    areas: Vec<f32>,
+    areas: Vec<Vec4>,
 }
 
 /// A key that sorts like `(centroid[axis].total_cmp, index)`.
@@ -106,7 +106,7 @@ impl SortedAxes {
             orders: [o0, o1, o2],
             ranks: [r0, r1, r2],
             scratch: vec![0; n],
-            areas: vec![0.0; n],
+            areas: vec![Vec4::ZERO; n],
         }
     }
 
@@ -129,7 +129,7 @@ pub(crate) struct SweepTask<'a> {
     boxes: &'a [Box3A],
     centroids: &'a [Vec3A],
     scratch: &'a mut [u32],
-    areas: &'a mut [f32],
+    areas: &'a mut [Vec4],
     first: u32,
     bounds: Box3A,
 }
@@ -155,7 +155,7 @@ impl<'a> SweepTask<'a> {
         boxes: &'a [Box3A],
         centroids: &'a [Vec3A],
         scratch: &'a mut [u32],
-        areas: &'a mut [f32],
+        areas: &'a mut [Vec4],
         first: u32,
     ) -> Self {
         let bounds = orders[0]
@@ -216,30 +216,47 @@ impl NodeTask for SweepTask<'_> {
         }
 
         // Sweep every axis; keep the cheapest split (axis, i): left = order[..i], i.e. the
-        // smallest `A(L)·|L| + A(R)·|R|` (the first on ties, axes in x, y, z order).
+        // smallest `A(L)·|L| + A(R)·|R|` (the first on ties, axes in x, y, z order). The three
+        // axes run in one loop, one SIMD lane each (their counts are the same at every i).
         let mut best: Option<(f32, f32, usize, usize)> = None;
         if !ctx.depth_forces_median(depth, n) {
-            for (a, ord) in orders.iter().enumerate() {
-                // Right to left: areas[i] = A(order[i..]).
-                let mut rb = Box3A::EMPTY;
-                for (ar, &p) in areas[1..n].iter_mut().zip(&ord[1..n]).rev() {
-                    rb = rb.union(boxes[p as usize]);
-                    *ar = rb.half_area();
-                }
-                // Left to right: split i has order[..i] on the left.
-                let mut lb = Box3A::EMPTY;
-                let (mut min_children, mut min_i) = (f32::INFINITY, 0);
-                for (i, (&p, &ar)) in ord[..n - 1].iter().zip(&areas[1..n]).enumerate() {
-                    lb = lb.union(boxes[p as usize]);
-                    let left = (i + 1) as f32;
-                    let children = lb.half_area() * left + ar * (n - 1 - i) as f32;
-                    if children < min_children {
-                        min_children = children;
-                        min_i = i + 1;
-                    }
-                }
-                if min_i > 0 && best.is_none_or(|b| min_children < b.1) {
-                    best = Some((ctx.split_cost(area, min_children), min_children, a, min_i));
+            let [o0, o1, o2] = [&orders[0][..n], &orders[1][..n], &orders[2][..n]];
+            let gather = |acc: &mut [Box3A; 3], (p0, p1, p2): (u32, u32, u32)| {
+                acc[0] = acc[0].union(boxes[p0 as usize]);
+                acc[1] = acc[1].union(boxes[p1 as usize]);
+                acc[2] = acc[2].union(boxes[p2 as usize]);
+            };
+            let triples = |from: usize, to: usize| {
+                o0[from..to]
+                    .iter()
+                    .zip(&o1[from..to])
+                    .zip(&o2[from..to])
+                    .map(|((&a, &b), &c)| (a, b, c))
+            };
+            // Right to left: areas[i] = A(order[i..]) per axis lane.
+            let mut rb = [Box3A::EMPTY; 3];
+            for (ar, t) in areas[1..n].iter_mut().zip(triples(1, n)).rev() {
+                gather(&mut rb, t);
+                *ar = half_areas(&rb);
+            }
+            // Left to right: split i has order[..i] on the left. The winning index travels
+            // as the bits of a float lane (select moves bits; no conversion).
+            let mut lb = [Box3A::EMPTY; 3];
+            let (mut min_children, mut min_i) = (Vec4::INFINITY, Vec4::ZERO);
+            for (i, (t, &ar)) in triples(0, n - 1).zip(&areas[1..n]).enumerate() {
+                gather(&mut lb, t);
+                let left = Vec4::splat((i + 1) as f32);
+                let right = Vec4::splat((n - 1 - i) as f32);
+                let children = half_areas(&lb) * left + ar * right;
+                let better = children.cmplt(min_children);
+                min_children = Vec4::select(better, children, min_children);
+                min_i = Vec4::select(better, Vec4::splat(f32::from_bits((i + 1) as u32)), min_i);
+            }
+            let (min_children, min_i) = (min_children.to_array(), min_i.to_array());
+            for a in 0..3 {
+                let (children, i) = (min_children[a], min_i[a].to_bits() as usize);
+                if i > 0 && best.is_none_or(|b| children < b.1) {
+                    best = Some((ctx.split_cost(area, children), children, a, i));
                 }
             }
         }
@@ -272,16 +289,21 @@ impl NodeTask for SweepTask<'_> {
             if b == axis {
                 continue;
             }
+            // Branch-free: each index is written to both sides' next slot; only the cursor of
+            // its own side moves on (the other slot is overwritten later or lies past the end).
             let (mut w, mut r) = (0usize, 0usize);
+            let (ord, scratch) = (&mut ord[..n], &mut scratch[..n]);
             for k in 0..n {
                 let p = ord[k];
-                if rank[p as usize] < pivot {
-                    ord[w] = p;
-                    w += 1;
-                } else {
-                    scratch[r] = p;
-                    r += 1;
+                let left = rank[p as usize] < pivot;
+                // SAFETY: `w + r = k < n` before this step, so `w, r < n`, the length of
+                // both slices.
+                unsafe {
+                    *ord.get_unchecked_mut(w) = p;
+                    *scratch.get_unchecked_mut(r) = p;
                 }
+                w += usize::from(left);
+                r += usize::from(!left);
             }
             debug_assert_eq!(w, mid);
             ord[w..].copy_from_slice(&scratch[..r]);
@@ -320,7 +342,7 @@ struct LocalScratch {
     orders: [Vec<u32>; 3],
     ranks: [Vec<u32>; 3],
     scratch: Vec<u32>,
-    areas: Vec<f32>,
+    areas: Vec<Vec4>,
 }
 
 thread_local! {
@@ -369,7 +391,7 @@ pub(crate) fn build_local(
     s.scratch.clear();
     s.scratch.resize(n, 0);
     s.areas.clear();
-    s.areas.resize(n, 0.0);
+    s.areas.resize(n, Vec4::ZERO);
     {
         let local = Ctx {
             config: ctx.config,
