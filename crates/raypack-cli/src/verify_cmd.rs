@@ -6,7 +6,7 @@ use raypack::bvh::build::BuildConfig;
 use raypack::bvh::compare::compare_hits;
 use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Aabb, Ray};
-use raypack::gpu::{GpuScene, TraceConfig, Tracer};
+use raypack::gpu::{GpuScene, Kernel, SceneOptions, TraceConfig, Tracer};
 use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 
@@ -82,13 +82,23 @@ pub fn run(args: &VerifyArgs) -> Result<i32> {
     // Both GPU kernels (each reduction path of the packet kernel) against the CPU reference:
     // closest hits, and any-hit answers against closest-hit existence.
     if let Some(ctx) = common::gpu_context(false, args.no_gpu, args.adapter.as_deref())? {
-        let gscene = GpuScene::new(&ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?;
-        let configs = TraceConfig::every_kernel(&ctx);
+        let gpu_tris = p.bvh.gpu_triangles(&p.tris);
+        let gscene = GpuScene::new(&ctx, &p.bvh, &gpu_tris)?;
+        // The 4-wide kernel traces the collapsed tree over the same leaves.
+        let wide = raypack::bvh::WideBvh::from_binary(&p.bvh);
+        let wscene = GpuScene::new_wide(&ctx, &wide, &gpu_tris, &SceneOptions::default())?;
+        let mut configs = TraceConfig::every_kernel(&ctx);
+        configs.push(("wide", TraceConfig::for_kernel(Kernel::Wide, &ctx)));
         for (name, config) in configs {
+            let gscene = if config.kernel == Kernel::Wide {
+                &wscene
+            } else {
+                &gscene
+            };
             let tracer = Tracer::new(&ctx, config)?;
             let pb = common::spinner(&format!("tracing: GPU {name}"));
-            let gpu = tracer.intersect(&gscene, &rays)?;
-            let occ = tracer.occluded(&gscene, &rays)?;
+            let gpu = tracer.intersect(gscene, &rays)?;
+            let occ = tracer.occluded(gscene, &rays)?;
             pb.finish_and_clear();
             let c = compare_hits(&rays, &gpu, &ours, &p.tris);
             let any_bad = (0..rays.len())
