@@ -423,11 +423,6 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         let bar = common::bar((args.kernel.len() * 2) as u64, "timing frames");
         for k in &args.kernel {
             let config = kernel_spec(k, &ctx, args.packet_size)?.with_options(opts);
-            if config.kernel == Kernel::Wide {
-                log::warn!("--frames: the renderer has no 4-wide scene; '{k}' is skipped");
-                bar.inc(2);
-                continue;
-            }
             let renderer = GpuRenderer::with_config(&ctx, &p, config)?;
             for (shading, mode) in [("primary", Shading::EyeLight), ("shaded", Shading::Lambert)] {
                 bar.set_message(format!("{k} / {shading}"));
