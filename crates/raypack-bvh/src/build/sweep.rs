@@ -6,7 +6,10 @@
 //!
 //! The primitives are sorted once per axis (by centroid coordinate, ties by index: a total
 //! order). After a split the two other axis orders are stably partitioned by their rank on the
-//! split axis, so every node's three ranges stay sorted with no re-sort: O(n log n) overall.
+//! split axis (branch-free), so every node's three ranges stay sorted with no re-sort and no
+//! allocation: O(n log n) overall. The three axes are swept in one loop, one SIMD lane each
+//! (the counts left and right of position `i` are the same on every axis), and the suffix
+//! areas of the right-to-left sweep are kept per position for the left-to-right one.
 
 use glam::{Vec3A, Vec4};
 
