@@ -146,10 +146,8 @@ pub(crate) fn strip_array_initializers(words: &mut Vec<u32>) -> Result<usize, St
             OP_TYPE_ARRAY if len >= 2 => {
                 has_array.insert(w[1]);
             }
-            OP_TYPE_STRUCT if len >= 2 => {
-                if w[2..].iter().any(|m| has_array.contains(m)) {
-                    has_array.insert(w[1]);
-                }
+            OP_TYPE_STRUCT if len >= 2 && w[2..].iter().any(|m| has_array.contains(m)) => {
+                has_array.insert(w[1]);
             }
             OP_TYPE_POINTER if len == 4 && w[2] == STORAGE_FUNCTION => {
                 pointee.insert(w[1], w[3]);

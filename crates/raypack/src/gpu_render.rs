@@ -695,7 +695,7 @@ impl GpuRenderer {
         let mut shared: Vec<(u32, &wgpu::Buffer)> = vec![
             (0, &cam_buf),
             (1, &par_buf),
-            (2, &hits),
+            (2, hits),
             (3, &self.shade_tris),
             (4, &self.materials),
         ];
@@ -705,15 +705,15 @@ impl GpuRenderer {
         }
         let rays_bg = self.bind(
             &self.rays_pipe,
-            &[shared.as_slice(), &[(5, &secondary)]].concat(),
+            &[shared.as_slice(), &[(5, secondary)]].concat(),
         );
         let acc_bg = self.bind(
             &self.accumulate_pipe,
-            &[(0, &cam_buf), (1, &par_buf), (6, &bits), (7, &open)],
+            &[(0, &cam_buf), (1, &par_buf), (6, bits), (7, open)],
         );
         let res_bg = self.bind(
             &self.resolve_pipe,
-            &[shared.as_slice(), &[(7, &open), (8, &pixels)]].concat(),
+            &[shared.as_slice(), &[(7, open), (8, pixels)]].concat(),
         );
 
         // The whole frame is one command buffer (one submit): primary rays, then per sample the
@@ -736,12 +736,12 @@ impl GpuRenderer {
             timestamp_pass(&mut enc, qs, 0);
         }
         self.tracer
-            .trace_camera(&self.scene, &camera, Query::Closest, &hits, &mut enc)?;
+            .trace_camera(&self.scene, &camera, Query::Closest, hits, &mut enc)?;
         for k in 0..samples {
             enc.copy_buffer_to_buffer(&all_params, u64::from(k) * psize, &par_buf, 0, psize);
             self.dispatch(&mut enc, &self.rays_pipe, &rays_bg, n);
             self.tracer
-                .occluded_buffers(&self.scene, &secondary, &bits, n, &mut enc)?;
+                .occluded_buffers(&self.scene, secondary, bits, n, &mut enc)?;
             self.dispatch(&mut enc, &self.accumulate_pipe, &acc_bg, n);
         }
         self.dispatch(&mut enc, &self.resolve_pipe, &res_bg, n);
