@@ -883,6 +883,27 @@ fn wide_bvh_matches_cpu_reference() {
                 );
             }
         }
+        // A corrupt wide tree is an upload error, not a GPU hang: a slot that points back at
+        // its own node (a cycle), and children past the end.
+        if wide.nodes.len() > 1 {
+            let opts = SceneOptions::default();
+            let mut cyclic = wide.clone();
+            let inner = (1..cyclic.nodes.len())
+                .find(|&i| cyclic.nodes[i].count == 0 && cyclic.nodes[i].left_or_first != u32::MAX);
+            if let Some(i) = inner {
+                cyclic.nodes[i].left_or_first = 1;
+                assert!(matches!(
+                    GpuScene::new_wide(ctx, &cyclic, &s.gpu_tris, &opts),
+                    Err(GpuError::CorruptBvh { .. })
+                ));
+            }
+            let mut past = wide.clone();
+            past.nodes[0].left_or_first = past.nodes.len() as u32 - 2;
+            assert!(matches!(
+                GpuScene::new_wide(ctx, &past, &s.gpu_tris, &opts),
+                Err(GpuError::CorruptBvh { .. })
+            ));
+        }
         // A wide scene with a binary kernel (and the reverse) is an error, not garbage.
         let single = Tracer::new(ctx, TraceConfig::default()).expect("tracer");
         assert!(matches!(
