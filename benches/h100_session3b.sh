@@ -8,7 +8,7 @@ R=./.carry/raypack; LOG=$OUT/log.txt; D=/tmp/peers; mkdir -p $D
 nvidia-smi --query-gpu=name,driver_version,clocks.sm,clocks.max.sm --format=csv > $OUT/info.txt 2>&1
 gen() { python3 .carry/scene.py --obj .carry/bunny.obj --copies $1 --size 1024 --rays $2 --dump $D/$2$1 >/dev/null 2>>$LOG; }
 for c in 1 16 64; do gen $c camera & gen $c random & done; gen 256 camera & wait
-K=plain,single+unchecked,wide+unchecked,single,wide,subgroup+unchecked,single+zerofill+unchecked
+K=plain,single+unchecked,wide+unchecked,single,wide,subgroup+unchecked,single+zerofill+unchecked,wide+nodist+unchecked,single+wg=32+unchecked,single+wg=128+unchecked,wide+wg=32+unchecked,wide+wg=128+unchecked
 for s in camera1 camera16 camera64 camera256 random1 random16 random64; do
   echo "== $s $(date +%T)" >> $LOG
   RUST_LOG=info timeout 100 $R bench raw:$D/$s --kernel $K --rays primary --no-baseline --json > $OUT/wide_$s.json 2>>$LOG; echo "exit $?" >> $LOG
