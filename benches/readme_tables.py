@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Markdown tables for the README from one H100 results folder (benches/results/h100-*/):
 PEERS inputs (raypack kernels next to PEERS.md's figures), the paper's results table, large models.
-Usage: python3 benches/readme_tables.py benches/results/h100-2026-12-13d"""
+Usage: python3 benches/readme_tables.py benches/results/h100-2026-12-13d [KERNELS]
+(PREFIX=noinit_ for a folder whose PEERS files are named noinit_camera1.json, ...)"""
 import json, os, sys
 
 d = sys.argv[1]
@@ -29,7 +30,7 @@ kern = sys.argv[2].split(",") if len(sys.argv) > 2 else ["plain", "single", "sin
 print("| input | tris | " + " | ".join(f"raypack `{k}`" for k in kern) + " | best / Warp best | peers' plain WGSL | Warp best (cuBQL) | OptiX kernel | hits / Σt ours (PEERS) |")
 print("|---|---|" + "---|" * len(kern) + "---|---|---|---|---|")
 for s, (warp, optix, plain, ck) in PEERS.items():
-    b = load(f"bench_{s}.json")
+    b = load(f"{os.environ.get('PREFIX', 'bench_')}{s}.json")
     if not b:
         continue
     rs = [mr(b, k) for k in kern]
