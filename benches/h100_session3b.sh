@@ -17,7 +17,6 @@ for s in camera1 camera16 camera64 camera256 random1 random16 random64; do
 done
 pack
 RUST_LOG=info timeout 100 $R bench .carry/bunny.obj --fill --kernel $K --rays primary,shadow,diffuse --no-baseline --json > $OUT/wide_fill_bunny.json 2>>$LOG
-RUST_LOG=info timeout 150 $R bench "gen:copies:src=.carry/bunny.obj,tris=12700000" --fill --kernel plain,single+unchecked,wide+unchecked --rays primary,shadow,diffuse --no-baseline --json > $OUT/wide_fill_12m.json 2>>$LOG
 pack
 PK=plain,single,single+unchecked,wide,wide+unchecked,subgroup+unchecked,packet
 for sc in .carry/bunny.obj .carry/scenes/flight_helmet/FlightHelmet.gltf .carry/scenes/2cylinder_engine/2CylinderEngine.glb "gen:copies:src=.carry/bunny.obj,tris=282000" "gen:copies:src=.carry/bunny.obj,tris=2100000" "gen:copies:src=.carry/bunny.obj,tris=12700000"; do
