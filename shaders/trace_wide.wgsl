@@ -3,7 +3,9 @@
 // a step tests all four boxes, goes to the nearest hit child and pushes the others, farthest
 // first, so that the next pop is the next nearest. Half the steps of the binary tree for the
 // same leaves, the four box tests independent of each other (Wald, Benthin & Boulos 2008;
-// Ylitie, Karras & Laine 2017 for GPUs). Stack, box and triangle tests: shaders/traverse.wgsl.
+// Ylitie, Karras & Laine 2017 for GPUs). Stack, box and triangle tests: shaders/traverse.wgsl;
+// the root test and the entry point are trace_single.wgsl's, composed with `traverse_wide` in
+// place of `traverse_single` and the entry named `trace_wide` (raypack_gpu::compose).
 
 // Entry distance into slot `n` (+inf: missed or unused).
 fn slot_box(pre: RayPre, n: BvhNode, tmin: f32, t_far: f32) -> f32 {
@@ -25,9 +27,13 @@ fn order(ta: ptr<function, f32>, ia: ptr<function, u32>, tb: ptr<function, f32>,
     }
 }
 
-fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, root: vec2<u32>, best: ptr<function, Hit>) {
-    var cur = root;
-    var alive = true;
+// The same signature as traverse_single: from node `cur_in` (when `alive_in`), then the stack.
+fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: vec2<u32>, alive_in: bool, best: ptr<function, Hit>) {
+    var cur = cur_in;
+    var alive = alive_in;
+    if !alive {
+        alive = pop_node(ray, pre, stack, &cur, (*best).t);
+    }
     var iterations = 0u;
     while alive {
         iterations += 1u;
@@ -91,43 +97,4 @@ fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, root: ve
             alive = pop_node(ray, pre, stack, &cur, (*best).t);
         }
     }
-}
-
-// Below the root in a function of its own, so that only rays that enter the root set up a
-// stack (as in trace_single).
-fn trace_wide_from_root(ray: Ray, pre: RayPre, root: BvhNode, lid: u32) -> Hit {
-    var best = Hit(ray.tmax, INVALID_PRIM, 0.0, 0.0);
-    var stack: RayStack;
-    stack_init(&stack, lid);
-    traverse_wide(ray, pre, &stack, vec2<u32>(root.left_or_first, root.count), &best);
-    return best;
-}
-
-fn trace_ray_wide(ray: Ray, lid: u32) -> Hit {
-    if params.node_count == 0u || !ray_valid(ray) {
-        return miss_hit();
-    }
-    let pre = ray_pre(ray);
-    let root = load_node(0u);
-    if child_box(pre, root, ray.tmin, ray.tmax) == f32_inf() {
-        return miss_hit();
-    }
-    let best = trace_wide_from_root(ray, pre, root, lid);
-    if best.prim == INVALID_PRIM {
-        return miss_hit();
-    }
-    return best;
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn trace_wide(
-    @builtin(workgroup_id) wg: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let slot = fetch_ray(wg.y * nwg.x + wg.x, lid);
-    if !slot.valid {
-        return;
-    }
-    store_result(slot.index, trace_ray_wide(slot.ray, lid));
 }

@@ -595,6 +595,13 @@ pub fn compose(v: &ShaderVariant) -> Composed {
             c.push("<generated stack>", &stack_decls(v));
             c.push(TRAVERSE.0, TRAVERSE.1);
             c.push(TRACE_WIDE.0, TRACE_WIDE.1);
+            // trace_single's root test and entry point over the wide traversal (the
+            // replacements keep every line where it was, so `locate` stays exact).
+            let single = TRACE_SINGLE
+                .1
+                .replace("traverse_single(", "traverse_wide(")
+                .replace("fn trace_single(", "fn trace_wide(");
+            c.push(TRACE_SINGLE.0, &single);
         }
         ShaderKernel::ReduceTest => {}
     }

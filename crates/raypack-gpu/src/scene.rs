@@ -85,51 +85,13 @@ pub(crate) fn exact_stack(depth: u32) -> u32 {
     depth.saturating_sub(1).max(1).next_multiple_of(4)
 }
 
-/// Levels of the deepest leaf (a lone root leaf is 1), checking every index on the way; an
-/// error for out-of-range children or leaf ranges and for cycles or shared nodes.
-fn checked_depth(bvh: &Bvh, tri_count: usize) -> Result<u32> {
-    let nodes = &bvh.nodes;
-    if nodes.is_empty() {
-        return Ok(0);
-    }
-    let mut visited = vec![false; nodes.len()];
-    let mut stack = vec![(0usize, 1u32)];
-    let mut depth = 0;
-    while let Some((i, d)) = stack.pop() {
-        if std::mem::replace(&mut visited[i], true) {
-            return Err(GpuError::CorruptBvh {
-                reason: format!("node {i} is reached twice"),
-            });
-        }
-        depth = depth.max(d);
-        let n = &nodes[i];
-        let first = n.left_or_first as usize;
-        if n.is_leaf() {
-            if first + n.count as usize > tri_count {
-                return Err(GpuError::CorruptBvh {
-                    reason: format!(
-                        "leaf {i}: triangles {first}..{} out of range ({tri_count})",
-                        first + n.count as usize
-                    ),
-                });
-            }
-        } else {
-            if first == 0 || first + 1 >= nodes.len() {
-                return Err(GpuError::CorruptBvh {
-                    reason: format!("node {i}: children {first}, {} out of range", first + 1),
-                });
-            }
-            stack.push((first + 1, d + 1));
-            stack.push((first, d + 1));
-        }
-    }
-    Ok(depth)
-}
-
-/// [`checked_depth`] for a [`WideBvh`]'s node array: levels of the deepest leaf and the most
-/// stack entries an ordered traversal can push on the way down (a wide node pushes all of
-/// its used children but the nearest: at most 3), checking every index and slot.
-fn checked_wide(nodes: &[BvhNode], tri_count: usize) -> Result<(u32, u32)> {
+/// Levels of the deepest leaf (a lone root leaf is 1) and the most stack entries an ordered
+/// traversal can push on the way down (an inner node pushes all of its children but the
+/// nearest), checking every index on the way: an error for out-of-range children or leaf
+/// ranges, for cycles or shared nodes, and for a referenced empty slot. `width` is 2 for a
+/// binary [`Bvh`] (children at `left_or_first` and `+ 1`), [`WIDTH`] for a [`WideBvh`]'s node
+/// array (four slots, unused ones marked by `EMPTY_SLOT`).
+fn checked_tree(nodes: &[BvhNode], width: usize, tri_count: usize) -> Result<(u32, u32)> {
     if nodes.is_empty() {
         return Ok((0, 0));
     }
@@ -139,7 +101,7 @@ fn checked_wide(nodes: &[BvhNode], tri_count: usize) -> Result<(u32, u32)> {
     while let Some((i, d, pushed)) = stack.pop() {
         if std::mem::replace(&mut visited[i], true) {
             return Err(GpuError::CorruptBvh {
-                reason: format!("slot {i} is reached twice"),
+                reason: format!("node {i} is reached twice"),
             });
         }
         depth = depth.max(d);
@@ -155,31 +117,38 @@ fn checked_wide(nodes: &[BvhNode], tri_count: usize) -> Result<(u32, u32)> {
                     ),
                 });
             }
-        } else if is_empty_slot(n) {
+            continue;
+        }
+        if width > 2 && is_empty_slot(n) {
             return Err(GpuError::CorruptBvh {
-                reason: format!("slot {i}: an empty slot is referenced"),
+                reason: format!("node {i}: an empty slot is referenced"),
             });
-        } else {
-            if first == 0 || first + WIDTH > nodes.len() {
-                return Err(GpuError::CorruptBvh {
-                    reason: format!("slot {i}: children {first}..{} out of range", first + WIDTH),
-                });
-            }
-            let used: Vec<usize> = (first..first + WIDTH)
-                .filter(|&k| !is_empty_slot(&nodes[k]))
-                .collect();
-            if used.is_empty() {
-                return Err(GpuError::CorruptBvh {
-                    reason: format!("slot {i}: a wide node without children"),
-                });
-            }
-            let below = pushed + used.len() as u32 - 1;
-            for k in used {
-                stack.push((k, d + 1, below));
-            }
+        }
+        if first == 0 || first + width > nodes.len() {
+            return Err(GpuError::CorruptBvh {
+                reason: format!("node {i}: children {first}..{} out of range", first + width),
+            });
+        }
+        let used: Vec<usize> = (first..first + width)
+            .filter(|&k| width == 2 || !is_empty_slot(&nodes[k]))
+            .collect();
+        if used.is_empty() {
+            return Err(GpuError::CorruptBvh {
+                reason: format!("node {i}: an inner node without children"),
+            });
+        }
+        let below = pushed + used.len() as u32 - 1;
+        // Reversed, so the first child is walked first (the order only affects messages).
+        for k in used.into_iter().rev() {
+            stack.push((k, d + 1, below));
         }
     }
     Ok((depth, need))
+}
+
+/// Levels of the deepest leaf of a binary tree, checked as [`checked_tree`] does.
+fn checked_depth(bvh: &Bvh, tri_count: usize) -> Result<u32> {
+    checked_tree(&bvh.nodes, 2, tri_count).map(|(depth, _)| depth)
 }
 
 fn split_upload(
@@ -538,7 +507,7 @@ impl GpuScene {
         let (depth, pushes) = if opts.skip_structure_check {
             (capacity, capacity)
         } else if wide {
-            checked_wide(&bvh.nodes, tri_len)?
+            checked_tree(&bvh.nodes, WIDTH, tri_len)?
         } else {
             let d = checked_depth(bvh, tri_len)?;
             (d, d.saturating_sub(1))

@@ -841,6 +841,21 @@ fn indexed(tris: &[[Vec3; 3]]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     (positions, indices)
 }
 
+/// Fails at the first ray whose two answers differ in any bit (primitive, t, u, v).
+fn assert_bit_identical(what: &str, rays: &[Ray], a: &[Hit], b: &[Hit]) {
+    assert_eq!(a.len(), b.len(), "{what}: answer counts differ");
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(
+            x.prim == y.prim
+                && x.t.to_bits() == y.t.to_bits()
+                && x.u.to_bits() == y.u.to_bits()
+                && x.v.to_bits() == y.v.to_bits(),
+            "{what}: ray {i} {:?}: {x:?} vs {y:?}",
+            rays[i]
+        );
+    }
+}
+
 #[test]
 fn wide_bvh_matches_cpu_reference() {
     let Some((ctx, _guard)) = gpu() else { return };
@@ -958,18 +973,15 @@ fn uninitialised_stack_gives_bit_identical_hits() {
                     ("own SPIR-V, zero-filled", run(false, true)),
                     ("uninitialised", run(true, false)),
                 ] {
-                    for (i, (x, y)) in zero.iter().zip(&hits).enumerate() {
-                        assert!(
-                            x.prim == y.prim
-                                && x.t.to_bits() == y.t.to_bits()
-                                && x.u.to_bits() == y.u.to_bits()
-                                && x.v.to_bits() == y.v.to_bits(),
-                            "{} {kernel:?} checks {bounds_checks}: ray {i} {:?}: wgpu path \
-                             {x:?}, {what} {y:?}",
-                            s.name,
-                            s.rays[i]
-                        );
-                    }
+                    assert_bit_identical(
+                        &format!(
+                            "{} {kernel:?} checks {bounds_checks}: wgpu path vs {what}",
+                            s.name
+                        ),
+                        &s.rays,
+                        &zero,
+                        &hits,
+                    );
                     assert_eq!(
                         zero_occ, occ,
                         "{} {kernel:?}: any-hit differs ({what})",
@@ -1003,17 +1015,12 @@ fn indexed_layout_gives_bit_identical_hits_in_fewer_bytes() {
             let tracer = Tracer::new(ctx, cfg).expect("tracer");
             let a = tracer.intersect(&soup, &s.rays).expect("soup trace");
             let b = tracer.intersect(&compact, &s.rays).expect("indexed trace");
-            for (i, (x, y)) in a.iter().zip(&b).enumerate() {
-                assert!(
-                    x.prim == y.prim
-                        && x.t.to_bits() == y.t.to_bits()
-                        && x.u.to_bits() == y.u.to_bits()
-                        && x.v.to_bits() == y.v.to_bits(),
-                    "{} / {cfg:?}: ray {i} {:?}: 48-byte layout {x:?}, indexed {y:?}",
-                    s.name,
-                    s.rays[i]
-                );
-            }
+            assert_bit_identical(
+                &format!("{} / {cfg:?}: 48-byte layout vs indexed", s.name),
+                &s.rays,
+                &a,
+                &b,
+            );
             let oa = tracer.occluded(&soup, &s.rays).expect("soup any-hit");
             let ob = tracer.occluded(&compact, &s.rays).expect("indexed any-hit");
             assert_eq!(oa, ob, "{} / {cfg:?}: any-hit differs", s.name);
