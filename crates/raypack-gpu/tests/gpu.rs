@@ -400,17 +400,23 @@ fn assert_occlusion_agrees(
 fn check_scene(s: &TestScene) {
     let Some((ctx, _serial)) = gpu() else { return };
     let scene = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
+    check_against_cpu(ctx, s, &scene, &configs(ctx));
+}
+
+/// Every configuration in both precision modes on `scene` (the test scene's tree, binary or
+/// collapsed) against the CPU reference: closest hits and any-hit answers.
+fn check_against_cpu(ctx: &GpuContext, s: &TestScene, scene: &GpuScene, configs: &[TraceConfig]) {
     for opts in OPTIONS {
         let cpu_hits = traverse::intersect(&s.bvh, &s.tris, &s.rays, &opts);
         let cpu_occ = traverse::occluded(&s.bvh, &s.tris, &s.rays, &opts);
-        for cfg in configs(ctx) {
+        for cfg in configs {
             let cfg = cfg.with_options(opts);
             let what = format!(
-                "{} {:?}/{:?} {:?}",
-                s.name, cfg.kernel, cfg.reduction, opts.test
+                "{} {:?}/{:?} {:?} checks {}",
+                s.name, cfg.kernel, cfg.reduction, opts.test, cfg.bounds_checks
             );
             let tracer = Tracer::new(ctx, cfg).expect("tracer");
-            let hits = tracer.intersect(&scene, &s.rays).expect("intersect");
+            let hits = tracer.intersect(scene, &s.rays).expect("intersect");
             assert_agree(
                 &format!("{what} closest"),
                 &s.rays,
@@ -418,7 +424,7 @@ fn check_scene(s: &TestScene) {
                 &hits,
                 &s.tris,
             );
-            let bits = tracer.occluded(&scene, &s.rays).expect("occluded");
+            let bits = tracer.occluded(scene, &s.rays).expect("occluded");
             assert_occlusion_agrees(&format!("{what} any"), s, &cpu_occ, &bits, &cpu_hits, &hits);
         }
     }
@@ -864,40 +870,18 @@ fn wide_bvh_matches_cpu_reference() {
         let scene =
             GpuScene::new_wide(ctx, &wide, &s.gpu_tris, &SceneOptions::default()).expect("upload");
         assert!(scene.is_wide());
-        for opts in OPTIONS {
-            let cpu_hits = traverse::intersect(&s.bvh, &s.tris, &s.rays, &opts);
-            let cpu_occ = traverse::occluded(&s.bvh, &s.tris, &s.rays, &opts);
-            for (bounds_checks, uninit_stack) in [(true, true), (false, false)] {
-                let cfg = TraceConfig {
-                    bounds_checks,
-                    tuning: Tuning {
-                        uninit_stack,
-                        ..Tuning::default()
-                    },
-                    ..TraceConfig::for_kernel(Kernel::Wide, ctx)
-                }
-                .with_options(opts);
-                let what = format!("{} wide {:?} checks {bounds_checks}", s.name, opts.test);
-                let tracer = Tracer::new(ctx, cfg).expect("tracer");
-                let hits = tracer.intersect(&scene, &s.rays).expect("intersect");
-                assert_agree(
-                    &format!("{what} closest"),
-                    &s.rays,
-                    &cpu_hits,
-                    &hits,
-                    &s.tris,
-                );
-                let bits = tracer.occluded(&scene, &s.rays).expect("occluded");
-                assert_occlusion_agrees(
-                    &format!("{what} any"),
-                    s,
-                    &cpu_occ,
-                    &bits,
-                    &cpu_hits,
-                    &hits,
-                );
-            }
-        }
+        let wide_configs: Vec<TraceConfig> = [(true, true), (false, false)]
+            .into_iter()
+            .map(|(bounds_checks, uninit_stack)| TraceConfig {
+                bounds_checks,
+                tuning: Tuning {
+                    uninit_stack,
+                    ..Tuning::default()
+                },
+                ..TraceConfig::for_kernel(Kernel::Wide, ctx)
+            })
+            .collect();
+        check_against_cpu(ctx, s, &scene, &wide_configs);
         // A corrupt wide tree is an upload error, not a GPU hang: a slot that points back at
         // its own node (a cycle), and children past the end.
         if wide.nodes.len() > 1 {
