@@ -47,37 +47,10 @@ fn strategy(name: Option<&String>) -> Strategy {
 }
 
 fn shared_scenes() -> Vec<(String, Vec<[glam::Vec3; 3]>)> {
-    let dir = common::shared_dir().join("scenes");
-    let mut subs: Vec<_> = std::fs::read_dir(&dir)
-        .map(|d| d.flatten().map(|e| e.path()).collect())
-        .unwrap_or_default();
-    subs.sort();
     let mut out = Vec::new();
-    for sub in subs.into_iter().filter(|p| p.is_dir()) {
-        let mut entries: Vec<_> = std::fs::read_dir(&sub)
-            .map(|d| d.flatten().map(|e| e.path()).collect())
-            .unwrap_or_default();
-        entries.sort();
-        let Some(f) = entries.into_iter().find(|p| {
-            matches!(
-                p.extension().and_then(|e| e.to_str()),
-                Some("obj" | "gltf" | "glb")
-            )
-        }) else {
-            continue;
-        };
-        let tris = if f.extension().is_some_and(|e| e == "obj") {
-            common::load_obj(&f)
-        } else {
-            common::load_gltf(&f)
-        };
+    for (name, f, tris) in common::shared_scene_meshes() {
         match tris {
-            Ok(t) if !t.is_empty() => out.push((
-                sub.file_name()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                t,
-            )),
+            Ok(t) if !t.is_empty() => out.push((name, t)),
             Ok(_) => {}
             Err(e) => println!("{}: {e}", f.display()),
         }

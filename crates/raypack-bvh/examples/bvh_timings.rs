@@ -86,29 +86,7 @@ fn main() {
     }
     // `--quality-all`: SAH quality of the binned builders on every shared scene.
     if args.iter().any(|a| a == "--quality-all") {
-        let dir = common::shared_dir().join("scenes");
-        let mut files: Vec<_> = std::fs::read_dir(&dir)
-            .map(|d| d.flatten().map(|e| e.path()).collect())
-            .unwrap_or_default();
-        files.sort();
-        for sub in files.into_iter().filter(|p| p.is_dir()) {
-            let mut entries: Vec<_> = std::fs::read_dir(&sub)
-                .map(|d| d.flatten().map(|e| e.path()).collect())
-                .unwrap_or_default();
-            entries.sort();
-            let Some(f) = entries.into_iter().find(|p| {
-                matches!(
-                    p.extension().and_then(|e| e.to_str()),
-                    Some("obj" | "gltf" | "glb")
-                )
-            }) else {
-                continue;
-            };
-            let tris = if f.extension().is_some_and(|e| e == "obj") {
-                common::load_obj(&f)
-            } else {
-                common::load_gltf(&f)
-            };
+        for (name, f, tris) in common::shared_scene_meshes() {
             let tris = match tris {
                 Ok(t) if !t.is_empty() => t,
                 Ok(_) => continue,
@@ -118,11 +96,7 @@ fn main() {
                 }
             };
             let exact = build_triangles(&tris, &BuildConfig::quality()).sah_cost_default();
-            let mut line = format!(
-                "{:<28} {:>8} tris  exact {exact:>8.3}",
-                sub.file_name().and_then(|n| n.to_str()).unwrap_or("?"),
-                tris.len()
-            );
+            let mut line = format!("{:<28} {:>8} tris  exact {exact:>8.3}", name, tris.len());
             for (s, bins) in [
                 (Strategy::Binned1d, 16),
                 (Strategy::Binned3d, 8),

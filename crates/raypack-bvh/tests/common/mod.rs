@@ -112,6 +112,43 @@ pub fn load_obj(path: &std::path::Path) -> Result<Vec<[Vec3; 3]>, String> {
 }
 
 /// The Stanford bunny from the shared scenes (69,451 triangles).
+/// The first OBJ/glTF file of every folder of `../shared/scenes`, in name order, read into
+/// triangles: `(folder name, file, triangles or the reader's error)`.
+pub fn shared_scene_meshes() -> Vec<(String, PathBuf, Result<Vec<[Vec3; 3]>, String>)> {
+    let sorted = |dir: &std::path::Path| {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map(|d| d.flatten().map(|e| e.path()).collect())
+            .unwrap_or_default();
+        v.sort();
+        v
+    };
+    let mut out = Vec::new();
+    for sub in sorted(&shared_dir().join("scenes")) {
+        if !sub.is_dir() {
+            continue;
+        }
+        let Some(f) = sorted(&sub).into_iter().find(|p| {
+            matches!(
+                p.extension().and_then(|e| e.to_str()),
+                Some("obj" | "gltf" | "glb")
+            )
+        }) else {
+            continue;
+        };
+        let tris = if f.extension().is_some_and(|e| e == "obj") {
+            load_obj(&f)
+        } else {
+            load_gltf(&f)
+        };
+        let name = sub
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        out.push((name, f, tris));
+    }
+    out
+}
+
 pub fn bunny() -> Vec<[Vec3; 3]> {
     let p = shared_scene("stanford_bunny/stanford-bunny.obj");
     load_obj(&p).unwrap_or_else(|e| panic!("cannot read the bunny: {e}"))
