@@ -106,14 +106,7 @@ fn main() {
     if let Some(i) = pos("--time") {
         let rounds: usize = args.get(i + 1).and_then(|s| s.parse().ok()).unwrap_or(15);
         let tris = common::bunny();
-        let otris: Vec<obvhs::triangle::Triangle> = tris
-            .iter()
-            .map(|t| obvhs::triangle::Triangle {
-                v0: t[0].into(),
-                v1: t[1].into(),
-                v2: t[2].into(),
-            })
-            .collect();
+        let otris: Vec<obvhs::triangle::Triangle> = common::obvhs_triangles(&tris);
         let mut names: Vec<String> = Strategy::ALL.iter().map(|s| s.name().into()).collect();
         names.push("obvhs_ploc_fastest".into());
         let mut ms: Vec<Vec<f64>> = vec![Vec::new(); names.len()];

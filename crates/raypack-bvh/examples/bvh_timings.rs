@@ -41,26 +41,6 @@ fn main() {
     let size = arg("--size", 1024).max(1);
     let quick = args.iter().any(|a| a == "--quick");
 
-    // `--loop STRATEGY N`: only build the bunny N times (for a profiler).
-    if let Some(i) = args.iter().position(|a| a == "--loop") {
-        let tris = common::bunny();
-        let s = match args.get(i + 1).map(String::as_str) {
-            Some("sweep_sah") => Strategy::SweepSah,
-            Some("binned_1d") => Strategy::Binned1d,
-            _ => Strategy::Binned3d,
-        };
-        let n: usize = args.get(i + 2).and_then(|s| s.parse().ok()).unwrap_or(50);
-        let cfg = BuildConfig::balanced().with_strategy(s).with_threads(1);
-        let t = Instant::now();
-        for _ in 0..n {
-            std::hint::black_box(build_triangles(&tris, &cfg));
-        }
-        println!(
-            "{s}: {:.2} ms per build",
-            t.elapsed().as_secs_f64() * 1e3 / n as f64
-        );
-        return;
-    }
     // `--scale N...`: binned 3D (balanced) and sweep build times on random soups of N triangles,
     // 1 and 2 threads.
     if let Some(i) = args.iter().position(|a| a == "--scale") {
@@ -180,14 +160,7 @@ fn main() {
         row("binned_3d 16 bins", 2, ms, &bvh, exact);
 
         // obvhs PLOC (single thread: obvhs is built without its `parallel` feature).
-        let otris: Vec<obvhs::triangle::Triangle> = tris
-            .iter()
-            .map(|t| obvhs::triangle::Triangle {
-                v0: t[0].into(),
-                v1: t[1].into(),
-                v2: t[2].into(),
-            })
-            .collect();
+        let otris: Vec<obvhs::triangle::Triangle> = common::obvhs_triangles(&tris);
         let mut obvhs_medium = None;
         for (label, params) in [
             ("obvhs ploc fastest", obvhs::BvhBuildParams::fastest_build()),

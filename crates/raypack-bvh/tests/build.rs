@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Rng, boxes_of, bunny, soup};
+use common::{Rng, boxes_of, bunny, obvhs_triangles, soup};
 use glam::Vec3;
 use raypack_bvh::{
     Aabb, BuildConfig, Bvh, BvhError, BvhNode, MAX_DEPTH, Strategy, build, build_triangles,
@@ -430,14 +430,7 @@ fn sah_cost_and_stats() {
 #[test]
 fn obvhs_tree_converts_and_validates() {
     let tris = bunny();
-    let otris: Vec<obvhs::triangle::Triangle> = tris
-        .iter()
-        .map(|t| obvhs::triangle::Triangle {
-            v0: t[0].into(),
-            v1: t[1].into(),
-            v2: t[2].into(),
-        })
-        .collect();
+    let otris: Vec<obvhs::triangle::Triangle> = obvhs_triangles(&tris);
     let mut d = std::time::Duration::ZERO;
     let ob = obvhs::bvh2::builder::build_bvh2_from_tris(
         &otris,

@@ -3,7 +3,9 @@
 
 mod common;
 
-use common::{Rng, bounds, boxes_of, bunny, camera_rays, icosphere, random_rays, soup};
+use common::{
+    Rng, bounds, boxes_of, bunny, camera_rays, icosphere, obvhs_triangles, random_rays, soup,
+};
 use glam::{Vec3, Vec3A};
 use raypack_bvh::compare::{Agreement, classify, compare_hits};
 use raypack_bvh::traverse::{self, TraceOptions, TriangleTest};
@@ -120,14 +122,7 @@ fn agrees_with_obvhs_on_bunny() {
     rays.extend(random_rays(b, 40_000, &mut rng));
     assert!(rays.len() >= 100_000);
 
-    let otris: Vec<obvhs::triangle::Triangle> = tris
-        .iter()
-        .map(|t| obvhs::triangle::Triangle {
-            v0: t[0].into(),
-            v1: t[1].into(),
-            v2: t[2].into(),
-        })
-        .collect();
+    let otris: Vec<obvhs::triangle::Triangle> = obvhs_triangles(&tris);
     let mut d = std::time::Duration::ZERO;
     let ob = obvhs::bvh2::builder::build_bvh2_from_tris(
         &otris,
