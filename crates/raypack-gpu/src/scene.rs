@@ -129,17 +129,17 @@ fn checked_tree(nodes: &[BvhNode], width: usize, tri_count: usize) -> Result<(u3
                 reason: format!("node {i}: children {first}..{} out of range", first + width),
             });
         }
-        let used: Vec<usize> = (first..first + width)
-            .filter(|&k| width == 2 || !is_empty_slot(&nodes[k]))
-            .collect();
-        if used.is_empty() {
+        // No allocation per node: this walk runs over every node of every upload.
+        let used = |k: &usize| width == 2 || !is_empty_slot(&nodes[*k]);
+        let children = (first..first + width).filter(used).count() as u32;
+        if children == 0 {
             return Err(GpuError::CorruptBvh {
                 reason: format!("node {i}: an inner node without children"),
             });
         }
-        let below = pushed + used.len() as u32 - 1;
+        let below = pushed + children - 1;
         // Reversed, so the first child is walked first (the order only affects messages).
-        for k in used.into_iter().rev() {
+        for k in (first..first + width).rev().filter(used) {
             stack.push((k, d + 1, below));
         }
     }
