@@ -15,6 +15,8 @@
 
 #[path = "../tests/common/mod.rs"]
 mod common;
+#[path = "../tests/common/obvhs_input.rs"]
+mod obvhs_input;
 
 use std::time::Instant;
 
@@ -106,7 +108,7 @@ fn main() {
     if let Some(i) = pos("--time") {
         let rounds: usize = args.get(i + 1).and_then(|s| s.parse().ok()).unwrap_or(15);
         let tris = common::bunny();
-        let otris: Vec<obvhs::triangle::Triangle> = common::obvhs_triangles(&tris);
+        let otris = obvhs_input::obvhs_triangles(&tris);
         let mut names: Vec<String> = Strategy::ALL.iter().map(|s| s.name().into()).collect();
         names.push("obvhs_ploc_fastest".into());
         let mut ms: Vec<Vec<f64>> = vec![Vec::new(); names.len()];

@@ -9,6 +9,8 @@
 
 #[path = "../tests/common/mod.rs"]
 mod common;
+#[path = "../tests/common/obvhs_input.rs"]
+mod obvhs_input;
 
 use std::time::{Duration, Instant};
 
@@ -160,7 +162,7 @@ fn main() {
         row("binned_3d 16 bins", 2, ms, &bvh, exact);
 
         // obvhs PLOC (single thread: obvhs is built without its `parallel` feature).
-        let otris: Vec<obvhs::triangle::Triangle> = common::obvhs_triangles(&tris);
+        let otris = obvhs_input::obvhs_triangles(&tris);
         let mut obvhs_medium = None;
         for (label, params) in [
             ("obvhs ploc fastest", obvhs::BvhBuildParams::fastest_build()),

@@ -2,8 +2,10 @@
 //! binned quality against the exact sweep; validate() rejects corrupt trees.
 
 mod common;
+#[path = "common/obvhs_input.rs"]
+mod obvhs_input;
 
-use common::{Rng, boxes_of, bunny, obvhs_triangles, soup};
+use common::{Rng, boxes_of, bunny, soup};
 use glam::Vec3;
 use raypack_bvh::{
     Aabb, BuildConfig, Bvh, BvhError, BvhNode, MAX_DEPTH, Strategy, build, build_triangles,
@@ -430,7 +432,7 @@ fn sah_cost_and_stats() {
 #[test]
 fn obvhs_tree_converts_and_validates() {
     let tris = bunny();
-    let otris: Vec<obvhs::triangle::Triangle> = obvhs_triangles(&tris);
+    let otris = obvhs_input::obvhs_triangles(&tris);
     let mut d = std::time::Duration::ZERO;
     let ob = obvhs::bvh2::builder::build_bvh2_from_tris(
         &otris,

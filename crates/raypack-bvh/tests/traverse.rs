@@ -2,10 +2,10 @@
 //! closest-hit, invalid rays, corrupt trees.
 
 mod common;
+#[path = "common/obvhs_input.rs"]
+mod obvhs_input;
 
-use common::{
-    Rng, bounds, boxes_of, bunny, camera_rays, icosphere, obvhs_triangles, random_rays, soup,
-};
+use common::{Rng, bounds, boxes_of, bunny, camera_rays, icosphere, random_rays, soup};
 use glam::{Vec3, Vec3A};
 use raypack_bvh::compare::{Agreement, classify, compare_hits};
 use raypack_bvh::traverse::{self, TraceOptions, TriangleTest};
@@ -122,7 +122,7 @@ fn agrees_with_obvhs_on_bunny() {
     rays.extend(random_rays(b, 40_000, &mut rng));
     assert!(rays.len() >= 100_000);
 
-    let otris: Vec<obvhs::triangle::Triangle> = obvhs_triangles(&tris);
+    let otris = obvhs_input::obvhs_triangles(&tris);
     let mut d = std::time::Duration::ZERO;
     let ob = obvhs::bvh2::builder::build_bvh2_from_tris(
         &otris,

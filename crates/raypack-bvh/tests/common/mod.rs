@@ -112,17 +112,6 @@ pub fn load_obj(path: &std::path::Path) -> Result<Vec<[Vec3; 3]>, String> {
 }
 
 /// The Stanford bunny from the shared scenes (69,451 triangles).
-/// The triangles as obvhs's type, for building its reference trees.
-pub fn obvhs_triangles(tris: &[[Vec3; 3]]) -> Vec<obvhs::triangle::Triangle> {
-    tris.iter()
-        .map(|t| obvhs::triangle::Triangle {
-            v0: t[0].into(),
-            v1: t[1].into(),
-            v2: t[2].into(),
-        })
-        .collect()
-}
-
 /// The first OBJ/glTF file of every folder of `../shared/scenes`, in name order, read into
 /// triangles: `(folder name, file, triangles or the reader's error)`.
 pub fn shared_scene_meshes() -> Vec<(String, PathBuf, Result<Vec<[Vec3; 3]>, String>)> {
