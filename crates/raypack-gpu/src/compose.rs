@@ -128,6 +128,15 @@ impl ShaderVariant {
         }
     }
 
+    /// True for the kernels built on `shaders/traverse.wgsl` (its generated ray stack, sized to
+    /// the tree; `FAST_BOX`; the uninitialised-stack and workgroup-stack knobs).
+    pub fn on_traverse(&self) -> bool {
+        matches!(
+            self.kernel,
+            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup | ShaderKernel::TraceWide
+        )
+    }
+
     /// True when the source uses subgroup built-ins (needs `Features::SUBGROUP`).
     pub fn uses_subgroups(&self) -> bool {
         match self.kernel {

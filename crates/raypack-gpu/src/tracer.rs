@@ -514,40 +514,15 @@ impl Tracer {
             .config
             .kernel
             .resolve(source == ShaderRaySource::Camera, self.ctx.has_subgroups());
-        // WGSL zero-fills a private stack for every ray, so its size is a cost: the kernels on
-        // traverse.wgsl get exactly what the tree can push (benches/NOTES.md); the baseline and
-        // the workgroup packet kernel keep the fixed sizes.
-        let stack_size = if matches!(
-            kernel,
-            Kernel::Single | Kernel::Auto | Kernel::Subgroup | Kernel::Wide
-        ) {
-            scene
-                .stack_need
-                .max(self.config.tuning.min_stack.next_multiple_of(4))
-        } else {
-            compose::STACK_SIZES
-                .iter()
-                .copied()
-                .find(|&s| s >= scene.stack_size.max(self.config.tuning.min_stack))
-                .unwrap_or(scene.stack_size)
+        let shader_kernel = match kernel {
+            Kernel::Plain => ShaderKernel::TracePlain,
+            Kernel::Single | Kernel::Auto => ShaderKernel::TraceSingle,
+            Kernel::Subgroup => ShaderKernel::TraceSubgroup,
+            Kernel::Packet => ShaderKernel::TracePacket,
+            Kernel::Wide => ShaderKernel::TraceWide,
         };
-        let workgroup_stack = self.config.tuning.workgroup_stack
-            && matches!(
-                kernel,
-                Kernel::Single | Kernel::Auto | Kernel::Subgroup | Kernel::Wide
-            )
-            && self.config.workgroup_size <= compose::STACK_LANES
-            && stack_size <= compose::STACK_SIZES[1]
-            && compose::workgroup_stack_bytes(stack_size)
-                <= self.ctx.device.limits().max_compute_workgroup_storage_size;
-        ShaderVariant {
-            kernel: match kernel {
-                Kernel::Plain => ShaderKernel::TracePlain,
-                Kernel::Single | Kernel::Auto => ShaderKernel::TraceSingle,
-                Kernel::Subgroup => ShaderKernel::TraceSubgroup,
-                Kernel::Packet => ShaderKernel::TracePacket,
-                Kernel::Wide => ShaderKernel::TraceWide,
-            },
+        let mut v = ShaderVariant {
+            kernel: shader_kernel,
             reduction: match (kernel, self.config.reduction) {
                 (Kernel::Packet, Reduction::Subgroup) | (Kernel::Subgroup, _) => {
                     ShaderReduction::Subgroup
@@ -555,17 +530,33 @@ impl Tracer {
                 _ => ShaderReduction::Workgroup,
             },
             source,
-            stack_size,
+            stack_size: 0,
             node_chunks,
             tri_chunks,
-            workgroup_stack,
-            stack_distances: self.config.tuning.stack_distances
-                || !matches!(
-                    kernel,
-                    Kernel::Single | Kernel::Auto | Kernel::Subgroup | Kernel::Wide
-                ),
+            workgroup_stack: false,
+            stack_distances: true,
             indexed_triangles: scene.is_indexed(),
+        };
+        // WGSL zero-fills a private stack for every ray, so its size is a cost: the kernels on
+        // traverse.wgsl get exactly what the tree can push (benches/NOTES.md); the baseline and
+        // the workgroup packet kernel keep the fixed sizes.
+        let tuning = &self.config.tuning;
+        if v.on_traverse() {
+            v.stack_size = scene.stack_need.max(tuning.min_stack.next_multiple_of(4));
+            v.workgroup_stack = tuning.workgroup_stack
+                && self.config.workgroup_size <= compose::STACK_LANES
+                && v.stack_size <= compose::STACK_SIZES[1]
+                && compose::workgroup_stack_bytes(v.stack_size)
+                    <= self.ctx.device.limits().max_compute_workgroup_storage_size;
+            v.stack_distances = tuning.stack_distances;
+        } else {
+            v.stack_size = compose::STACK_SIZES
+                .iter()
+                .copied()
+                .find(|&s| s >= scene.stack_size.max(tuning.min_stack))
+                .unwrap_or(scene.stack_size);
         }
+        v
     }
 
     /// The cached pipeline of a variant, compiling it on first use.
@@ -614,10 +605,7 @@ impl Tracer {
             ("CONSERVATIVE", flag(key.conservative)),
         ];
         // Overrides only the kernels built on shaders/traverse.wgsl declare.
-        if matches!(
-            variant.kernel,
-            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup | ShaderKernel::TraceWide
-        ) {
+        if variant.on_traverse() {
             // Watertight modes always use Ize's conservative far distance (ray_box.wgsl).
             let fast_box =
                 key.tuning.fast_box && !key.conservative && key.test == TriangleTest::Standard;
@@ -626,12 +614,8 @@ impl Tracer {
         if variant.kernel == ShaderKernel::TraceSubgroup {
             constants.push(("SPLIT_PERCENT", f64::from(key.tuning.split_percent)));
         }
-        let on_traverse = matches!(
-            variant.kernel,
-            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup | ShaderKernel::TraceWide
-        );
         let uninit = key.tuning.uninit_stack
-            && on_traverse
+            && variant.on_traverse()
             && !variant.workgroup_stack
             && self.ctx.has_passthrough();
         let own = key.tuning.own_spirv || uninit;
