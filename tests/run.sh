@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
 # The test command (README, .ci/run): installs what the tests need (lavapipe, Mesa's CPU
-# Vulkan driver, for the GPU tests), then runs the whole workspace's tests.
+# Vulkan driver, for the GPU tests; Xvfb, a virtual X display, for the window tests), then runs
+# the whole workspace's tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
-    echo "installing lavapipe (mesa-vulkan-drivers)..."
+need=()
+ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || need+=(mesa-vulkan-drivers)
+command -v Xvfb >/dev/null 2>&1 || need+=(xvfb)
+if [ ${#need[@]} -gt 0 ]; then
+    echo "installing ${need[*]}..."
     export DEBIAN_FRONTEND=noninteractive
     $( [ "$(id -u)" = 0 ] || echo sudo ) apt-get update -qq
-    $( [ "$(id -u)" = 0 ] || echo sudo ) apt-get install -y -qq mesa-vulkan-drivers >/dev/null
+    $( [ "$(id -u)" = 0 ] || echo sudo ) apt-get install -y -qq "${need[@]}" >/dev/null
 fi
 
 # The GPU tests run on whatever Vulkan adapter exists; on CI that is lavapipe.
