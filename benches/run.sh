@@ -8,7 +8,7 @@ set -euo pipefail
 usage() {
     cat <<'EOF'
 usage: benches/run.sh --suite peers|paper|scale|build|anim --bin PATH --out DIR --scenes DIR
-                      [--quick] [--warp] [--kernels LIST] [--inputs DIR] [--card NAME]
+                      [--quick] [--warp] [--kernels LIST] [--inputs DIR [--inputs-only]] [--card NAME]
                       [--docs FILE,FILE | --no-docs] [-- EXTRA BENCH ARGS...]
 
   --suite    peers: raypack (and Warp with --warp) on the peers' exact triangles and rays
@@ -24,6 +24,8 @@ usage: benches/run.sh --suite peers|paper|scale|build|anim --bin PATH --out DIR 
              also on with RAYPACK_BENCH_WARP=1
   --kernels  raypack kernels, comma-separated (default: per suite)
   --inputs   where generated inputs are made and reused (default: a temporary folder)
+  --inputs-only  make the inputs in --inputs and stop (e.g. in the background while other
+             things are set up; the peers' largest input takes a minute)
   --card     name of the card for the folder and tables (default: from `raypack info`)
   --docs     documents whose tables are regenerated (default: README.md and
              benches/RESULTS.md, except with --quick); --no-docs: none
@@ -34,7 +36,7 @@ EOF
 die() { echo "run.sh: $*" >&2; exit 2; }
 abspath() { (cd "$(dirname "$1")" && printf '%s/%s\n' "$(pwd -P)" "$(basename "$1")"); }
 
-SUITE= BIN= RESULTS_DIR= SCENES= QUICK=0 WARP=${RAYPACK_BENCH_WARP:-0} KERNELS= INPUTS= CARD= DOCS=default
+INPUTS_ONLY=0 SUITE= BIN= RESULTS_DIR= SCENES= QUICK=0 WARP=${RAYPACK_BENCH_WARP:-0} KERNELS= INPUTS= CARD= DOCS=default
 EXTRA=()
 while [ $# -gt 0 ]; do
     case $1 in
@@ -46,6 +48,7 @@ while [ $# -gt 0 ]; do
         --warp) WARP=1; shift ;;
         --kernels) KERNELS=${2:?--kernels needs a list}; shift 2 ;;
         --inputs) INPUTS=${2:?--inputs needs a folder}; shift 2 ;;
+        --inputs-only) INPUTS_ONLY=1; shift ;;
         --card) CARD=${2:?--card needs a name}; shift 2 ;;
         --docs) DOCS=${2:?--docs needs files}; shift 2 ;;
         --no-docs) DOCS=; shift ;;
@@ -58,7 +61,8 @@ case $SUITE in peers|paper|scale|build|anim) ;; "") usage >&2; die "--suite is r
     *) die "unknown suite '$SUITE': use peers, paper, scale, build or anim" ;; esac
 [ -n "$BIN" ] || die "--bin is required (the raypack binary)"
 [ -x "$BIN" ] || die "--bin $BIN is not an executable file"
-[ -n "$RESULTS_DIR" ] || die "--out is required (the results folder)"
+[ -n "$RESULTS_DIR" ] || [ "$INPUTS_ONLY" = 1 ] || die "--out is required (the results folder)"
+[ "$INPUTS_ONLY" = 0 ] || [ -n "$INPUTS" ] || die "--inputs-only needs --inputs DIR"
 [ -n "$SCENES" ] || die "--scenes is required (the scene folder; the README says where to get it)"
 [ -d "$SCENES" ] || die "--scenes $SCENES is not a folder"
 command -v python3 >/dev/null || die "python3 is needed (benches/summarize.py)"
@@ -68,10 +72,14 @@ ROOT=$(dirname "$HERE")
 SUMMARIZE=$HERE/summarize.py
 BIN=$(abspath "$BIN")
 SCENES=$(cd "$SCENES" && pwd -P)
-mkdir -p "$RESULTS_DIR"
-RESULTS_DIR=$(cd "$RESULTS_DIR" && pwd -P)
 SCRATCH=$(mktemp -d)
 trap 'rm -rf "$SCRATCH"' EXIT
+if [ "$INPUTS_ONLY" = 1 ]; then
+    [ "$SUITE" = peers ] || { echo "run.sh: the $SUITE suite makes its inputs as it runs" >&2; exit 0; }
+    RESULTS_DIR=$SCRATCH/results CARD=${CARD:-none}
+fi
+mkdir -p "$RESULTS_DIR"
+RESULTS_DIR=$(cd "$RESULTS_DIR" && pwd -P)
 if [ -z "$INPUTS" ]; then INPUTS=$SCRATCH/inputs; fi
 mkdir -p "$INPUTS"
 INPUTS=$(cd "$INPUTS" && pwd -P)
@@ -166,6 +174,7 @@ peers)
         fi
     done
     wait
+    if [ "$INPUTS_ONLY" = 1 ]; then echo "[peers] inputs in $INPUTS/peers-$SIZE" >&2; exit 0; fi
     order=0
     for d in "${dumps[@]}"; do
         set -- $d
