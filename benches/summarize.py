@@ -172,14 +172,14 @@ def render(suite, view, folder, src):
 
 
 def regenerate(doc_path, text, override=None, only=None):
-    """The document with its regions regenerated (those of suite `only`, if given); `override`
-    maps a suite to a new run folder. Returns (text, [problems])."""
+    """The document with its regions regenerated (those of the suites in `only`, if given);
+    `override` maps a suite to a new run folder. Returns (text, [problems])."""
     base = os.path.dirname(os.path.abspath(doc_path))
     problems = []
 
     def repl(m):
         suite, view, src = m["suite"], m["view"], m["src"]
-        if only and suite != only:
+        if only and suite not in only:
             return m.group(0)
         if override and suite in override:
             src = os.path.relpath(override[suite], base).replace(os.sep, "/") + "/"
@@ -204,7 +204,8 @@ def cmd_tables(a):
     for doc in a.docs:
         text = open(doc, encoding="utf-8").read()
         names = {m["suite"] for m in REGION.finditer(text)}
-        new, problems = regenerate(doc, text, {s: p for s, p in override.items() if s in names})
+        new, problems = regenerate(doc, text, {s: p for s, p in override.items() if s in names},
+                                   only=set(suites))
         bad += problems
         if new != text:
             open(doc, "w", encoding="utf-8").write(new)
@@ -221,7 +222,7 @@ def cmd_check(a):
     for doc in a.docs:
         text = open(doc, encoding="utf-8").read()
         regions += sum(1 for m in REGION.finditer(text) if not a.suite or m["suite"] == a.suite)
-        new, problems = regenerate(doc, text, only=a.suite)
+        new, problems = regenerate(doc, text, only={a.suite} if a.suite else None)
         bad += problems
         if new != text:
             old_regions = {(m["suite"], m["view"]): m["body"] for m in REGION.finditer(text)}
