@@ -51,6 +51,11 @@ impl SplitMix64 {
         mix64(self.state)
     }
 
+    /// Uniform in [0, 1), 24 random bits (every value exact in `f32`).
+    pub fn next_f32(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+    }
+
     /// Uniform in [0, 1), 53 random bits.
     pub fn next_f64(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)

@@ -290,7 +290,9 @@ fn par_position_first<T: Sync>(v: &[T], bad: impl Fn(&T) -> bool + Sync) -> Opti
 pub mod anim;
 pub use anim::AnimatedScene;
 pub mod generate;
+pub mod gltf_file;
 pub mod gltf_load;
+pub mod gltf_mesh;
 pub mod obj;
 pub mod raw;
 pub mod spec;

@@ -66,12 +66,14 @@ fn load_unchecked(spec: &str) -> Result<Scene, SceneError> {
         _ if path.is_dir() => Err(bad(format!(
             "a directory; for a raw dump write raw:{spec}, else name the .obj/.gltf/.glb file"
         ))),
-        _ => Err(bad(
-            "not a .obj, .gltf or .glb path, raw:DIR or gen:NAME (see --help for generators)"
-                .into(),
-        )),
+        _ => Err(bad(format!(
+            "not a .obj, .gltf or .glb path, raw:DIR or gen:NAME ({GENERATORS})"
+        ))),
     }
 }
+
+/// The generator names error messages list ([`GEN_HELP`] describes each).
+const GENERATORS: &str = "generators: cornell, sphere, plane, grid, terrain, soup, copies";
 
 /// `key=value` pairs of a gen spec, checked off as they are used so leftovers can be reported.
 struct Params<'a> {
@@ -298,13 +300,16 @@ fn generate_from_spec(spec: &str, rest: &str) -> Result<Scene, SceneError> {
             let n = usize::try_from(n).map_err(|_| bad(spec, format!("n={n} is too large")))?;
             generate::copies(&source, n, seed).map_err(|e| respec(e, spec))?
         }
-        "" => return Err(bad(spec, "gen: needs a generator name (see --help)".into())),
+        "" => {
+            return Err(bad(
+                spec,
+                format!("gen: needs a generator name ({GENERATORS})"),
+            ));
+        }
         other => {
             return Err(bad(
                 spec,
-                format!(
-                    "unknown generator '{other}' (cornell, sphere, plane, grid, terrain, soup, copies)"
-                ),
+                format!("unknown generator '{other}' ({GENERATORS})"),
             ));
         }
     };
