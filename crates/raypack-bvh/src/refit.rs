@@ -1,5 +1,5 @@
-//! Per-frame BVH update for animated triangles: refit (recompute every box bottom-up, keep the
-//! topology), rebuild, and a policy that picks between them from the tree's SAH cost.
+//! Refit for animated triangles: recompute every box bottom-up and keep the topology, serially
+//! or on the rayon pool. [`BvhUpdater`] is the policy that picks between refit and rebuild.
 //!
 //! Refitting follows Wald, Boulos & Shirley, *Ray Tracing Deformable Scenes using Dynamic
 //! Bounding Volume Hierarchies* (ACM TOG 26(1), 2007): the tree built for one pose stays a
@@ -21,6 +21,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::{Aabb, Bvh, BvhNode};
+
+mod update;
+pub use update::{BvhUpdater, UpdateKind, UpdatePolicy, UpdateStats, sah_cost_par};
 
 /// Nodes below which [`Bvh::refit_par`] just calls [`Bvh::refit`].
 const PARALLEL_MIN_NODES: usize = 1 << 15;
@@ -92,8 +95,8 @@ fn prefetch_ptr<T>(r: &T) {
     let _ = r;
 }
 
-/// `half_area(n) · max(count, 1)`: one node's term of the SAH cost sum (as
-/// `raypack::animate::sah_cost_par` and [`Bvh::sah_cost_default`] weigh a node).
+/// `half_area(n) · max(count, 1)`: one node's term of the SAH cost sum (as [`sah_cost_par`]
+/// and [`Bvh::sah_cost_default`] weigh a node).
 #[inline(always)]
 fn node_area_term(n: &BvhNode) -> f64 {
     f64::from(n.aabb().half_area()) * f64::from(n.count.max(1))
@@ -406,175 +409,6 @@ impl Bvh {
     }
 }
 
-/// How [`BvhUpdater::update`] brings the tree up to date each frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum UpdatePolicy {
-    /// Always refit (topology from the first frame forever).
-    Refit,
-    /// Always rebuild from scratch.
-    Rebuild,
-    /// Refit, then rebuild if the refitted tree's SAH cost exceeds `(1 + threshold)` × the
-    /// cost the tree had right after its last rebuild (Wald, Boulos & Shirley 2007). The cost
-    /// at the last rebuild stands in for the cost a fresh build would have now — a cheap
-    /// estimate (no trial build) that is exact while the pose's overall shape is steady and
-    /// errs towards rebuilding when the pose grows more compact than at the last rebuild.
-    Auto { threshold: f32 },
-}
-
-impl UpdatePolicy {
-    /// The automatic policy with the default 20 % threshold.
-    pub const AUTO: Self = Self::Auto { threshold: 0.2 };
-
-    /// Parse `refit`, `rebuild`, `auto` or `auto:THRESHOLD` (e.g. `auto:0.3`).
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "refit" => Some(Self::Refit),
-            "rebuild" => Some(Self::Rebuild),
-            "auto" => Some(Self::AUTO),
-            _ => {
-                let t: f32 = s.strip_prefix("auto:")?.parse().ok()?;
-                (t.is_finite() && t >= 0.0).then_some(Self::Auto { threshold: t })
-            }
-        }
-    }
-}
-
-/// What one [`BvhUpdater::update`] did.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum UpdateKind {
-    /// The boxes were refitted; topology kept.
-    Refit,
-    /// The tree was built from scratch (policy `Rebuild`, or `Auto` past its threshold, or the
-    /// triangle count changed). `Auto` refits first, so this frame paid for a refit too.
-    Rebuilt,
-}
-
-/// Counters of a [`BvhUpdater`].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct UpdateStats {
-    pub refits: usize,
-    pub rebuilds: usize,
-    /// SAH cost right after the last rebuild.
-    pub rebuild_cost: f32,
-    /// SAH cost after the last update.
-    pub cost: f32,
-}
-
-/// Holds a tree across frames and applies an [`UpdatePolicy`]; the builder is passed in, so
-/// this does not depend on any builder's configuration.
-#[derive(Clone, Debug)]
-pub struct BvhUpdater {
-    bvh: Bvh,
-    policy: UpdatePolicy,
-    stats: UpdateStats,
-    parallel: bool,
-}
-
-impl BvhUpdater {
-    /// Build the first tree with `build`.
-    pub fn new(
-        policy: UpdatePolicy,
-        tris: &[[Vec3; 3]],
-        build: impl Fn(&[[Vec3; 3]]) -> Bvh,
-    ) -> Self {
-        let bvh = build(tris);
-        let cost = bvh.sah_cost_default();
-        Self {
-            bvh,
-            policy,
-            stats: UpdateStats {
-                refits: 0,
-                rebuilds: 0,
-                rebuild_cost: cost,
-                cost,
-            },
-            parallel: false,
-        }
-    }
-
-    /// Refit with [`Bvh::refit_par`] (rayon) instead of the single-threaded [`Bvh::refit`].
-    #[must_use]
-    pub fn with_parallel_refit(mut self, on: bool) -> Self {
-        self.parallel = on;
-        self
-    }
-
-    pub fn bvh(&self) -> &Bvh {
-        &self.bvh
-    }
-
-    /// Swaps the updater's tree with `other`. A caller that keeps the current tree elsewhere
-    /// between updates (the renderer's `Prepared`) swaps it in before [`BvhUpdater::update`] and
-    /// out after, so no frame copies the tree.
-    pub fn exchange(&mut self, other: &mut Bvh) {
-        std::mem::swap(&mut self.bvh, other);
-    }
-
-    pub fn into_bvh(self) -> Bvh {
-        self.bvh
-    }
-
-    pub fn policy(&self) -> UpdatePolicy {
-        self.policy
-    }
-
-    pub fn stats(&self) -> UpdateStats {
-        self.stats
-    }
-
-    /// Bring the tree up to date for `tris` (same triangles, same order, new positions).
-    pub fn update(
-        &mut self,
-        tris: &[[Vec3; 3]],
-        build: impl Fn(&[[Vec3; 3]]) -> Bvh,
-    ) -> UpdateKind {
-        if self.bvh.prim_indices.len() != tris.len() {
-            log::debug!(
-                "update: triangle count changed {} -> {}; rebuilding",
-                self.bvh.prim_indices.len(),
-                tris.len()
-            );
-            return self.rebuild(tris, build);
-        }
-        match self.policy {
-            UpdatePolicy::Rebuild => self.rebuild(tris, build),
-            UpdatePolicy::Refit => {
-                self.refit(tris);
-                self.stats.cost = self.bvh.sah_cost_default();
-                UpdateKind::Refit
-            }
-            UpdatePolicy::Auto { threshold } => {
-                self.refit(tris);
-                let cost = self.bvh.sah_cost_default();
-                if cost <= (1.0 + threshold.max(0.0)) * self.stats.rebuild_cost {
-                    self.stats.cost = cost;
-                    UpdateKind::Refit
-                } else {
-                    self.rebuild(tris, build)
-                }
-            }
-        }
-    }
-
-    fn refit(&mut self, tris: &[[Vec3; 3]]) {
-        if self.parallel {
-            self.bvh.refit_par(tris);
-        } else {
-            self.bvh.refit(tris);
-        }
-        self.stats.refits += 1;
-    }
-
-    fn rebuild(&mut self, tris: &[[Vec3; 3]], build: impl Fn(&[[Vec3; 3]]) -> Bvh) -> UpdateKind {
-        self.bvh = build(tris);
-        let cost = self.bvh.sah_cost_default();
-        self.stats.rebuilds += 1;
-        self.stats.rebuild_cost = cost;
-        self.stats.cost = cost;
-        UpdateKind::Rebuilt
-    }
-}
-
 /// The box of every triangle (what [`Bvh::validate`] takes).
 pub fn triangle_boxes(tris: &[[Vec3; 3]]) -> Vec<Aabb> {
     tris.iter().map(|t| Aabb::from_points(t)).collect()
@@ -645,7 +479,7 @@ mod tests {
     }
 
     /// The same tree with its nodes in breadth-first order (children still after parents and
-    /// pairs adjacent, but subtrees no longer contiguous).
+    /// pairs adjacent, but subtrees not contiguous).
     fn bfs_layout(bvh: &Bvh) -> Bvh {
         let mut order = vec![0usize];
         let mut k = 0;
