@@ -60,10 +60,7 @@ impl GltfFile {
 /// GLB's BIN chunk, or a `data:` URI). A missing buffer file is [`SceneError::Io`] naming that
 /// file; a buffer shorter than its declared `byteLength` is [`SceneError::Malformed`].
 pub fn open(path: &Path) -> Result<GltfFile, SceneError> {
-    let bytes = std::fs::read(path).map_err(|source| SceneError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::read_file(path)?;
     let malformed = |reason: String| SceneError::Malformed {
         path: path.to_path_buf(),
         reason,
@@ -113,10 +110,7 @@ pub fn open(path: &Path) -> Result<GltfFile, SceneError> {
                     });
                 }
                 let bin = base.join(decoded);
-                std::fs::read(&bin).map_err(|source| SceneError::Io {
-                    path: bin.clone(),
-                    source,
-                })?
+                crate::read_file(&bin)?
             }
         };
         if data.len() < buffer.length() {

@@ -9,7 +9,7 @@
 //!   `shared/peers/scene.py`;
 //! - `gen:NAME[:key=value,...]` — a procedural scene, deterministic from its seed.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -276,6 +276,14 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// The whole file at `path`; a failure is [`SceneError::Io`] naming it.
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, SceneError> {
+    std::fs::read(path).map_err(|source| SceneError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// The first index where `bad` holds, searched in parallel over blocks (a per-element

@@ -26,10 +26,7 @@ use crate::{Material, Scene, SceneError};
 
 /// Loads an OBJ file (and its .mtl files) into one flat scene. See the module docs.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let bytes = std::fs::read(path).map_err(|source| SceneError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::read_file(path)?;
     let malformed = |reason: String| SceneError::Malformed {
         path: path.to_path_buf(),
         reason,
