@@ -4,6 +4,8 @@
 override WG_SIZE: u32 = 64u;
 // Width of the pixel tile a workgroup covers for camera rays (its height is WG_SIZE / TILE_W).
 override TILE_W: u32 = 8u;
+// Camera rays generated per pixel tile instead of the caller's ray buffer.
+override CAMERA_RAYS: bool = false;
 // Any-hit (occlusion) query instead of closest hit.
 override ANY_HIT: bool = false;
 // Woop et al. 2013 watertight triangle test instead of Möller–Trumbore.

@@ -21,6 +21,10 @@ const ENTER_RIGHT: u32 = 2u;
 // The packet continues the same leaf with its next WG_SIZE triangles.
 const ENTER_CONTINUE: u32 = 3u;
 
+// Entries of the packet's stack (the tree's depth rounded up to raypack_gpu's STACK_SIZES): an
+// override, as the stack is in workgroup memory.
+override STACK_SIZE: u32 = 32u;
+
 // The node the packet is in: (index or NODE_DONE, count, left_or_first, ENTER_*).
 var<workgroup> sh_cur: vec4<u32>;
 var<workgroup> sh_stack: array<u32, STACK_SIZE>;

@@ -1,9 +1,10 @@
-// trace_plain: the same-run baseline (`--kernel plain`, issue 6): the simplest correct single-ray
-// kernel, as PEERS.md's ~100-line floor. One ray per invocation, a private stack, ordered
-// traversal (the nearer child first, the farther one pushed with its entry distance and skipped
-// on pop when a closer hit was found meanwhile); every step reads the node, then both children.
-// Mirrors `raypack_bvh::traverse::{intersect, occluded}`. Kept unoptimised on purpose.
-// STACK_SIZE is generated from Rust (naga 30 cannot size a private array with an override).
+// trace_plain: the same-run baseline every benchmark reports next to the others: the simplest
+// correct single-ray kernel, as the peers' ~100-line floor. One ray per invocation, a private
+// stack, ordered traversal (the nearer child first, the farther one pushed with its entry
+// distance and skipped on pop when a closer hit was found meanwhile); every step reads the
+// node, then both children. Mirrors `raypack_bvh::traverse::{intersect, occluded}`. Kept
+// unoptimised on purpose. STACK_SIZE is generated from Rust (naga 30 cannot size a private
+// array with an override).
 
 
 fn trace_ray_plain(ray: Ray) -> Hit {

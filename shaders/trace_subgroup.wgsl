@@ -12,16 +12,15 @@
 // - at a leaf the active rays test every triangle (the lanes read the same address, which the
 //   memory system broadcasts; the paper's cooperative load into shared memory was for 2007
 //   hardware without caches).
-// Beyond the paper, divergence ends the packet: when fewer than SPLIT_PERCENT % of the lanes
-// are active in the node the packet enters, every lane goes on alone with the single-ray loop
-// of shaders/traverse.wgsl, from that node (if it is active in it) and its copy of the stack —
-// the same stack, since the lanes' copies are identical. The share is tested before every
-// step, the root's children included, and a packet whose active rays point into different
-// direction octants splits before its first step. SPLIT_PERCENT = 0 never splits.
+// Beyond the paper, divergence ends the packet: as soon as one lane is not active in the node
+// the packet enters, every lane goes on alone with the single-ray loop of
+// shaders/traverse.wgsl, from that node (if it is active in it) and its copy of the stack — the
+// same stack, since the lanes' copies are identical. Splitting at once beat splitting below
+// 75 % or 25 % active lanes on every input (+3–13 % over 25 %; benches/NOTES.md 2026-12-13).
+// The test runs before every step, the root's children included, and a packet whose active
+// rays point into different direction octants splits before its first step.
 
-override SPLIT_PERCENT: u32 = 0u;
-
-fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
+fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
     var best = Hit(ray.tmax, INVALID_PRIM, 0.0, 0.0);
     if params.node_count == 0u {
         return miss_hit();
@@ -30,7 +29,7 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
     let takes_part = lane_valid && ray_valid(ray);
     let pre = ray_pre(ray);
     var stack: RayStack;
-    stack_init(&stack, lid);
+    stack_init(&stack);
     let root = load_node(0u);
     var cur = vec2<u32>(root.left_or_first, root.count);
     var lane_on = takes_part && child_box(pre, root, ray.tmin, best.t) != f32_inf();
@@ -39,7 +38,7 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
     var split = false;
     // Rays of different direction octants order children differently and soon part ways: such
     // a packet goes single-ray at once (random rays, mostly), before its first step.
-    if SPLIT_PERCENT > 0u && packet {
+    if packet {
         let d = ray.dir;
         let octant = select(0u, 1u, d.x < 0.0) | select(0u, 2u, d.y < 0.0) | select(0u, 4u, d.z < 0.0);
         let lo = subgroupMin(select(8u, octant, lane_on));
@@ -50,12 +49,9 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
     while packet && !split {
         // Divergence ends the packet, tested before every step, the root's children included:
         // a packet whose rays do not all enter the root goes single-ray at once.
-        if SPLIT_PERCENT > 0u {
-            let lanes = subgroupAdd(select(0u, 1u, lane_on));
-            if lanes * 100u < SPLIT_PERCENT * sg_size {
-                split = true;
-                break;
-            }
+        if subgroupAdd(select(0u, 1u, lane_on)) < sg_size {
+            split = true;
+            break;
         }
         iterations += 1u;
         if iterations > params.iteration_cap {
@@ -115,12 +111,8 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32, lid: u32) -> Hit {
             packet = false;
             while stack.sp > 0u {
                 stack.sp -= 1u;
-                let n = load_node(stack_node(&stack, stack.sp));
-                if STACK_DISTANCES {
-                    lane_on = !done && stack_t(&stack, stack.sp) <= best.t;
-                } else {
-                    lane_on = !done && takes_part && child_box(pre, n, ray.tmin, best.t) != f32_inf();
-                }
+                let n = load_node(stack.node[stack.sp]);
+                lane_on = !done && stack.t[stack.sp] <= best.t;
                 if subgroupAny(lane_on) {
                     cur = vec2<u32>(n.left_or_first, n.count);
                     packet = true;
@@ -149,7 +141,7 @@ fn trace_subgroup(
     // Every lane runs the packet loop (idle lanes as inactive members), so the subgroup
     // operations see the whole subgroup.
     let slot = fetch_ray(wg.y * nwg.x + wg.x, lid);
-    let hit = trace_packet_sg(slot.ray, slot.valid, sg_size, lid);
+    let hit = trace_packet_sg(slot.ray, slot.valid, sg_size);
     if slot.valid {
         store_result(slot.index, hit);
     }

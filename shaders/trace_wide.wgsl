@@ -32,7 +32,7 @@ fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: 
     var cur = cur_in;
     var alive = alive_in;
     if !alive {
-        alive = pop_node(ray, pre, stack, &cur, (*best).t);
+        alive = pop_node(stack, &cur, (*best).t);
     }
     var iterations = 0u;
     while alive {
@@ -62,7 +62,7 @@ fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: 
             order(&t1, &i1, &t3, &i3);
             order(&t1, &i1, &t2, &i2);
             if t0 == f32_inf() {
-                alive = pop_node(ray, pre, stack, &cur, (*best).t);
+                alive = pop_node(stack, &cur, (*best).t);
                 continue;
             }
             let pushes = select(0u, 1u, t1 != f32_inf()) + select(0u, 1u, t2 != f32_inf()) + select(0u, 1u, t3 != f32_inf());
@@ -94,7 +94,7 @@ fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: 
             if intersect_leaf(ray, pre, cur, best) && ANY_HIT {
                 return;
             }
-            alive = pop_node(ray, pre, stack, &cur, (*best).t);
+            alive = pop_node(stack, &cur, (*best).t);
         }
     }
 }

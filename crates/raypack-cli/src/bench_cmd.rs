@@ -1,6 +1,8 @@
 //! `raypack bench`: GPU traversal throughput per kernel × ray type, from GPU timestamps
 //! (warm-up, then the median of repeats), with obvhs's CPU traversal of the same primary rays
-//! on all cores as the same-run baseline.
+//! on all cores as the same-run baseline. Every answer is checked against the CPU reference;
+//! the exit status is 1 only when a result's mismatch rate exceeds its precision's tolerance
+//! (`max_mismatch_rate`).
 
 use std::time::Instant;
 
@@ -30,16 +32,10 @@ pub struct BenchArgs {
     /// The scene (see `raypack --help`); a raw: dump's own rays are the primary rays.
     pub scene: Option<String>,
     /// Kernels, comma-separated: plain (the unoptimised baseline), single, subgroup (packets of
-    /// one subgroup, splitting on divergence), auto, packet (the paper's workgroup packets,
-    /// subgroup reduction when available), packet-wg (workgroup-memory reduction). Each may
-    /// carry tuning suffixes: +fastbox / +nofastbox (fma slabs on / off),
-    /// +wgstack (the stack in workgroup memory), +nodist (4-byte stack entries), +unchecked (no
-    /// wgpu runtime checks), +split=P (subgroup: split below P % active lanes), +wg=N
-    /// (workgroup size; packet size for packet kernels), e.g. `single+fastbox+unchecked`; +stack=N
-    /// (a stack of at least N entries, to measure what the stack's size costs); +spv (compiled by
-    /// raypack's own naga call and passed to the driver as SPIR-V), +noinit / +zerofill (the
-    /// private stack left uninitialised through that path — the default where the device takes
-    /// SPIR-V as it is — or zero-filled as WGSL does).
+    /// one subgroup, splitting on divergence), packet (the paper's workgroup packets, subgroup
+    /// reduction when available), packet-wg (workgroup-memory reduction), wide (a 4-wide BVH).
+    /// Each may carry suffixes: +unchecked (no wgpu runtime bounds checks), +wg=N (workgroup
+    /// size; the packet size of the packet kernels), e.g. `single+unchecked`.
     #[arg(
         long,
         default_value = "plain,single,subgroup,packet",
@@ -63,6 +59,9 @@ pub struct BenchArgs {
     /// Packet size (workgroup size) of the packet kernels.
     #[arg(long, default_value_t = 64)]
     pub packet_size: u32,
+    /// Triangle test and slabs. Also the tolerance of the exit status: at most 2e-5 of the
+    /// rays may differ from the CPU reference in standard (fused multiply-adds on the GPU),
+    /// none in watertight and robust.
     #[arg(long, value_enum, default_value_t = Precision::Standard)]
     pub precision: Precision,
     #[arg(long, default_value_t = 3)]
@@ -84,6 +83,11 @@ pub struct BenchArgs {
     /// quads, ~50–60 B/triangle with the BVH) instead of 48-byte triangles.
     #[arg(long)]
     pub indexed: bool,
+    /// Split the scene's node and triangle arrays into storage bindings of at most N bytes
+    /// (default: the adapter's binding limit), e.g. to time the chunked loaders. Applies to the
+    /// traversal rows; `--frames` renders from its own upload.
+    #[arg(long, value_name = "N")]
+    pub max_chunk_bytes: Option<u64>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -115,6 +119,10 @@ pub struct BenchResult {
     pub sum_t: f64,
     /// Rays whose GPU answer is a mismatch (not a tie) against the CPU reference.
     pub mismatches_vs_cpu: usize,
+    /// `mismatches_vs_cpu / rays`.
+    pub mismatch_rate: f64,
+    /// The rate within the precision's tolerance (`BenchReport::max_mismatch_rate`).
+    pub pass: bool,
 }
 
 #[derive(Serialize, Debug)]
@@ -140,6 +148,12 @@ pub struct BenchReport {
     pub gpu_bytes: u64,
     pub bytes_per_triangle: f64,
     pub timing: String,
+    /// `standard`, `watertight` or `robust`.
+    pub precision: String,
+    /// The largest mismatch rate of a passing result in this precision.
+    pub max_mismatch_rate: f64,
+    /// Every result within the tolerance (the exit status is 0 exactly when this holds).
+    pub pass: bool,
     pub results: Vec<BenchResult>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub frames: Vec<FrameResult>,
@@ -152,7 +166,7 @@ fn stats(hits: &[Hit]) -> (u64, f64) {
         .fold((0, 0.0), |(n, s), h| (n + 1, s + f64::from(h.t)))
 }
 
-/// A `--kernel` entry: a kernel name and its `+` tuning suffixes.
+/// A `--kernel` entry: a kernel name and its `+` suffixes.
 fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceConfig> {
     let mut parts = spec.split('+');
     let base = parts.next().unwrap_or_default();
@@ -160,34 +174,16 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
         "plain" => TraceConfig::for_kernel(Kernel::Plain, ctx),
         "single" => TraceConfig::for_kernel(Kernel::Single, ctx),
         "subgroup" => TraceConfig::for_kernel(Kernel::Subgroup, ctx),
-        "auto" => TraceConfig::for_kernel(Kernel::Auto, ctx),
         "wide" => TraceConfig::for_kernel(Kernel::Wide, ctx),
         "packet" => TraceConfig::packet(Reduction::best(ctx), packet_size),
         "packet-wg" => TraceConfig::packet(Reduction::Workgroup, packet_size),
         other => bail!(
-            "unknown kernel '{other}': use plain, single, subgroup, auto, wide, packet or packet-wg"
+            "unknown kernel '{other}': use plain, single, subgroup, packet, packet-wg or wide"
         ),
     };
     for m in parts {
         match m.split_once('=') {
-            None if m == "fastbox" => config.tuning.fast_box = true,
             None if m == "unchecked" => config.bounds_checks = false,
-            None if m == "wgstack" => config.tuning.workgroup_stack = true,
-            None if m == "nodist" => config.tuning.stack_distances = false,
-            None if m == "nofastbox" => config.tuning.fast_box = false,
-            None if m == "spv" => config.tuning.own_spirv = true,
-            None if m == "noinit" => config.tuning.uninit_stack = true,
-            None if m == "zerofill" => config.tuning.uninit_stack = false,
-            Some(("split", v)) => {
-                config.tuning.split_percent = v
-                    .parse()
-                    .with_context(|| format!("'{spec}': split=P needs a percentage"))?;
-            }
-            Some(("stack", v)) => {
-                config.tuning.min_stack = v
-                    .parse()
-                    .with_context(|| format!("'{spec}': stack=N needs a size"))?;
-            }
             Some(("wg", v)) => {
                 let n: u32 = v
                     .parse()
@@ -195,13 +191,30 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
                 config.workgroup_size = n;
                 config.tile_width = 8.min(n);
             }
-            _ => bail!(
-                "unknown kernel suffix '+{m}' in '{spec}': use +fastbox, +nofastbox, \
-                 +unchecked, +wgstack, +nodist, +spv, +noinit, +zerofill, +split=P, +stack=N or +wg=N"
-            ),
+            _ => bail!("unknown kernel suffix '+{m}' in '{spec}': use +unchecked or +wg=N"),
         }
     }
     Ok(config)
+}
+
+/// Largest share of rays whose GPU answer may differ from the CPU reference's (not a tie) in
+/// `precision`. `standard`'s Möller–Trumbore test runs with fused multiply-adds on the GPU and
+/// differs on up to 11 rays per million on the PEERS inputs (benches/NOTES.md 2026-12-13);
+/// `watertight` and `robust` compute what the CPU computes and must match every ray.
+fn max_mismatch_rate(precision: Precision) -> f64 {
+    match precision {
+        Precision::Standard => 2e-5,
+        Precision::Watertight | Precision::Robust => 0.0,
+    }
+}
+
+/// The `--precision` value naming `precision`.
+fn precision_name(precision: Precision) -> &'static str {
+    match precision {
+        Precision::Standard => "standard",
+        Precision::Watertight => "watertight",
+        Precision::Robust => "robust",
+    }
 }
 
 pub fn run(args: &BenchArgs) -> Result<i32> {
@@ -211,17 +224,15 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     let ctx =
         common::gpu_context(true, false, args.adapter.as_deref())?.context("no GPU adapter")?;
     let info = ctx.info();
+    let scene_opts = SceneOptions {
+        max_chunk_bytes: args.max_chunk_bytes,
+        ..SceneOptions::default()
+    };
     let gscene = if args.indexed {
         let positions: Vec<[f32; 3]> = p.scene.positions.iter().map(|v| v.to_array()).collect();
-        GpuScene::new_indexed(
-            &ctx,
-            &p.bvh,
-            &positions,
-            &p.scene.indices,
-            &SceneOptions::default(),
-        )?
+        GpuScene::new_indexed(&ctx, &p.bvh, &positions, &p.scene.indices, &scene_opts)?
     } else {
-        GpuScene::new(&ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris))?
+        GpuScene::with_options(&ctx, &p.bvh, &p.bvh.gpu_triangles(&p.tris), &scene_opts)?
     };
     let opts: TraceOptions = args.precision.trace_options();
 
@@ -271,12 +282,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
             bail!("--kernel wide takes the 48-byte triangle layout, not --indexed");
         }
         let wide = raypack::bvh::WideBvh::from_binary(&p.bvh);
-        let s = GpuScene::new_wide(
-            &ctx,
-            &wide,
-            &p.bvh.gpu_triangles(&p.tris),
-            &SceneOptions::default(),
-        )?;
+        let s = GpuScene::new_wide(&ctx, &wide, &p.bvh.gpu_triangles(&p.tris), &scene_opts)?;
         log::info!(
             "4-wide tree: {} slots ({} binary nodes), {:.1} GPU B/triangle",
             wide.nodes.len(),
@@ -317,8 +323,8 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 })
                 .collect(),
             // The primary rays, each broken in one of five ways (NaN origin, infinite direction,
-            // zero direction, NaN tmax, tmin > tmax): issue 5 asks that such a ray cost at most
-            // 2× a normal one — every kernel must report it as a miss without traversing.
+            // zero direction, NaN tmax, tmin > tmax): such a ray must cost at most 2× a normal
+            // one — every kernel must report it as a miss without traversing.
             "invalid" => primary_cpu
                 .iter()
                 .enumerate()
@@ -350,6 +356,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     }
     pb.finish_and_clear();
 
+    let max_rate = max_mismatch_rate(args.precision);
     let mut results = Vec::new();
     let bar = common::bar((kernels.len() * sets.len()) as u64, "benchmarking");
     for (ray_type, query, rays) in &sets {
@@ -357,21 +364,23 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         let reference: Vec<Hit> = match (ray_type.as_str(), query) {
             ("primary", _) => primary_ref.clone(),
             (_, Query::Closest) => intersect(&p.bvh, &p.tris, rays, &opts),
-            (_, Query::Any) => raypack::bvh::traverse::occluded(&p.bvh, &p.tris, rays, &opts)
-                .iter()
-                .map(|&b| {
-                    if b {
-                        Hit {
-                            t: 0.0,
-                            prim: 0,
-                            u: 0.0,
-                            v: 0.0,
+            (_, Query::Any) => {
+                intersect(&p.bvh, &p.tris, rays, &raypack::bvh::traverse::AnyHit(opts))
+                    .iter()
+                    .map(|&b| {
+                        if b {
+                            Hit {
+                                t: 0.0,
+                                prim: 0,
+                                u: 0.0,
+                                v: 0.0,
+                            }
+                        } else {
+                            Hit::MISS
                         }
-                    } else {
-                        Hit::MISS
-                    }
-                })
-                .collect(),
+                    })
+                    .collect()
+            }
         };
         for (name, tracer) in &kernels {
             bar.set_message(format!("{name} / {ray_type}"));
@@ -400,6 +409,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                     .filter(|(a, b)| a.is_hit() != b.is_hit())
                     .count(),
             };
+            let mismatch_rate = mismatches as f64 / run.rays.max(1) as f64;
             results.push(BenchResult {
                 kernel: name.clone(),
                 ray_type: ray_type.clone(),
@@ -410,6 +420,8 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 hits,
                 sum_t: if *query == Query::Closest { sum_t } else { 0.0 },
                 mismatches_vs_cpu: mismatches,
+                mismatch_rate,
+                pass: mismatch_rate <= max_rate,
             });
             bar.inc(1);
         }
@@ -486,6 +498,9 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         } else {
             "wall clock".into()
         },
+        precision: precision_name(args.precision).into(),
+        max_mismatch_rate: max_rate,
+        pass: results.iter().all(|r| r.pass),
         results,
         frames,
         baseline,
@@ -530,7 +545,27 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 b.name, b.threads, b.mrays_per_s
             );
         }
+        println!(
+            "status: {} (tolerance: mismatch rate <= {:.0e} in {})",
+            if report.pass { "pass" } else { "FAIL" },
+            max_rate,
+            report.precision
+        );
     }
-    let bad: usize = report.results.iter().map(|r| r.mismatches_vs_cpu).sum();
-    Ok(if bad > 0 { 1 } else { 0 })
+    if !report.pass {
+        for r in report.results.iter().filter(|r| !r.pass) {
+            eprintln!(
+                "{} / {}: {} of {} rays differ from the CPU reference (rate {:.2e} > {:.0e}, \
+                 the tolerance of {})",
+                r.kernel,
+                r.ray_type,
+                r.mismatches_vs_cpu,
+                r.rays,
+                r.mismatch_rate,
+                max_rate,
+                report.precision
+            );
+        }
+    }
+    Ok(if report.pass { 0 } else { 1 })
 }

@@ -64,8 +64,6 @@ impl Precision {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum KernelArg {
-    /// The faster kernel per ray type, as measured (today: single rays for every type).
-    Auto,
     /// One ray per invocation, private stack.
     #[default]
     Single,
@@ -80,7 +78,6 @@ pub enum KernelArg {
 impl KernelArg {
     pub fn kernel(self) -> raypack::gpu::Kernel {
         match self {
-            Self::Auto => raypack::gpu::Kernel::Auto,
             Self::Single => raypack::gpu::Kernel::Single,
             Self::Packet => raypack::gpu::Kernel::Packet,
             Self::Subgroup => raypack::gpu::Kernel::Subgroup,

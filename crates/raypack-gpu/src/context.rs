@@ -119,7 +119,7 @@ const WANTED_FEATURES: [(&str, wgpu::Features); 6] = [
         wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
     ),
     ("SHADER_F16", wgpu::Features::SHADER_F16),
-    // Kernels compiled by raypack itself (`Tuning::own_spirv`).
+    // Kernels compiled by raypack itself (`TraceConfig::uninit_stack`).
     ("PASSTHROUGH_SHADERS", wgpu::Features::PASSTHROUGH_SHADERS),
 ];
 
@@ -240,7 +240,7 @@ impl GpuContext {
     }
 
     /// True when the device takes SPIR-V modules as they are (`Features::PASSTHROUGH_SHADERS`,
-    /// needed by `Tuning::own_spirv`).
+    /// which the uninitialised stack of `TraceConfig::uninit_stack` needs).
     pub fn has_passthrough(&self) -> bool {
         self.device
             .features()

@@ -1,15 +1,32 @@
 //! GPU ray traversal for raypack on wgpu 30 (WGSL compute, Vulkan, headless).
 //!
-//! Two kernels, closest-hit and any-hit each:
-//! - [`Kernel::Single`] (`shaders/trace_single.wgsl`): one ray per invocation with a private
-//!   stack, ordered traversal; mirrors `raypack_bvh::traverse`.
-//! - [`Kernel::Packet`] (`shaders/trace_packet.wgsl`): the PRAM packet traversal of Günther,
-//!   Popov, Seidel & Slusallek, *Realtime Ray Tracing on GPU with BVH-based Packet Traversal*
+//! Five kernels ([`Kernel`]), closest-hit and any-hit each, every one checked against the CPU
+//! reference `raypack_bvh::traverse` by the tests. Speeds are measured in benches/NOTES.md.
+//! - [`Kernel::Single`] (`shaders/trace_single.wgsl` over `traverse.wgsl`), the default and
+//!   the fastest everywhere measured: one ray per invocation, ordered traversal with a private
+//!   stack of exactly the entries the tree needs, declared only for rays that enter the root
+//!   and left uninitialised where the device takes SPIR-V as it is
+//!   ([`TraceConfig::uninit_stack`]), fma slabs in the standard precision.
+//! - [`Kernel::Plain`] (`trace_plain.wgsl`): the unoptimised single-ray baseline every
+//!   benchmark reports next to the others.
+//! - [`Kernel::Subgroup`] (`trace_subgroup.wgsl`): packets of one subgroup with a
+//!   lane-replicated stack that hand their rays to the single-ray loop as soon as one lane
+//!   leaves the packet (needs `Features::SUBGROUP`).
+//! - [`Kernel::Packet`] (`trace_packet.wgsl`): the PRAM packet traversal of Günther, Popov,
+//!   Seidel & Slusallek, *Realtime Ray Tracing on GPU with BVH-based Packet Traversal*
 //!   (RT 2007): a workgroup is a packet, parallel OR / ±1 vote sums choose the children, one
 //!   stack in workgroup memory, cooperative leaf loads. Votes are reduced either with subgroup
 //!   operations ([`Reduction::Subgroup`]) or through workgroup memory ([`Reduction::Workgroup`]).
+//! - [`Kernel::Wide`] (`trace_wide.wgsl`): one ray per invocation over a 4-wide BVH
+//!   ([`GpuScene::new_wide`]); slower than `Single` on every input measured, kept as the base
+//!   of a compressed wide BVH.
 //!
-//! ```no_run
+//! Each kernel runs in three precisions ([`TraceOptions`]: standard, watertight, robust) with
+//! or without wgpu's runtime bounds checks ([`TraceConfig::bounds_checks`]). The WGSL variants
+//! a kernel can be composed as are listed once ([`compose::all_variants`]) and all of them are
+//! validated by naga when the crate is built.
+//!
+//! ```
 //! use raypack_bvh::build::{build_triangles, BuildConfig};
 //! use raypack_bvh::Ray;
 //! use raypack_gpu::{ContextOptions, GpuContext, GpuScene, TraceConfig, Tracer};
@@ -22,25 +39,26 @@
 //! let ray = Ray::infinite(glam::Vec3::new(0.2, 0.2, 1.0), -glam::Vec3::Z);
 //! let hits = tracer.intersect(&scene, &[ray])?;
 //! assert_eq!(hits[0].prim, 0);
+//! assert!((hits[0].t - 1.0).abs() < 1e-6);
 //! # Ok(()) }
 //! ```
 
 pub mod compose;
+mod config;
 mod context;
 mod params;
 mod reduce;
 mod scene;
 mod spirv;
 mod tracer;
+mod variants;
 
+pub use config::{Kernel, Query, Reduction, TraceConfig};
 pub use context::{AdapterInfoReport, ContextOptions, GpuContext};
 pub use params::{CameraParams, TraceParams};
 pub use reduce::{LaneVote, run_packet_reduce};
 pub use scene::{GpuScene, SceneOptions, SceneUpdate, write_buffer_par};
-pub use tracer::{
-    Kernel, Query, Reduction, TimedRun, TimedWork, TimingSource, TraceConfig, Tracer, Tuning,
-    WARMUP_MIN,
-};
+pub use tracer::{TimedRun, TimedWork, TimingSource, Tracer, WARMUP_MIN};
 
 pub use raypack_bvh::traverse::{TraceOptions, TriangleTest};
 
@@ -58,7 +76,8 @@ pub enum GpuError {
     /// No usable GPU (or CPU) adapter was found.
     #[error("no GPU adapter: {reason}")]
     NoAdapter { reason: String },
-    /// `--adapter` / `RAYPACK_ADAPTER` matched none of the adapters present.
+    /// The adapter asked for (`ContextOptions::adapter` or `RAYPACK_ADAPTER`) matched none of
+    /// the adapters present.
     #[error("no adapter name contains '{wanted}'; available: {}", available.join(", "))]
     AdapterNotFound {
         wanted: String,

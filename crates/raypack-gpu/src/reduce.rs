@@ -3,9 +3,20 @@
 
 use wgpu::util::DeviceExt as _;
 
-use crate::compose::{self, ShaderKernel, ShaderRaySource, ShaderReduction, ShaderVariant};
+use crate::compose::{self, ShaderKernel, ShaderReduction, ShaderVariant};
 use crate::tracer::grid;
 use crate::{GpuContext, GpuError, Reduction, Result};
+
+/// The variant of `reduce_test.wgsl` with `reduction` (no scene, no stack).
+pub(crate) fn reduce_variant(reduction: ShaderReduction) -> ShaderVariant {
+    ShaderVariant {
+        kernel: ShaderKernel::ReduceTest,
+        reduction,
+        stack_size: 0,
+        chunk_bindings: 0,
+        indexed_triangles: false,
+    }
+}
 
 /// One lane's inputs: two flags to OR and a vote to sum.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -39,20 +50,10 @@ pub fn run_packet_reduce(
         });
     }
     let groups = lanes.len() / wg;
-    let variant = ShaderVariant {
-        kernel: ShaderKernel::ReduceTest,
-        reduction: match reduction {
-            Reduction::Subgroup => ShaderReduction::Subgroup,
-            Reduction::Workgroup => ShaderReduction::Workgroup,
-        },
-        source: ShaderRaySource::Buffer,
-        stack_size: compose::STACK_SIZES[0],
-        node_chunks: 1,
-        tri_chunks: 1,
-        workgroup_stack: false,
-        stack_distances: true,
-        indexed_triangles: false,
-    };
+    let variant = reduce_variant(match reduction {
+        Reduction::Subgroup => ShaderReduction::Subgroup,
+        Reduction::Workgroup => ShaderReduction::Workgroup,
+    });
     let input: Vec<[i32; 4]> = lanes
         .iter()
         .map(|l| [i32::from(l.a), i32::from(l.b), l.vote, 0])

@@ -1,12 +1,21 @@
-//! A BVH and its leaf-ordered triangles uploaded to the GPU.
+//! A BVH and its leaf-ordered triangles uploaded to the GPU: the three layouts (48-byte
+//! triangles, indexed, 4-wide), the scene's shape that picks the kernels' variant, and its
+//! sizes. Buffers: `buffers.rs`; the structure check: `check.rs`; updates: `update.rs`.
 
-use bytemuck::Zeroable as _;
-use raypack_bvh::wide::{WIDTH, is_empty_slot};
+mod buffers;
+mod check;
+mod update;
+
+use raypack_bvh::wide::WIDTH;
 use raypack_bvh::{Bvh, BvhNode, GpuTriangle, WideBvh};
 use wgpu::util::DeviceExt as _;
 
-use crate::compose::{MAX_CHUNKS, STACK_SIZES, TRI_BINDING_BASE, VERTEX_BINDING};
+pub use buffers::write_buffer_par;
+
+use crate::compose::{STACK_SIZES, SceneShape, traverse_stack};
 use crate::{GpuContext, GpuError, Result};
+use buffers::{binding_numbers, plan_chunks, scene_bind_group, split_upload};
+use check::{checked_depth, checked_tree};
 
 /// Upload options.
 #[derive(Clone, Copy, Debug, Default)]
@@ -37,9 +46,9 @@ pub struct GpuScene {
     pub(crate) tri_chunk_len: u32,
     pub(crate) depth: u32,
     pub(crate) stack_size: u32,
-    /// Entries the kernels on `shaders/traverse.wgsl` get: the most the deepest tree seen so
-    /// far can push (depth − 1), rounded up to a multiple of 4. Never shrinks, so a rebuilt
-    /// tree one level shallower does not recompile the kernels.
+    /// Entries the kernels on `shaders/traverse.wgsl` get ([`traverse_stack`] of the most the
+    /// deepest tree seen so far can push). Never shrinks, so a rebuilt tree one level
+    /// shallower does not recompile the kernels.
     pub(crate) stack_need: u32,
     /// Bytes one binding may hold (the adapter's limit or [`SceneOptions::max_chunk_bytes`]).
     pub(crate) chunk_limit: u64,
@@ -77,342 +86,6 @@ pub enum SceneUpdate {
     /// bind group were recreated, with 1/8 headroom so that a rebuilt tree whose node count
     /// wobbles from frame to frame does not recreate them again.
     Recreated,
-}
-
-/// The stack the traverse.wgsl kernels need for a tree of `depth` levels: ordered traversal
-/// pushes at most one entry per level below the root; rounded up to a multiple of 4.
-pub(crate) fn exact_stack(depth: u32) -> u32 {
-    depth.saturating_sub(1).max(1).next_multiple_of(4)
-}
-
-/// Levels of the deepest leaf (a lone root leaf is 1) and the most stack entries an ordered
-/// traversal can push on the way down (an inner node pushes all of its children but the
-/// nearest), checking every index on the way: an error for out-of-range children or leaf
-/// ranges, for cycles or shared nodes, and for a referenced empty slot. `width` is 2 for a
-/// binary [`Bvh`] (children at `left_or_first` and `+ 1`), [`WIDTH`] for a [`WideBvh`]'s node
-/// array (four slots, unused ones marked by `EMPTY_SLOT`).
-fn checked_tree(nodes: &[BvhNode], width: usize, tri_count: usize) -> Result<(u32, u32)> {
-    if nodes.is_empty() {
-        return Ok((0, 0));
-    }
-    let mut visited = vec![false; nodes.len()];
-    let mut stack = vec![(0usize, 1u32, 0u32)];
-    let (mut depth, mut need) = (0, 0);
-    while let Some((i, d, pushed)) = stack.pop() {
-        if std::mem::replace(&mut visited[i], true) {
-            return Err(GpuError::CorruptBvh {
-                reason: format!("node {i} is reached twice"),
-            });
-        }
-        depth = depth.max(d);
-        need = need.max(pushed);
-        let n = &nodes[i];
-        let first = n.left_or_first as usize;
-        if n.is_leaf() {
-            if first + n.count as usize > tri_count {
-                return Err(GpuError::CorruptBvh {
-                    reason: format!(
-                        "leaf {i}: triangles {first}..{} out of range ({tri_count})",
-                        first + n.count as usize
-                    ),
-                });
-            }
-            continue;
-        }
-        if width > 2 && is_empty_slot(n) {
-            return Err(GpuError::CorruptBvh {
-                reason: format!("node {i}: an empty slot is referenced"),
-            });
-        }
-        if first == 0 || first + width > nodes.len() {
-            return Err(GpuError::CorruptBvh {
-                reason: format!("node {i}: children {first}..{} out of range", first + width),
-            });
-        }
-        // No allocation per node: this walk runs over every node of every upload.
-        let used = |k: &usize| width == 2 || !is_empty_slot(&nodes[*k]);
-        let children = (first..first + width).filter(used).count() as u32;
-        if children == 0 {
-            return Err(GpuError::CorruptBvh {
-                reason: format!("node {i}: an inner node without children"),
-            });
-        }
-        let below = pushed + children - 1;
-        // Reversed, so the first child is walked first (the order only affects messages).
-        for k in (first..first + width).rev().filter(used) {
-            stack.push((k, d + 1, below));
-        }
-    }
-    Ok((depth, need))
-}
-
-/// Levels of the deepest leaf of a binary tree, checked as [`checked_tree`] does.
-fn checked_depth(bvh: &Bvh, tri_count: usize) -> Result<u32> {
-    checked_tree(&bvh.nodes, 2, tri_count).map(|(depth, _)| depth)
-}
-
-fn split_upload(
-    ctx: &GpuContext,
-    label: &'static str,
-    bytes: &[u8],
-    elem: usize,
-    chunk_elems: usize,
-) -> Vec<wgpu::Buffer> {
-    let chunk_bytes = chunk_elems * elem;
-    let chunks: Vec<&[u8]> = if bytes.is_empty() {
-        vec![&[][..]]
-    } else {
-        bytes.chunks(chunk_bytes).collect()
-    };
-    chunks
-        .into_iter()
-        .map(|c| {
-            if c.is_empty() {
-                // Bindings cannot be empty: one zeroed element.
-                ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: elem as u64,
-                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            } else {
-                ctx.device
-                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some(label),
-                        contents: c,
-                        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                    })
-            }
-        })
-        .collect()
-}
-
-/// The binding numbers of group 1: node chunks from 0, triangle chunks from
-/// `TRI_BINDING_BASE`, the shared vertices (indexed layout) at `VERTEX_BINDING`.
-fn binding_numbers(node_chunks: usize, tri_chunks: usize, vertices: bool) -> Vec<u32> {
-    (0..node_chunks as u32)
-        .chain((0..tri_chunks as u32).map(|i| TRI_BINDING_BASE + i))
-        .chain(vertices.then_some(VERTEX_BINDING))
-        .collect()
-}
-
-/// The bind group layout and bind group (group 1) over the node and triangle chunks.
-fn scene_bind_group(
-    ctx: &GpuContext,
-    node_buffers: &[wgpu::Buffer],
-    tri_buffers: &[wgpu::Buffer],
-    vertices: Option<&wgpu::Buffer>,
-) -> Result<(wgpu::BindGroupLayout, wgpu::BindGroup)> {
-    let entry = |binding: u32| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
-    let buffers = node_buffers.iter().chain(tri_buffers).chain(vertices);
-    let numbers = binding_numbers(node_buffers.len(), tri_buffers.len(), vertices.is_some());
-    let bindings: Vec<(u32, &wgpu::Buffer)> = numbers.into_iter().zip(buffers).collect();
-    ctx.scoped("scene bind group", || {
-        let layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("raypack scene"),
-                entries: &bindings.iter().map(|(b, _)| entry(*b)).collect::<Vec<_>>(),
-            });
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("raypack scene"),
-            layout: &layout,
-            entries: &bindings
-                .iter()
-                .map(|(b, buf)| wgpu::BindGroupEntry {
-                    binding: *b,
-                    resource: buf.as_entire_binding(),
-                })
-                .collect::<Vec<_>>(),
-        });
-        (layout, bind_group)
-    })
-}
-
-/// Elements per chunk for `count` elements of `elem` bytes under `chunk_limit` bytes a
-/// binding; an error when they need more bindings than the kernels have.
-fn plan_chunks(
-    ctx: &GpuContext,
-    chunk_limit: u64,
-    what: &'static str,
-    elem: usize,
-    count: usize,
-) -> Result<usize> {
-    let limits = ctx.device.limits();
-    let free_bindings = limits
-        .max_storage_buffers_per_shader_stage
-        .saturating_sub(DISPATCH_STORAGE_BINDINGS);
-    let max_bindings = MAX_CHUNKS.min(free_bindings / 2).max(1);
-    // Elements per chunk: whole elements, a multiple of 4 bytes by construction.
-    let per = (chunk_limit / elem as u64).max(1);
-    let chunks = (count as u64).div_ceil(per).max(1);
-    if chunks > u64::from(max_bindings) || per > u64::from(u32::MAX) {
-        return Err(GpuError::SceneTooLarge {
-            adapter: ctx.info.name.clone(),
-            what,
-            bytes: (count * elem) as u64,
-            limit: "max_storage_buffer_binding_size",
-            limit_bytes: chunk_limit,
-            max_bindings,
-        });
-    }
-    Ok(per as usize)
-}
-
-/// Empty chunk buffers (`STORAGE | COPY_DST`) for `capacity` elements, `chunk_elems` a chunk
-/// (the last one holds the rest; at least one element each, as bindings cannot be empty).
-fn alloc_chunks(
-    ctx: &GpuContext,
-    label: &'static str,
-    elem: usize,
-    chunk_elems: usize,
-    capacity: usize,
-) -> Vec<wgpu::Buffer> {
-    let capacity = capacity.max(1);
-    (0..capacity.div_ceil(chunk_elems))
-        .map(|i| {
-            let n = chunk_elems.min(capacity - i * chunk_elems);
-            ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: (n * elem) as u64,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        })
-        .collect()
-}
-
-/// Writes `bytes` into consecutive chunk buffers of `chunk_bytes` each (the caller checked
-/// that they fit). Bytes past the data keep their old contents: traversal reaches only nodes
-/// and triangles the new tree references. Large chunks are copied into wgpu's staging memory
-/// by several threads ([`write_buffer_par`]).
-fn write_chunks(ctx: &GpuContext, buffers: &[wgpu::Buffer], bytes: &[u8], chunk_bytes: usize) {
-    for (buf, data) in buffers.iter().zip(bytes.chunks(chunk_bytes)) {
-        write_buffer_par(&ctx.queue, buf, data);
-    }
-}
-
-/// Bytes below which [`write_buffer_par`] is a plain `queue.write_buffer`.
-const PAR_WRITE_MIN: usize = 4 << 20;
-
-/// Threads that copy into staging memory and compare topologies (at most 8: the copies are
-/// bound by memory bandwidth, which a few cores saturate).
-fn copy_threads() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
-}
-
-/// `queue.write_buffer(buf, 0, bytes)` with the copy into the staging memory of
-/// `queue.write_buffer_with` split over scoped threads: at 1M animated triangles a frame
-/// stages ~100 MB, which one thread copies in ~10 ms.
-pub fn write_buffer_par(queue: &wgpu::Queue, buf: &wgpu::Buffer, bytes: &[u8]) {
-    let threads = copy_threads();
-    let size = match wgpu::BufferSize::new(bytes.len() as u64) {
-        Some(s) if bytes.len() >= PAR_WRITE_MIN && threads > 1 => s,
-        _ => {
-            if !bytes.is_empty() {
-                queue.write_buffer(buf, 0, bytes);
-            }
-            return;
-        }
-    };
-    // `None`: wgpu has reported the validation error (as `write_buffer` would).
-    let Some(mut view) = queue.write_buffer_with(buf, 0, size) else {
-        return;
-    };
-    // Fixed-size blocks: `WriteOnly<[u8; N]>` is `Send` (a `WriteOnly<[u8]>` is not).
-    const BLOCK: usize = 1 << 16;
-    let (blocks, tail) = view.slice(..).into_chunks::<BLOCK>();
-    let mut blocks: Vec<_> = blocks.into_iter().zip(bytes.chunks_exact(BLOCK)).collect();
-    let per = blocks.len().div_ceil(threads).max(1);
-    std::thread::scope(|s| {
-        while !blocks.is_empty() {
-            let mine = blocks.split_off(blocks.len().saturating_sub(per));
-            s.spawn(move || {
-                for (dst, src) in mine {
-                    let mut dst: wgpu::WriteOnly<'_, [u8]> = dst.into();
-                    dst.copy_from_slice(src);
-                }
-            });
-        }
-    });
-    let mut tail = tail;
-    tail.copy_from_slice(bytes.chunks_exact(BLOCK).remainder());
-}
-
-/// Bytes one block of [`write_triangles_filled`] computes and copies: 1024 triangles.
-const FILL_BLOCK: usize = 1024 * size_of::<GpuTriangle>();
-
-/// Writes triangles `first..first + count` (as `fill(start, out)` produces them: `out[k]` is
-/// triangle `start + k`) into `buf` from offset 0, computed block by block straight into the
-/// staging memory of `queue.write_buffer_with` on several threads (a 48 KiB scratch block each,
-/// which stays in cache), so no frame-sized triangle array is written and read again.
-fn write_triangles_filled(
-    queue: &wgpu::Queue,
-    buf: &wgpu::Buffer,
-    first: usize,
-    count: usize,
-    fill: &(dyn Fn(usize, &mut [GpuTriangle]) + Sync),
-) {
-    let Some(size) = wgpu::BufferSize::new((count * size_of::<GpuTriangle>()) as u64) else {
-        return;
-    };
-    // `None`: wgpu has reported the validation error (as `write_buffer` would).
-    let Some(mut view) = queue.write_buffer_with(buf, 0, size) else {
-        return;
-    };
-    const PER: usize = FILL_BLOCK / size_of::<GpuTriangle>();
-    let (blocks, mut tail) = view.slice(..).into_chunks::<FILL_BLOCK>();
-    let mut blocks: Vec<_> = blocks.into_iter().enumerate().collect();
-    let threads = copy_threads();
-    let per = blocks.len().div_ceil(threads).max(1);
-    std::thread::scope(|s| {
-        while !blocks.is_empty() {
-            let mine = blocks.split_off(blocks.len().saturating_sub(per));
-            s.spawn(move || {
-                let mut scratch = vec![GpuTriangle::zeroed(); PER];
-                for (b, dst) in mine {
-                    fill(first + b * PER, &mut scratch);
-                    let mut dst: wgpu::WriteOnly<'_, [u8]> = dst.into();
-                    dst.copy_from_slice(bytemuck::cast_slice(&scratch));
-                }
-            });
-        }
-    });
-    let done = count / PER * PER;
-    let mut rest = vec![GpuTriangle::zeroed(); count - done];
-    fill(first + done, &mut rest);
-    tail.copy_from_slice(bytemuck::cast_slice(&rest));
-}
-
-/// `(left_or_first, count)` of every node, compared with `old` on several threads.
-fn same_topology(nodes: &[BvhNode], old: &[[u32; 2]]) -> bool {
-    if nodes.len() != old.len() {
-        return false;
-    }
-    let part = nodes.len().div_ceil(copy_threads()).max(1);
-    std::thread::scope(|s| {
-        let jobs: Vec<_> = nodes
-            .chunks(part)
-            .zip(old.chunks(part))
-            .map(|(n, o)| {
-                s.spawn(move || {
-                    n.iter()
-                        .zip(o)
-                        .all(|(n, o)| [n.left_or_first, n.count] == *o)
-                })
-            })
-            .collect();
-        jobs.into_iter().all(|j| j.join().unwrap_or(false))
-    })
 }
 
 impl GpuScene {
@@ -592,11 +265,7 @@ impl GpuScene {
             tri_chunk_len: tri_chunk_len as u32,
             depth,
             stack_size,
-            stack_need: if wide {
-                pushes.max(1).next_multiple_of(4)
-            } else {
-                exact_stack(depth)
-            },
+            stack_need: traverse_stack(pushes),
             chunk_limit,
             node_capacity: bvh.nodes.len().max(1),
             tri_capacity: tri_len.max(1),
@@ -629,168 +298,6 @@ impl GpuScene {
     /// the one the previous update checked (a refit: only boxes changed); a corrupt tree is
     /// [`GpuError::CorruptBvh`] and leaves the scene as it was. Large arrays are copied into
     /// wgpu's staging memory by several threads.
-    pub fn update(
-        &mut self,
-        ctx: &GpuContext,
-        bvh: &Bvh,
-        tris: &[GpuTriangle],
-    ) -> Result<SceneUpdate> {
-        let tri_bytes: &[u8] = bytemuck::cast_slice(tris);
-        self.update_impl(ctx, bvh, tris.len(), &|ctx, buffers, per| {
-            write_chunks(ctx, buffers, tri_bytes, per * size_of::<GpuTriangle>());
-        })
-    }
-
-    /// [`update`](Self::update) without a leaf-ordered triangle array: triangle `k` of the
-    /// `tri_count` is what `fill(start, out)` writes at `out[k - start]` (called on several
-    /// threads for disjoint blocks of about 1024 triangles, in no particular order). The
-    /// triangles are computed straight into wgpu's staging memory — at 1M animated triangles
-    /// this saves writing a 48 MB array and reading it back every frame. Same checks and
-    /// results as `update` with the array `fill` describes.
-    pub fn update_filled(
-        &mut self,
-        ctx: &GpuContext,
-        bvh: &Bvh,
-        tri_count: usize,
-        fill: &(dyn Fn(usize, &mut [GpuTriangle]) + Sync),
-    ) -> Result<SceneUpdate> {
-        self.update_impl(ctx, bvh, tri_count, &|ctx, buffers, per| {
-            for (k, buf) in buffers.iter().enumerate() {
-                let first = k * per;
-                if first >= tri_count {
-                    break;
-                }
-                write_triangles_filled(&ctx.queue, buf, first, per.min(tri_count - first), fill);
-            }
-        })
-    }
-
-    /// The body of [`update`](Self::update): `write_tris(ctx, buffers, chunk_elems)` writes
-    /// the `n_tris` leaf-ordered triangles into `buffers` (chunks of `chunk_elems` each).
-    fn update_impl(
-        &mut self,
-        ctx: &GpuContext,
-        bvh: &Bvh,
-        n_tris: usize,
-        write_tris: &(dyn Fn(&GpuContext, &[wgpu::Buffer], usize) + Sync),
-    ) -> Result<SceneUpdate> {
-        if self.wide {
-            return Err(GpuError::InvalidConfig {
-                reason: "a wide (4-ary) GPU scene is static; upload animated scenes with \
-                         GpuScene::new"
-                    .into(),
-            });
-        }
-        if self.vertices.is_some() {
-            return Err(GpuError::InvalidConfig {
-                reason: "an indexed (compact) GPU scene is static; upload animated scenes \
-                         with GpuScene::new (48-byte triangles)"
-                    .into(),
-            });
-        }
-        // A refit keeps the topology the last update checked: skip the structure walk then.
-        // The new topology is recorded only once the update succeeded.
-        let unchanged = self.checked_topology.1 == n_tris
-            && same_topology(&bvh.nodes, &self.checked_topology.0);
-        let depth = if unchanged {
-            self.depth
-        } else {
-            checked_depth(bvh, n_tris)?
-        };
-        let capacity = *STACK_SIZES.last().unwrap_or(&0);
-        let Some(&needed) = STACK_SIZES.iter().find(|&&s| s >= depth) else {
-            return Err(GpuError::BvhTooDeep { depth, capacity });
-        };
-        let node_count = u32::try_from(bvh.nodes.len()).map_err(|_| GpuError::InvalidConfig {
-            reason: "more than 2^32 nodes".into(),
-        })?;
-        let tri_count = u32::try_from(n_tris).map_err(|_| GpuError::InvalidConfig {
-            reason: "more than 2^32 triangles".into(),
-        })?;
-        let node_bytes: &[u8] = bytemuck::cast_slice(&bvh.nodes);
-        let fits = bvh.nodes.len() <= self.node_capacity && n_tris <= self.tri_capacity;
-        let kind = if fits {
-            ctx.scoped("scene update", || {
-                write_chunks(
-                    ctx,
-                    &self.node_buffers,
-                    node_bytes,
-                    self.node_chunk_len as usize * size_of::<BvhNode>(),
-                );
-                write_tris(ctx, &self.tri_buffers, self.tri_chunk_len as usize);
-            })?;
-            SceneUpdate::InPlace
-        } else {
-            // Grow: capacity with headroom, falling back to the exact size at the limit.
-            let grow = |n: usize| n + n / 8;
-            let node_cap = grow(bvh.nodes.len()).max(self.node_capacity);
-            let tri_cap = grow(n_tris).max(self.tri_capacity);
-            let node_el = size_of::<BvhNode>();
-            let tri_el = size_of::<GpuTriangle>();
-            let (node_cap, node_chunk_len) =
-                match plan_chunks(ctx, self.chunk_limit, "BVH nodes", node_el, node_cap) {
-                    Ok(per) => (node_cap, per),
-                    Err(_) => (
-                        bvh.nodes.len(),
-                        plan_chunks(ctx, self.chunk_limit, "BVH nodes", node_el, bvh.nodes.len())?,
-                    ),
-                };
-            let (tri_cap, tri_chunk_len) =
-                match plan_chunks(ctx, self.chunk_limit, "triangles", tri_el, tri_cap) {
-                    Ok(per) => (tri_cap, per),
-                    Err(_) => (
-                        n_tris,
-                        plan_chunks(ctx, self.chunk_limit, "triangles", tri_el, n_tris)?,
-                    ),
-                };
-            let (node_buffers, tri_buffers) = ctx.scoped("scene reallocation", || {
-                let n = alloc_chunks(ctx, "raypack nodes", node_el, node_chunk_len, node_cap);
-                let t = alloc_chunks(ctx, "raypack triangles", tri_el, tri_chunk_len, tri_cap);
-                write_chunks(ctx, &n, node_bytes, node_chunk_len * node_el);
-                write_tris(ctx, &t, tri_chunk_len);
-                (n, t)
-            })?;
-            let (layout, bind_group) =
-                scene_bind_group(ctx, &node_buffers, &tri_buffers, self.vertices.as_ref())?;
-            log::info!(
-                "GPU scene outgrew its buffers ({} -> {} nodes, {} -> {} triangles): \
-                 recreated buffers and bind group",
-                self.node_capacity,
-                node_cap.max(1),
-                self.tri_capacity,
-                tri_cap.max(1)
-            );
-            self.node_buffers = node_buffers;
-            self.tri_buffers = tri_buffers;
-            self.layout = layout;
-            self.bind_group = bind_group;
-            self.node_chunk_len = node_chunk_len as u32;
-            self.tri_chunk_len = tri_chunk_len as u32;
-            self.node_capacity = node_cap.max(1);
-            self.tri_capacity = tri_cap.max(1);
-            SceneUpdate::Recreated
-        };
-        self.stack_need = self.stack_need.max(exact_stack(depth));
-        if needed > self.stack_size {
-            log::info!(
-                "GPU scene: tree depth {depth} needs a {needed}-entry stack (was {})",
-                self.stack_size
-            );
-            self.stack_size = needed;
-        }
-        self.depth = depth;
-        self.node_count = node_count;
-        self.tri_count = tri_count;
-        if !unchanged {
-            let topo = &mut self.checked_topology;
-            topo.0.clear();
-            topo.0
-                .extend(bvh.nodes.iter().map(|n| [n.left_or_first, n.count]));
-            topo.1 = n_tris;
-        }
-        Ok(kind)
-    }
-
     /// Nodes and triangles the current buffers hold without being recreated by
     /// [`GpuScene::update`].
     pub fn capacity(&self) -> (usize, usize) {
@@ -834,11 +341,22 @@ impl GpuScene {
 
     /// The binding numbers of the scene's bind group layout (group 1).
     pub(crate) fn binding_numbers(&self) -> Vec<u32> {
-        binding_numbers(
-            self.node_buffers.len(),
-            self.tri_buffers.len(),
-            self.vertices.is_some(),
-        )
+        binding_numbers(self.chunk_bindings(), self.vertices.is_some())
+    }
+
+    /// Bindings per array the kernels declare: the larger chunk count of the two arrays.
+    fn chunk_bindings(&self) -> u32 {
+        self.node_buffers.len().max(self.tri_buffers.len()) as u32
+    }
+
+    /// What of this scene picks its kernels' variant.
+    pub(crate) fn shape(&self) -> SceneShape {
+        SceneShape {
+            traverse_stack: self.stack_need,
+            stack_size: self.stack_size,
+            chunk_bindings: self.chunk_bindings(),
+            indexed: self.is_indexed(),
+        }
     }
 
     /// True for the 4-wide tree of [`GpuScene::new_wide`].

@@ -1,5 +1,5 @@
 //! raypack's own WGSL → SPIR-V path, for kernels handed to the driver as SPIR-V through
-//! `Features::PASSTHROUGH_SHADERS` ([`Tuning::own_spirv`](crate::Tuning::own_spirv)).
+//! `Features::PASSTHROUGH_SHADERS` ([`TraceConfig::uninit_stack`](crate::TraceConfig::uninit_stack)).
 //!
 //! What it is for: WGSL zero-initialises every function-scope variable, and naga's SPIR-V
 //! writer gives each `OpVariable` an `OpConstantNull` initializer. For the ray stack — an array
@@ -25,8 +25,6 @@ pub(crate) struct SpirvOptions {
     pub bounds_checks: bool,
     /// Leave function-scope arrays uninitialised ([`strip_array_initializers`]).
     pub uninit_arrays: bool,
-    /// Zero-fill workgroup memory at the start of the entry point (WGSL's rule).
-    pub zero_init_workgroup: bool,
 }
 
 /// Compiles `source`'s entry point `entry` with its overrides set to `constants`; returns
@@ -98,11 +96,8 @@ pub(crate) fn compile(
             image_load: policy,
             binding_array: naga::proc::BoundsCheckPolicy::Unchecked,
         },
-        zero_initialize_workgroup_memory: if opts.zero_init_workgroup {
-            spv::ZeroInitializeWorkgroupMemoryMode::Polyfill
-        } else {
-            spv::ZeroInitializeWorkgroupMemoryMode::None
-        },
+        // WGSL's rule for workgroup memory, as wgpu applies it.
+        zero_initialize_workgroup_memory: spv::ZeroInitializeWorkgroupMemoryMode::Polyfill,
         force_loop_bounding: opts.bounds_checks,
         binding_map,
         // A binding the layouts do not name is an error, not a guess.
@@ -215,7 +210,6 @@ mod tests {
         SpirvOptions {
             bounds_checks: true,
             uninit_arrays: uninit,
-            zero_init_workgroup: true,
         }
     }
 

@@ -1,11 +1,12 @@
 //! Every Rust struct shared with WGSL has the size and member offsets of its WGSL twin in
-//! `shaders/types.wgsl`, as naga lays it out (STYLE rule 2: a test, not a comment).
+//! `shaders/types.wgsl`, as naga lays it out (a test, not a comment, keeps them equal), and a
+//! composed source maps its lines back to the files they come from.
 
 use std::mem::{offset_of, size_of};
 
 use naga::{Module, TypeInner};
 use raypack_bvh::{BvhNode, GpuTriangle, Hit, Ray};
-use raypack_gpu::compose::{self, ShaderKernel, ShaderRaySource, ShaderReduction, ShaderVariant};
+use raypack_gpu::compose::{self, ShaderKernel, ShaderReduction, ShaderVariant};
 use raypack_gpu::{CameraParams, TraceParams};
 
 fn module() -> Module {
@@ -13,12 +14,8 @@ fn module() -> Module {
     let v = ShaderVariant {
         kernel: ShaderKernel::TraceSingle,
         reduction: ShaderReduction::Workgroup,
-        source: ShaderRaySource::Buffer,
         stack_size: compose::STACK_SIZES[0],
-        node_chunks: 1,
-        tri_chunks: 1,
-        workgroup_stack: false,
-        stack_distances: true,
+        chunk_bindings: 1,
         indexed_triangles: false,
     };
     let src = compose::compose(&v).source;
@@ -145,12 +142,8 @@ fn composed_errors_map_back_to_files() {
     let v = ShaderVariant {
         kernel: ShaderKernel::TraceSingle,
         reduction: ShaderReduction::Workgroup,
-        source: ShaderRaySource::Buffer,
         stack_size: 64,
-        node_chunks: 2,
-        tri_chunks: 3,
-        workgroup_stack: false,
-        stack_distances: true,
+        chunk_bindings: 3,
         indexed_triangles: false,
     };
     let c = compose::compose(&v);

@@ -1,0 +1,226 @@
+//! The tracer's pipelines: which variant a scene gets, its overrides, and the cached shader
+//! modules (wgpu's WGSL path, or raypack's own SPIR-V with the stack left uninitialised).
+
+use std::sync::Arc;
+
+use raypack_bvh::traverse::TriangleTest;
+
+use super::{GROUP0_BINDINGS, Tracer};
+use crate::compose::{self, ShaderKernel, ShaderReduction, ShaderVariant};
+use crate::{GpuError, GpuScene, Kernel, Query, Reduction, Result};
+
+/// Everything a compiled pipeline depends on: the variant and the values of its overrides.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) struct PipelineKey {
+    variant: ShaderVariant,
+    query: Query,
+    camera: bool,
+    test: TriangleTest,
+    conservative: bool,
+    workgroup_size: u32,
+    tile_width: u32,
+    /// Chunks of the scene's node and triangle arrays (`NODE_CHUNKS`, `TRI_CHUNKS`).
+    chunks: (u32, u32),
+    /// The packet kernel's workgroup stack (`STACK_SIZE` there is an override).
+    packet_stack: u32,
+    uninit_stack: bool,
+}
+
+impl Tracer {
+    /// The variant this tracer's kernel takes on `scene` ([`ShaderVariant::for_scene`]).
+    fn variant(&self, scene: &GpuScene) -> ShaderVariant {
+        let kernel = match self.config.kernel {
+            Kernel::Plain => ShaderKernel::TracePlain,
+            Kernel::Single => ShaderKernel::TraceSingle,
+            Kernel::Subgroup => ShaderKernel::TraceSubgroup,
+            Kernel::Packet => ShaderKernel::TracePacket,
+            Kernel::Wide => ShaderKernel::TraceWide,
+        };
+        let reduction = match self.config.reduction {
+            Reduction::Subgroup => ShaderReduction::Subgroup,
+            Reduction::Workgroup => ShaderReduction::Workgroup,
+        };
+        ShaderVariant::for_scene(kernel, reduction, &scene.shape())
+    }
+
+    /// The cached pipeline of a variant, compiling it on first use.
+    pub(super) fn pipeline(
+        &self,
+        scene: &GpuScene,
+        camera: bool,
+        query: Query,
+    ) -> Result<Arc<wgpu::ComputePipeline>> {
+        let wide_kernel = self.config.kernel == Kernel::Wide;
+        if wide_kernel != scene.is_wide() {
+            return Err(GpuError::InvalidConfig {
+                reason: if wide_kernel {
+                    "the wide kernel needs a 4-wide scene (GpuScene::new_wide)".into()
+                } else {
+                    format!(
+                        "a 4-wide scene needs the wide kernel, not {:?}",
+                        self.config.kernel
+                    )
+                },
+            });
+        }
+        let variant = self.variant(scene);
+        let key = PipelineKey {
+            variant,
+            query,
+            camera,
+            test: self.config.options.test,
+            conservative: self.config.options.conservative_slabs,
+            workgroup_size: self.config.workgroup_size,
+            tile_width: self.config.tile_width,
+            chunks: scene.chunks(),
+            packet_stack: if variant.kernel == ShaderKernel::TracePacket {
+                scene.stack_size
+            } else {
+                0
+            },
+            uninit_stack: self.config.uninit_stack,
+        };
+        let mut pipelines = self.pipelines.lock().map_err(|_| GpuError::Wgpu {
+            during: "pipeline cache",
+            message: "a thread panicked while holding the cache".into(),
+        })?;
+        if let Some(p) = pipelines.get(&key) {
+            return Ok(p.clone());
+        }
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let mut constants = vec![
+            ("WG_SIZE", f64::from(key.workgroup_size)),
+            ("TILE_W", f64::from(key.tile_width)),
+            ("CAMERA_RAYS", flag(camera)),
+            ("ANY_HIT", flag(query == Query::Any)),
+            ("WATERTIGHT", flag(key.test == TriangleTest::Watertight)),
+            ("CONSERVATIVE", flag(key.conservative)),
+            ("NODE_CHUNKS", f64::from(key.chunks.0)),
+            ("TRI_CHUNKS", f64::from(key.chunks.1)),
+        ];
+        if key.packet_stack > 0 {
+            constants.push(("STACK_SIZE", f64::from(key.packet_stack)));
+        }
+        let uninit = key.uninit_stack && variant.kernel.on_traverse() && self.ctx.has_passthrough();
+        // Our own SPIR-V comes with its overrides resolved.
+        let (module, constants) = if uninit {
+            let scene_bindings = scene.binding_numbers();
+            let layouts: [&[u32]; 2] = [&GROUP0_BINDINGS, &scene_bindings];
+            (self.own_module(&variant, &constants, &layouts)?, Vec::new())
+        } else {
+            (self.module(&variant)?, constants)
+        };
+        let device = &self.ctx.device;
+        let pipeline = self.ctx.scoped("pipeline creation", || {
+            let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("raypack trace"),
+                bind_group_layouts: &[Some(&self.group0), Some(&scene.layout)],
+                immediate_size: 0,
+            });
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(&variant.label()),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some(variant.entry_point()),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    zero_initialize_workgroup_memory: true,
+                },
+                cache: None,
+            })
+        })?;
+        let pipeline = Arc::new(pipeline);
+        pipelines.insert(key, pipeline.clone());
+        log::debug!(
+            "compiled {} ({query:?}, {:?})",
+            variant.label(),
+            self.config.options
+        );
+        Ok(pipeline)
+    }
+
+    /// `variant` through wgpu's shader path, cached per variant (overrides are set per
+    /// pipeline).
+    fn module(&self, variant: &ShaderVariant) -> Result<wgpu::ShaderModule> {
+        let mut modules = self.modules.lock().map_err(|_| GpuError::Wgpu {
+            during: "shader cache",
+            message: "a thread panicked while holding the cache".into(),
+        })?;
+        if let Some(m) = modules.get(variant) {
+            return Ok(m.clone());
+        }
+        let composed = compose::compose(variant);
+        let desc = wgpu::ShaderModuleDescriptor {
+            label: Some(&variant.label()),
+            source: wgpu::ShaderSource::Wgsl(composed.source.into()),
+        };
+        let module = self.ctx.scoped("shader module creation", || {
+            if self.config.bounds_checks {
+                self.ctx.device.create_shader_module(desc)
+            } else {
+                // SAFETY: see `TraceConfig::bounds_checks`: indices come from a validated tree
+                // and checked ray counts, and every loop has a bound.
+                unsafe {
+                    self.ctx
+                        .device
+                        .create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked())
+                }
+            }
+        })?;
+        modules.insert(*variant, module.clone());
+        Ok(module)
+    }
+
+    /// `variant` compiled by `spirv::compile` with `constants`, its stack's initializer removed,
+    /// and passed to the driver as it is (see [`TraceConfig::uninit_stack`]); one module per
+    /// pipeline, as the overrides are baked in.
+    ///
+    /// [`TraceConfig::uninit_stack`]: crate::TraceConfig::uninit_stack
+    fn own_module(
+        &self,
+        variant: &ShaderVariant,
+        constants: &[(&str, f64)],
+        layouts: &[&[u32]],
+    ) -> Result<wgpu::ShaderModule> {
+        let composed = compose::compose(variant);
+        let opts = crate::spirv::SpirvOptions {
+            bounds_checks: self.config.bounds_checks,
+            uninit_arrays: true,
+        };
+        let entry = variant.entry_point();
+        let (words, stripped) =
+            crate::spirv::compile(&composed.source, entry, constants, layouts, opts).map_err(
+                |message| GpuError::Wgpu {
+                    during: "SPIR-V generation",
+                    message,
+                },
+            )?;
+        if stripped == 0 {
+            return Err(GpuError::Wgpu {
+                during: "SPIR-V generation",
+                message: format!("{}: found no stack initializer to remove", variant.label()),
+            });
+        }
+        log::debug!(
+            "{}: own SPIR-V, {} words, {stripped} array initializers removed",
+            variant.label(),
+            words.len()
+        );
+        let label = variant.label();
+        let desc = wgpu::ShaderModuleDescriptorPassthrough {
+            label: Some(&label),
+            entry_points: std::borrow::Cow::Owned(vec![wgpu::PassthroughShaderEntryPoint {
+                name: entry.into(),
+                workgroup_size: (self.config.workgroup_size, 1, 1),
+            }]),
+            spirv: Some(std::borrow::Cow::Owned(words)),
+            ..Default::default()
+        };
+        self.ctx.scoped("shader module creation", || {
+            // SAFETY: the words are naga's own output for a module that naga validated, with
+            // the runtime checks `TraceConfig::bounds_checks` asks for; the only edit removes
+            // initializers of stacks that are written before they are read.
+            unsafe { self.ctx.device.create_shader_module_passthrough(desc) }
+        })
+    }
+}
