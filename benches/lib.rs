@@ -1,19 +1,8 @@
-//! Shared helpers for raypack's criterion benches: locating the shared scenes.
+//! Shared helpers for raypack's criterion benches: the shared scenes, loaded.
 
-use std::path::PathBuf;
-
-/// `RAYPACK_SHARED`, else `<workspace>/../shared`.
-pub fn shared_dir() -> PathBuf {
-    std::env::var_os("RAYPACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"))
-}
-
-/// A shared scene's path (e.g. `stanford_bunny/stanford-bunny.obj`).
+/// A shared scene's spec (e.g. `stanford_bunny/stanford-bunny.obj` below `scenes/`).
 pub fn shared_scene(rel: &str) -> String {
-    shared_dir()
-        .join("scenes")
-        .join(rel)
+    raypack_testkit::shared_scene(rel)
         .to_string_lossy()
         .into_owned()
 }

@@ -1,4 +1,4 @@
-//! Dynamic scenes on the GPU (issue 4): after a refit and after a rebuild, hits traced by the
+//! Dynamic scenes on the GPU: after a refit and after a rebuild, hits traced by the
 //! GPU on the *updated* `GpuScene` equal the CPU reference on the same tree at the first, a
 //! middle and the last frame of cesium_man; a stale (never updated) GPU scene does not, so the
 //! update is what makes them agree. Also: a rebuilt tree that outgrows the buffers recreates
@@ -12,25 +12,11 @@ use raypack::bvh::compare::compare_hits;
 use raypack::bvh::refit::{BvhUpdater, UpdateKind, UpdatePolicy, triangle_boxes};
 use raypack::bvh::traverse::{self, TraceOptions};
 use raypack::bvh::{Bvh, Ray};
-use raypack::gpu::{
-    ContextOptions, GpuContext, GpuScene, Reduction, SceneUpdate, TraceConfig, Tracer,
-};
+use raypack::gpu::{GpuScene, Reduction, SceneUpdate, TraceConfig, Tracer};
 use raypack::scene::AnimatedScene;
 use raypack::{CameraOverrides, GpuRenderer, PinholeCamera, Prepared, RenderOptions, Shading};
-use raypack_tests::shared_dir;
-
-fn context() -> Option<GpuContext> {
-    if std::env::var("RAYPACK_GPU_TESTS").is_ok_and(|v| v == "off") {
-        eprintln!("RAYPACK_GPU_TESTS=off: skipping GPU animation tests");
-        return None;
-    }
-    match GpuContext::new(&ContextOptions::default()) {
-        Ok(c) => Some(c),
-        Err(e) => panic!(
-            "no GPU adapter ({e}); install lavapipe (mesa-vulkan-drivers) or set RAYPACK_GPU_TESTS=off"
-        ),
-    }
-}
+use raypack_testkit::gpu::context;
+use raypack_testkit::shared_dir;
 
 fn cesium_man() -> AnimatedScene {
     let path = shared_dir().join("scenes/cesium_man/CesiumMan.gltf");
@@ -266,7 +252,7 @@ fn frame_loop_times_every_frame() {
             ..Default::default()
         };
         let mut seen = Vec::new();
-        let frames = animate(&anim, &opts, Some(&ctx), |i, img| {
+        let frames = animate(&anim, &opts, Some(ctx), |i, img| {
             assert_eq!((img.width, img.height), (24, 24));
             seen.push(i);
             Ok(())
@@ -337,7 +323,7 @@ fn frame_loop_without_read_back_and_with_async_rebuild() {
         read_back: false,
         ..Default::default()
     };
-    let frames = animate(&anim, &opts, ctx.as_ref(), |i, _| {
+    let frames = animate(&anim, &opts, ctx, |i, _| {
         panic!("sink called for frame {i} without read-back")
     })
     .expect("animate without read-back");

@@ -3,10 +3,14 @@
 //! needs no libFuzzer). Every `crash-*` file there is a crash the fuzzer found and that was
 //! fixed: a regression test. A panic names the file.
 
+// The fuzz crate is its own workspace (sanitizer flags, its own lock file, libFuzzer), so it
+// cannot be a dependency of this one: its library is compiled in here as a module instead.
 #[path = "../../crates/raypack-fuzz/src/lib.rs"]
 mod fuzz;
 
 use std::path::{Path, PathBuf};
+
+use raypack_testkit::TempDir;
 
 fn corpus_dir(target: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -62,9 +66,8 @@ fn bvh_builder_corpus() {
 #[test]
 fn gltf_position_accessor_out_of_range_is_malformed() {
     let src = corpus_dir("gltf_loader").join("crash-6aa58ff0f36377d19e7f739578f838fb532f9ff3");
-    let dir = std::env::temp_dir().join(format!("raypack-fuzz-regression-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join("crash.gltf");
+    let dir = TempDir::new("fuzz-regression");
+    let path = dir.path().join("crash.gltf");
     std::fs::copy(&src, &path).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
     let spec = path.to_str().expect("utf-8 temp path");
     match raypack_scene::load(spec) {
@@ -77,7 +80,6 @@ fn gltf_position_accessor_out_of_range_is_malformed() {
         other => panic!("expected a Malformed error, got {other:?}"),
     }
     assert!(raypack_scene::AnimatedScene::load(&path).is_err());
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The second crash of the `gltf_loader` target (minimised to its first 64 bytes): a GLB
@@ -86,12 +88,8 @@ fn gltf_position_accessor_out_of_range_is_malformed() {
 #[test]
 fn glb_length_shorter_than_header_is_malformed() {
     let src = corpus_dir("gltf_loader").join("crash-c35e0a7c1d5e612b107cf17a159fa9aa4a1b07ce-min");
-    let dir = std::env::temp_dir().join(format!(
-        "raypack-fuzz-regression-glb-{}",
-        std::process::id()
-    ));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join("crash.glb");
+    let dir = TempDir::new("fuzz-regression-glb");
+    let path = dir.path().join("crash.glb");
     std::fs::copy(&src, &path).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
     let spec = path.to_str().expect("utf-8 temp path");
     match raypack_scene::load(spec) {
@@ -101,7 +99,6 @@ fn glb_length_shorter_than_header_is_malformed() {
         other => panic!("expected a Malformed error, got {other:?}"),
     }
     assert!(raypack_scene::AnimatedScene::load(&path).is_err());
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The third crash of the `gltf_loader` target (fuzz artifact `crash-e9e64c2f…`, a 162 KB
@@ -111,12 +108,8 @@ fn glb_length_shorter_than_header_is_malformed() {
 #[test]
 fn animation_channel_with_invalid_target_path_is_malformed() {
     let src = corpus_dir("gltf_loader").join("crash-e9e64c2f-animation-target-path.gltf");
-    let dir = std::env::temp_dir().join(format!(
-        "raypack-fuzz-regression-anim-{}",
-        std::process::id()
-    ));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join("crash.gltf");
+    let dir = TempDir::new("fuzz-regression-anim");
+    let path = dir.path().join("crash.gltf");
     std::fs::copy(&src, &path).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
     match raypack_scene::AnimatedScene::load(&path) {
         Err(raypack_scene::SceneError::Malformed { reason, .. }) => {
@@ -129,5 +122,4 @@ fn animation_channel_with_invalid_target_path_is_malformed() {
         Ok(_) => panic!("expected a Malformed error, got a scene"),
     }
     assert!(raypack_scene::load(path.to_str().expect("utf-8 temp path")).is_err());
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,31 +1,19 @@
-//! GPU images equal the CPU reference images within a stated tolerance (issue 3, item 7):
+//! GPU images equal the CPU reference images within a stated tolerance:
 //! every shading mode × both kernels, on the Cornell box (flat, materials, a light), the bunny
 //! and spot (vertex normals), at 64×64. A missing adapter fails unless
 //! `RAYPACK_GPU_TESTS=off`.
 
 use raypack::bvh::build::BuildConfig;
-use raypack::gpu::{ContextOptions, GpuContext, Kernel, TraceOptions};
+use raypack::gpu::{Kernel, TraceOptions};
 use raypack::{GpuRenderer, Image, Prepared, RenderOptions, Shading, render_cpu};
-use raypack_tests::shared_dir;
+use raypack_testkit::gpu::context;
+use raypack_testkit::shared_dir;
 
 /// A pixel "differs" when a channel differs by more than this (linear units)...
 const PIXEL_TOL: f32 = 0.02;
 /// ...and at most this share of the pixels may differ: silhouette pixels whose primary ray
 /// grazes an edge can flip between two triangles when the GPU's `normalize` differs by an ulp.
 const MAX_DIFFERING: f64 = 0.01;
-
-fn context() -> Option<GpuContext> {
-    if std::env::var("RAYPACK_GPU_TESTS").is_ok_and(|v| v == "off") {
-        eprintln!("RAYPACK_GPU_TESTS=off: skipping GPU render tests");
-        return None;
-    }
-    match GpuContext::new(&ContextOptions::default()) {
-        Ok(c) => Some(c),
-        Err(e) => panic!(
-            "no GPU adapter ({e}); install lavapipe (mesa-vulkan-drivers) or set RAYPACK_GPU_TESTS=off"
-        ),
-    }
-}
 
 fn differing(a: &Image, b: &Image) -> (usize, Vec<String>) {
     let mut n = 0;

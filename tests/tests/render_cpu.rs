@@ -3,7 +3,7 @@
 
 use raypack::bvh::build::BuildConfig;
 use raypack::{Prepared, RenderOptions, Shading, render_cpu};
-use raypack_tests::temp_dir;
+use raypack_testkit::temp_dir;
 
 fn cornell() -> Prepared {
     Prepared::new(

@@ -1,4 +1,4 @@
-//! Our CPU reference traversal agrees with obvhs on every shared scene (issue 2, item 7):
+//! Our CPU reference traversal agrees with obvhs on every shared scene:
 //! ≥ 100K rays each (camera + random), 0 mismatches that are not ties at shared edges.
 
 use raypack::bvh::build::BuildConfig;
@@ -7,7 +7,7 @@ use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Aabb, Ray};
 use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
-use raypack_tests::shared_scenes;
+use raypack_testkit::shared_scene_files;
 
 const RAYS: usize = 100_000;
 
@@ -22,7 +22,7 @@ fn rays_for(p: &Prepared) -> Vec<Ray> {
 #[test]
 fn cpu_reference_agrees_with_obvhs_on_every_shared_scene() {
     let mut failures = Vec::new();
-    for (name, path) in shared_scenes() {
+    for (name, path) in shared_scene_files() {
         let scene =
             raypack::scene::load(&path.to_string_lossy()).unwrap_or_else(|e| panic!("{name}: {e}"));
         let p = Prepared::new(scene, &BuildConfig::balanced());

@@ -1,5 +1,5 @@
 //! Builder probe: tree fingerprints, a build loop for a profiler, and quiet single-thread build
-//! timings next to obvhs (issue 2's build-speed targets).
+//! timings next to obvhs (the build-speed targets of benches/NOTES.md).
 //!
 //! ```text
 //! cargo run --release -p raypack-bvh --example build_probe -- --hash
@@ -13,14 +13,10 @@
 //!     # interleaved in the same rounds (its time gives the machine's scale)
 //! ```
 
-#[path = "../tests/common/mod.rs"]
-mod common;
-#[path = "../tests/common/obvhs_input.rs"]
-mod obvhs_input;
-
 use std::time::Instant;
 
 use raypack_bvh::{BuildConfig, Bvh, Strategy, build_triangles, quality_pct};
+use raypack_testkit::{bunny, median, obvhs_triangles, readable_shared_meshes};
 
 /// FNV-1a over the node array and the primitive order.
 fn fingerprint(bvh: &Bvh) -> u64 {
@@ -48,24 +44,12 @@ fn strategy(name: Option<&String>) -> Strategy {
         .unwrap_or(Strategy::Binned3d)
 }
 
-fn shared_scenes() -> Vec<(String, Vec<[glam::Vec3; 3]>)> {
-    let mut out = Vec::new();
-    for (name, f, tris) in common::shared_scene_meshes() {
-        match tris {
-            Ok(t) if !t.is_empty() => out.push((name, t)),
-            Ok(_) => {}
-            Err(e) => println!("{}: {e}", f.display()),
-        }
-    }
-    out
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let pos = |name: &str| args.iter().position(|a| a == name);
 
     if let Some(i) = pos("--loop") {
-        let tris = common::bunny();
+        let tris = bunny();
         let s = strategy(args.get(i + 1));
         let n: usize = args.get(i + 2).and_then(|s| s.parse().ok()).unwrap_or(20);
         let cfg = BuildConfig::balanced().with_strategy(s).with_threads(1);
@@ -81,7 +65,7 @@ fn main() {
     }
 
     if pos("--hash").is_some() {
-        for (name, tris) in shared_scenes() {
+        for (name, tris) in readable_shared_meshes() {
             let exact = build_triangles(&tris, &BuildConfig::quality().with_threads(1));
             let exact_cost = exact.sah_cost_default();
             for s in Strategy::ALL {
@@ -107,8 +91,8 @@ fn main() {
 
     if let Some(i) = pos("--time") {
         let rounds: usize = args.get(i + 1).and_then(|s| s.parse().ok()).unwrap_or(15);
-        let tris = common::bunny();
-        let otris = obvhs_input::obvhs_triangles(&tris);
+        let tris = bunny();
+        let otris = obvhs_triangles(&tris);
         let mut names: Vec<String> = Strategy::ALL.iter().map(|s| s.name().into()).collect();
         names.push("obvhs_ploc_fastest".into());
         let mut ms: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
@@ -128,12 +112,11 @@ fn main() {
             ));
             ms[names.len() - 1].push(t.elapsed().as_secs_f64() * 1e3);
         }
-        for (name, mut v) in names.into_iter().zip(ms) {
-            v.sort_by(f64::total_cmp);
+        for (name, v) in names.into_iter().zip(ms) {
+            let best = v.iter().copied().fold(f64::INFINITY, f64::min);
             println!(
-                "{name:<20} median {:>7.2} ms  best {:>7.2} ms  ({rounds} rounds)",
-                v[v.len() / 2],
-                v[0]
+                "{name:<20} median {:>7.2} ms  best {best:>7.2} ms  ({rounds} rounds)",
+                median(v)
             );
         }
         return;

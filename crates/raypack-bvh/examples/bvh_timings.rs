@@ -1,4 +1,4 @@
-//! Build and traversal timings of the builder crate on the shared scenes (issue 2's targets).
+//! Build and traversal timings of the builder crate on the shared scenes.
 //!
 //! ```text
 //! cargo run --release -p raypack-bvh --example bvh_timings [-- --reps 7 --size 1024 --quick]
@@ -7,27 +7,24 @@
 //! (traversal). Build time = triangles in memory → finished tree (boxes included), median of
 //! `--reps` runs. Traversal: the peers' 1024² camera (`shared/peers/scene.py`).
 
-#[path = "../tests/common/mod.rs"]
-mod common;
-#[path = "../tests/common/obvhs_input.rs"]
-mod obvhs_input;
-
 use std::time::{Duration, Instant};
 
-use glam::{Vec3, Vec3A};
-use raypack_bvh::traverse::{self, TraceOptions, TriangleTest};
+use glam::Vec3;
+use raypack_bvh::traverse::{self, AnyHit, Counted, TraceOptions, TriangleTest};
 use raypack_bvh::{BuildConfig, Bvh, Strategy, build_triangles, quality_pct};
+use raypack_testkit as kit;
 
+/// The median wall time of `reps` runs of `f`, in ms.
 fn median_ms(reps: usize, mut f: impl FnMut()) -> f64 {
-    let mut v: Vec<Duration> = (0..reps)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed()
-        })
-        .collect();
-    v.sort();
-    v[v.len() / 2].as_secs_f64() * 1e3
+    kit::median(
+        (0..reps)
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect(),
+    )
 }
 
 fn main() {
@@ -47,8 +44,8 @@ fn main() {
     // 1 and 2 threads.
     if let Some(i) = args.iter().position(|a| a == "--scale") {
         for n in args[i + 1..].iter().filter_map(|s| s.parse::<usize>().ok()) {
-            let mut rng = common::Rng::new(7);
-            let tris = common::soup(n, 2.0 / (n as f32).cbrt(), &mut rng);
+            let mut rng = kit::Rng::new(7);
+            let tris = kit::soup(n, 2.0 / (n as f32).cbrt(), &mut rng);
             for cfg in [BuildConfig::balanced(), BuildConfig::quality()] {
                 for threads in [1, 2] {
                     let c = cfg.clone().with_threads(threads);
@@ -68,15 +65,7 @@ fn main() {
     }
     // `--quality-all`: SAH quality of the binned builders on every shared scene.
     if args.iter().any(|a| a == "--quality-all") {
-        for (name, f, tris) in common::shared_scene_meshes() {
-            let tris = match tris {
-                Ok(t) if !t.is_empty() => t,
-                Ok(_) => continue,
-                Err(e) => {
-                    println!("{}: {e}", f.display());
-                    continue;
-                }
-            };
+        for (name, tris) in kit::readable_shared_meshes() {
             let exact = build_triangles(&tris, &BuildConfig::quality()).sah_cost_default();
             let mut line = format!("{:<28} {:>8} tris  exact {exact:>8.3}", name, tris.len());
             for (s, bins) in [
@@ -100,8 +89,8 @@ fn main() {
         }
         return;
     }
-    let mut scenes: Vec<(&str, Vec<[Vec3; 3]>)> = vec![("stanford_bunny", common::bunny())];
-    match common::load_gltf(&common::shared_scene("flight_helmet/FlightHelmet.gltf")) {
+    let mut scenes: Vec<(&str, Vec<[Vec3; 3]>)> = vec![("stanford_bunny", kit::bunny())];
+    match kit::load_gltf(&kit::shared_scene("flight_helmet/FlightHelmet.gltf")) {
         Ok(t) => scenes.push(("flight_helmet", t)),
         Err(e) => eprintln!("flight_helmet skipped: {e}"),
     }
@@ -125,7 +114,7 @@ fn main() {
                 bvh.depth()
             );
         };
-        let boxes = common::boxes_of(tris);
+        let boxes = kit::boxes_of(tris);
         let time_build = |cfg: &BuildConfig| -> (f64, Bvh) {
             let mut bvh = Bvh::default();
             let ms = median_ms(reps, || bvh = build_triangles(tris, cfg));
@@ -162,7 +151,7 @@ fn main() {
         row("binned_3d 16 bins", 2, ms, &bvh, exact);
 
         // obvhs PLOC (single thread: obvhs is built without its `parallel` feature).
-        let otris = obvhs_input::obvhs_triangles(&tris);
+        let otris = kit::obvhs_triangles(tris);
         let mut obvhs_medium = None;
         for (label, params) in [
             ("obvhs ploc fastest", obvhs::BvhBuildParams::fastest_build()),
@@ -183,7 +172,7 @@ fn main() {
         }
 
         // Traversal, single thread, peers' camera.
-        let rays = common::camera_rays(common::bounds(tris), size, size);
+        let rays = kit::camera_rays(kit::bounds(tris), size, size);
         let bvh = build_triangles(tris, &BuildConfig::balanced().with_threads(1));
         let gpu = bvh.gpu_triangles(tris);
         println!("traversal, {size}x{size} camera rays, 1 thread (binned_3d 16 bins tree):");
@@ -208,7 +197,7 @@ fn main() {
             let nh = hits.iter().filter(|h| h.is_hit()).count();
             let ms_leaf = one.install(|| {
                 median_ms(reps, || {
-                    hits = traverse::intersect_leaf_ordered(&bvh, &gpu, &rays, &opts)
+                    hits = traverse::intersect(&bvh, &gpu, &rays, &opts)
                 })
             });
             println!(
@@ -218,7 +207,7 @@ fn main() {
             );
         }
         let (_, st) =
-            one.install(|| traverse::intersect_stats(&bvh, tris, &rays, &TraceOptions::default()));
+            one.install(|| traverse::intersect(&bvh, tris, &rays, &Counted(TraceOptions::default())));
         println!(
             "  per ray: {:.2} nodes visited, {:.2} boxes, {:.2} triangles",
             st.nodes_visited as f64 / st.rays as f64,
@@ -228,7 +217,7 @@ fn main() {
         let mut occl = Vec::new();
         let ms = one.install(|| {
             median_ms(reps, || {
-                occl = traverse::occluded(&bvh, tris, &rays, &TraceOptions::default())
+                occl = traverse::intersect(&bvh, tris, &rays, &AnyHit(TraceOptions::default()))
             })
         });
         println!(
@@ -247,14 +236,8 @@ fn main() {
             let ms = median_ms(reps, || {
                 n = 0;
                 for r in &rays {
-                    let ray = obvhs::ray::Ray::new(
-                        Vec3A::from_array(r.origin),
-                        Vec3A::from_array(r.dir),
-                        r.tmin,
-                        r.tmax,
-                    );
                     let mut hit = obvhs::ray::RayHit::none();
-                    if ob.ray_traverse(ray, &mut hit, |ray, id| ordered[id].intersect(ray)) {
+                    if ob.ray_traverse(kit::obvhs_ray(r), &mut hit, |ray, id| ordered[id].intersect(ray)) {
                         n += 1;
                     }
                 }

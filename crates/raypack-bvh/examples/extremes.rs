@@ -1,4 +1,4 @@
-//! The extremes suite at full size (issue 5, item 5): millions of rays per case, in release.
+//! The extremes suite at full size: millions of rays per case, in release.
 //!
 //! ```text
 //! cargo run --release -p raypack-bvh --example extremes [-- --rays N] [--only sphere|plane|beyond|bunny|self|cost|precision]
@@ -10,17 +10,12 @@
 //! origin, and the cost of invalid (NaN / inf / empty-interval) rays relative to valid ones.
 //! Same cases as `tests/extremes.rs`, at larger sizes.
 
-#[path = "../tests/common/mod.rs"]
-mod common;
-#[path = "../tests/extremes/harness.rs"]
-#[expect(dead_code, reason = "the example runs a subset of the suite's cases")]
-mod harness;
-
 use std::time::Instant;
 
-use harness::{CPU_MODES, Case, Offset};
-use raypack_bvh::traverse::{self, TraceOptions};
+use raypack_bvh::traverse::{self, AnyHit, TraceOptions};
 use raypack_bvh::{Hit, Ray, reference64};
+use raypack_testkit::extremes::{self as harness, CPU_MODES, Case, Offset};
+use raypack_testkit::{self as kit, Rng};
 
 fn leaks(case: &Case, hits: &[Hit]) -> (usize, usize) {
     let miss = hits.iter().filter(|h| !h.is_hit()).count();
@@ -87,11 +82,11 @@ fn beyond_range(n: usize) {
 }
 
 fn bunny(n_random: usize) {
-    let tris = common::bunny();
-    let b = common::bounds(&tris);
-    let mut rays = common::camera_rays(b, 1024, 768);
-    let mut rng = common::Rng::new(0xB0B);
-    rays.extend(common::random_rays(b, n_random, &mut rng));
+    let tris = kit::bunny();
+    let b = kit::bounds(&tris);
+    let mut rays = kit::camera_rays(b, 1024, 768);
+    let mut rng = Rng::new(0xB0B);
+    rays.extend(kit::random_rays(b, n_random, &mut rng));
     let case = Case::new("bunny".into(), tris, rays, harness::Expect::Reference);
     let t0 = Instant::now();
     let reference = case.reference();
@@ -135,22 +130,7 @@ fn bunny(n_random: usize) {
 }
 
 fn self_hits(n: usize) {
-    let c = harness::center_at(1.0, 1e5);
-    let s = raypack_scene::generate::sphere(6, 1.0, c);
-    let mut rng = common::Rng::new(0x5E1F);
-    let rays: Vec<Ray> = (0..n)
-        .map(|_| {
-            let from = c + rng.unit() * 3.0;
-            let to = c + rng.unit() * 0.7;
-            Ray::infinite(from, to - from)
-        })
-        .collect();
-    let case = Case::new(
-        "sphere".into(),
-        s.triangles(),
-        rays,
-        harness::Expect::Reference,
-    );
+    let case = harness::self_intersection_case(6, n);
     let primary = traverse::intersect(&case.bvh, &case.tris, &case.rays, &TraceOptions::robust());
     println!(
         "\n## Self-intersection: shadow rays from a sphere of radius 1 at 1e5 radii ({} rays)\n",
@@ -166,11 +146,9 @@ fn self_hits(n: usize) {
         let mut occ = 0;
         for m in CPU_MODES {
             let hits = traverse::intersect(&case.bvh, &case.tris, &shadow, &m.opts);
-            let sh = (0..shadow.len())
-                .filter(|&i| hits[i].is_hit() && hits[i].prim == from[i])
-                .count();
+            let sh = harness::self_hits(&hits, &from).len();
             line += &format!(" {:.3}% |", 100.0 * sh as f64 / shadow.len() as f64);
-            occ = traverse::occluded(&case.bvh, &case.tris, &shadow, &m.opts)
+            occ = traverse::intersect(&case.bvh, &case.tris, &shadow, &AnyHit(m.opts))
                 .iter()
                 .filter(|&&b| b)
                 .count();
@@ -188,13 +166,13 @@ fn self_hits(n: usize) {
 /// literals only, so the same code times older trees.
 fn precision_cost(n: usize) {
     use raypack_bvh::traverse::TriangleTest;
-    let tris = common::bunny();
-    let b = common::bounds(&tris);
+    let tris = kit::bunny();
+    let b = kit::bounds(&tris);
     let bvh = raypack_bvh::build_triangles(&tris, &raypack_bvh::BuildConfig::balanced());
     let side = (n as f64).sqrt() as usize;
-    let camera = common::camera_rays(b, side, side);
-    let mut rng = common::Rng::new(0xC057);
-    let random = common::random_rays(b, camera.len(), &mut rng);
+    let camera = kit::camera_rays(b, side, side);
+    let mut rng = Rng::new(0xC057);
+    let random = kit::random_rays(b, camera.len(), &mut rng);
     let modes = [
         (
             "standard",
@@ -259,11 +237,11 @@ fn precision_cost(n: usize) {
 /// Cost of rays that must miss (rejected before traversal) and of finite-but-extreme rays,
 /// relative to valid camera rays on the bunny: best of 5 runs of `n` rays each.
 fn invalid_ray_cost(n: usize) {
-    let tris = common::bunny();
-    let b = common::bounds(&tris);
+    let tris = kit::bunny();
+    let b = kit::bounds(&tris);
     let bvh = raypack_bvh::build_triangles(&tris, &raypack_bvh::BuildConfig::balanced());
     let side = (n as f64).sqrt() as usize;
-    let valid = common::camera_rays(b, side, side);
+    let valid = kit::camera_rays(b, side, side);
     let n = valid.len();
     let variant = |f: &dyn Fn(&Ray, usize) -> Ray| -> Vec<Ray> {
         valid.iter().enumerate().map(|(i, r)| f(r, i)).collect()

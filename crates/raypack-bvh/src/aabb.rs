@@ -1,3 +1,5 @@
+//! [`Aabb`]: the axis-aligned box of the builders, refit and validation.
+
 use glam::Vec3;
 
 /// An axis-aligned bounding box. The empty box has `min = +inf`, `max = -inf`, so that growing

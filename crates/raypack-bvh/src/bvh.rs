@@ -1,3 +1,6 @@
+//! The tree: [`Bvh`], its GPU-shared [`BvhNode`] and [`GpuTriangle`] layouts, and the leaf-ordered
+//! triangle buffer the GPU reads.
+
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 

@@ -1,4 +1,4 @@
-//! What "agree" means when two tracers answer the same rays (issue 2, item 6; used everywhere
+//! What "agree" means when two tracers answer the same rays (used everywhere
 //! hits are compared).
 //!
 //! For one ray, answers `a` and `b`:

@@ -1,3 +1,5 @@
+//! [`Ray`] (the GPU-shared ray with its interval), [`Hit`] and the secondary-ray origin offset.
+
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 

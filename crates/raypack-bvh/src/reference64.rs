@@ -1,5 +1,5 @@
 //! Double-precision ground truth: the closest hit (and any-hit) of f32 rays against f32
-//! triangles, computed in `f64` over the same f32 [`Bvh`] (issue 5, item 1).
+//! triangles, computed in `f64` over the same f32 [`Bvh`].
 //!
 //! # Why this is the reference
 //! The inputs are `f32` (24-bit significands) and every input converts to `f64` (53 bits)

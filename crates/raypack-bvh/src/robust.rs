@@ -1,4 +1,4 @@
-//! Exact power-of-two rescaling for the `robust` precision mode (issue 5): the watertight
+//! Exact power-of-two rescaling for the `robust` precision mode: the watertight
 //! triangle test (Woop, Benthin & Wald, JCGT 2013) multiplies ray-space coordinates up to the
 //! third power (`t·det = Σ u·z`), so in f32 it over- or underflows beyond about 1e±12.
 //! Multiplying every coordinate by a power of two `2^k` is exact (no rounding while nothing

@@ -137,24 +137,7 @@ mod tests {
     use crate::{BuildConfig, build_triangles};
 
     fn soup(n: usize) -> Vec<[Vec3; 3]> {
-        // A deterministic scatter of small triangles (an LCG, no dependency).
-        let mut s = 12345u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
-        (0..n)
-            .map(|_| {
-                let c = Vec3::new(r(), r(), r()) * 10.0;
-                [
-                    c,
-                    c + Vec3::new(r(), r(), r()) * 0.3,
-                    c + Vec3::new(r(), r(), r()) * 0.3,
-                ]
-            })
-            .collect()
+        raypack_testkit::soup(n, 0.03, &mut raypack_testkit::Rng::new(12345))
     }
 
     /// Every leaf of the binary tree appears exactly once, each slot's box contains its

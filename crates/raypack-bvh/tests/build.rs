@@ -1,16 +1,12 @@
 //! Builder tests: every tree is validated; degenerate inputs; determinism across thread counts;
 //! binned quality against the exact sweep; validate() rejects corrupt trees.
 
-mod common;
-#[path = "common/obvhs_input.rs"]
-mod obvhs_input;
-
-use common::{Rng, boxes_of, bunny, soup};
 use glam::Vec3;
 use raypack_bvh::{
     Aabb, BuildConfig, Bvh, BvhError, BvhNode, MAX_DEPTH, Strategy, build, build_triangles,
     quality_pct,
 };
+use raypack_testkit::{Rng, boxes_of, bunny, soup};
 
 /// Builds with `cfg` and validates; returns the tree.
 fn built(boxes: &[Aabb], centroids: &[Vec3], cfg: &BuildConfig) -> Bvh {
@@ -82,7 +78,7 @@ fn bunny_all_strategies_and_quality() {
         costs.push((s, st.sah_cost));
     }
     let exact = costs[0].1;
-    // The exact sweep reproduces the peers' full-sweep cost (issue 2's table: 31.16).
+    // The exact sweep reproduces the peers' full-sweep cost (the peers' table: 31.16).
     assert!((exact - 31.16).abs() < 0.05, "sweep SAH {exact}");
     for &(s, c) in &costs {
         let q = quality_pct(exact, c);
@@ -195,29 +191,10 @@ fn hybrid_same_tree_for_any_thread_count() {
 }
 
 /// The default builder reaches ≥ 98 % of the exact sweep's SAH quality on every shared scene
-/// (issue 2's target; plain 16-bin binning misses it on three of them).
+/// (the builders' target; plain 16-bin binning misses it on three of them).
 #[test]
 fn default_quality_on_every_shared_scene() {
-    let dir = common::shared_dir().join("scenes");
-    let mut files = Vec::new();
-    let entries = std::fs::read_dir(&dir).unwrap_or_else(|e| {
-        panic!(
-            "shared scenes not found at {} ({e}); set RAYPACK_SHARED",
-            dir.display()
-        )
-    });
-    for e in entries.flatten() {
-        if let Ok(inner) = std::fs::read_dir(e.path()) {
-            for f in inner.flatten() {
-                let p = f.path();
-                let ext = p.extension().and_then(|x| x.to_str()).unwrap_or("");
-                if ["obj", "gltf", "glb"].contains(&ext) {
-                    files.push(p);
-                }
-            }
-        }
-    }
-    files.sort();
+    let files = raypack_testkit::all_shared_scene_files();
     assert!(files.len() >= 10, "only {} shared scenes", files.len());
     for f in &files {
         let scene = raypack_scene::load(&f.to_string_lossy())
@@ -432,7 +409,7 @@ fn sah_cost_and_stats() {
 #[test]
 fn obvhs_tree_converts_and_validates() {
     let tris = bunny();
-    let otris = obvhs_input::obvhs_triangles(&tris);
+    let otris = raypack_testkit::obvhs_triangles(&tris);
     let mut d = std::time::Duration::ZERO;
     let ob = obvhs::bvh2::builder::build_bvh2_from_tris(
         &otris,
@@ -441,7 +418,7 @@ fn obvhs_tree_converts_and_validates() {
     );
     let bvh = Bvh::from_obvhs_bvh2(&ob);
     let st = bvh.validate(&boxes_of(&tris)).expect("obvhs tree valid");
-    // Issue 2's table: obvhs PLOC fastest on the bunny costs 38.02 with our formula.
+    // The peers' table: obvhs PLOC fastest on the bunny costs 38.02 with our formula.
     assert!((st.sah_cost - 38.02).abs() < 0.05, "{}", st.sah_cost);
 }
 

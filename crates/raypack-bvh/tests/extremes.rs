@@ -1,4 +1,4 @@
-//! Numerical stability at the extremes (issue 5, item 5), CPU modes `standard`, `watertight`
+//! Numerical stability at the extremes: CPU modes `standard`, `watertight`
 //! and `robust` against the f64 ground truth of `raypack_bvh::reference64`. Fixed seeds; each
 //! failure names the ray (origin, direction, interval) with both answers. Sizes fit a debug
 //! build on 2 cores (≤ ~20K rays per case); `cargo run --release --example extremes` runs the
@@ -7,18 +7,14 @@
 //! The cases take any tracer (`harness::run_case(case, reference, name, &tracer)`), so the GPU
 //! kernels plug into the same checks.
 
-mod common;
-#[path = "extremes/harness.rs"]
-mod harness;
-
 use std::sync::mpsc;
 use std::time::Duration;
 
 use glam::Vec3;
-use harness::{CPU_MODES, Case, Offset, Outcome};
 use raypack_bvh::reference64::{self, intersect_brute_force_f64};
-use raypack_bvh::traverse::{self, TraceOptions};
+use raypack_bvh::traverse::{self, AnyHit, TraceOptions};
 use raypack_bvh::{Hit, Ray};
+use raypack_testkit::extremes::{self as harness, CPU_MODES, Case, Offset, Outcome};
 
 /// Runs every CPU mode on `case`; returns `(mode name, outcome)` plus the reference.
 fn run_modes(case: &Case) -> (Vec<Hit>, Vec<(&'static str, Outcome)>) {
@@ -345,15 +341,15 @@ fn invalid_rays_miss_without_hanging() {
     let valid = Ray::infinite(p + n, -n);
     let case = std::sync::Arc::new(case);
     for m in CPU_MODES {
-        assert!(traverse::intersect_ray(&case.bvh, &case.tris, &valid, &m.opts).is_hit());
+        assert!(traverse::intersect(&case.bvh, &case.tris, &[valid], &m.opts)[0].is_hit());
         let rays: Vec<Ray> = named.iter().map(|(_, r)| *r).collect();
         let c = case.clone();
         let (batch, any, leaf) = no_hang(format!("{} on invalid rays", m.name), move || {
             let gpu = c.bvh.gpu_triangles(&c.tris);
             (
                 traverse::intersect(&c.bvh, &c.tris, &rays, &m.opts),
-                traverse::occluded(&c.bvh, &c.tris, &rays, &m.opts),
-                traverse::intersect_leaf_ordered(&c.bvh, &gpu, &rays, &m.opts),
+                traverse::intersect(&c.bvh, &c.tris, &rays, &AnyHit(m.opts)),
+                traverse::intersect(&c.bvh, &gpu, &rays, &m.opts),
             )
         });
         for (i, (what, r)) in named.iter().enumerate() {
@@ -370,15 +366,15 @@ fn invalid_rays_miss_without_hanging() {
                 m.name,
                 leaf[i]
             );
-            let single = traverse::intersect_ray(&case.bvh, &case.tris, r, &m.opts);
+            let single = traverse::intersect(&case.bvh, &case.tris, &[*r], &m.opts)[0];
             assert!(
                 !single.is_hit(),
                 "{} / {what} (single ray): {r:?} reported {single:?}",
                 m.name
             );
             assert!(
-                !traverse::occluded_ray(&case.bvh, &case.tris, r, &m.opts),
-                "{} / {what}: occluded_ray",
+                !traverse::intersect(&case.bvh, &case.tris, &[*r], &AnyHit(m.opts))[0],
+                "{} / {what}: any-hit of one ray",
                 m.name
             );
         }
@@ -396,27 +392,12 @@ fn invalid_rays_miss_without_hanging() {
 }
 
 /// Shadow rays from hit points on a sphere of radius 1 centred 1e5 radii from the origin
-/// (f32 spacing there: 2⁻⁷ ≈ 0.008 radii). A self-hit is a hit on the triangle the ray
-/// leaves. `robust` with the Wächter–Binder offset: 0; the rates without an offset and with a
-/// naive 1e-4 epsilon are printed.
+/// ([`harness::self_intersection_case`]). A self-hit is a hit on the triangle the ray leaves.
+/// `robust` with the Wächter–Binder offset: 0; the rates without an offset and with a naive
+/// 1e-4 epsilon are printed.
 #[test]
 fn self_intersection_far_from_origin() {
-    let c = harness::center_at(1.0, 1e5);
-    let s = raypack_scene::generate::sphere(5, 1.0, c);
-    let mut rng = common::Rng::new(0x5E1F);
-    let rays: Vec<Ray> = (0..16384)
-        .map(|_| {
-            let from = c + rng.unit() * 3.0;
-            let to = c + rng.unit() * 0.7;
-            Ray::infinite(from, to - from)
-        })
-        .collect();
-    let case = Case::new(
-        "sphere r 1 at 1e5".into(),
-        s.triangles(),
-        rays,
-        harness::Expect::Reference,
-    );
+    let case = harness::self_intersection_case(5, 16384);
     let primary = traverse::intersect(&case.bvh, &case.tris, &case.rays, &TraceOptions::robust());
     assert!(
         primary.iter().all(Hit::is_hit),
@@ -428,10 +409,8 @@ fn self_intersection_far_from_origin() {
         let f64_blocked = reference.iter().filter(|&&b| b).count();
         for m in CPU_MODES {
             let hits = traverse::intersect(&case.bvh, &case.tris, &shadow, &m.opts);
-            let blocked = traverse::occluded(&case.bvh, &case.tris, &shadow, &m.opts);
-            let self_hits: Vec<usize> = (0..shadow.len())
-                .filter(|&i| hits[i].is_hit() && hits[i].prim == from[i])
-                .collect();
+            let blocked = traverse::intersect(&case.bvh, &case.tris, &shadow, &AnyHit(m.opts));
+            let self_hits = harness::self_hits(&hits, &from);
             let n_blocked = blocked.iter().filter(|&&b| b).count();
             println!(
                 "{offset:?} / {}: {} shadow rays, {} self-hits ({:.3}%), {} occluded (f64: {f64_blocked})",
@@ -457,11 +436,11 @@ fn self_intersection_far_from_origin() {
 
 #[test]
 fn bunny_mismatch_rates_against_f64() {
-    let tris = common::bunny();
-    let b = common::bounds(&tris);
-    let mut rays = common::camera_rays(b, 192, 128);
-    let mut rng = common::Rng::new(0xB0B);
-    rays.extend(common::random_rays(b, 24576, &mut rng));
+    let tris = raypack_testkit::bunny();
+    let b = raypack_testkit::bounds(&tris);
+    let mut rays = raypack_testkit::camera_rays(b, 192, 128);
+    let mut rng = raypack_testkit::Rng::new(0xB0B);
+    rays.extend(raypack_testkit::random_rays(b, 24576, &mut rng));
     let case = Case::new("bunny".into(), tris, rays, harness::Expect::Reference);
     let (reference, outs) = run_modes(&case);
     let mut false_misses = Vec::new();

@@ -7,38 +7,22 @@ use glam::Vec3;
 use raypack_bvh::build::{BuildConfig, build_triangles};
 use raypack_bvh::refit::{BvhUpdater, UpdateKind, UpdatePolicy, triangle_boxes};
 use raypack_bvh::{Aabb, Bvh, BvhNode};
+use raypack_testkit::Rng;
 
-/// SplitMix64.
-struct Rng(u64);
-impl Rng {
-    fn f32(&mut self) -> f32 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-    }
-    fn vec3(&mut self) -> Vec3 {
-        Vec3::new(self.f32(), self.f32(), self.f32()) * 2.0 - 1.0
-    }
-}
-
+/// A soup of `n` triangles of size up to 0.3 with centres in `[-10, 10]³`.
 fn soup(n: usize, seed: u64) -> Vec<[Vec3; 3]> {
-    let mut r = Rng(seed);
-    (0..n)
-        .map(|_| {
-            let c = r.vec3() * 10.0;
-            [c + r.vec3() * 0.3, c + r.vec3() * 0.3, c + r.vec3() * 0.3]
-        })
+    raypack_testkit::soup(n, 0.03, &mut Rng::new(seed))
+        .into_iter()
+        .map(|t| t.map(|v| v * 10.0))
         .collect()
 }
 
 /// Every triangle moved: a swirl whose strength grows with `t` plus per-triangle noise.
 fn animate(tris: &[[Vec3; 3]], t: f32, seed: u64) -> Vec<[Vec3; 3]> {
-    let mut r = Rng(seed);
+    let mut r = Rng::new(seed);
     tris.iter()
         .map(|tri| {
-            let j = r.vec3() * t;
+            let j = r.vec3(-1.0, 1.0) * t;
             tri.map(|p| {
                 let a = t * 0.3 * p.y;
                 Vec3::new(

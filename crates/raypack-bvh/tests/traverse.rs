@@ -1,15 +1,13 @@
 //! CPU traversal tests: brute force, obvhs, ±0.0 directions, watertightness, any-hit ⇔
 //! closest-hit, invalid rays, corrupt trees.
 
-mod common;
-#[path = "common/obvhs_input.rs"]
-mod obvhs_input;
-
-use common::{Rng, bounds, boxes_of, bunny, camera_rays, icosphere, random_rays, soup};
-use glam::{Vec3, Vec3A};
+use glam::Vec3;
 use raypack_bvh::compare::{Agreement, classify, compare_hits};
-use raypack_bvh::traverse::{self, TraceOptions, TriangleTest};
+use raypack_bvh::traverse::{self, AnyHit, Counted, TraceOptions, TriangleTest};
 use raypack_bvh::{BuildConfig, Bvh, Hit, Ray, Strategy, build_triangles};
+use raypack_testkit::{
+    Rng, bounds, boxes_of, bunny, camera_rays, icosphere, obvhs_ray, random_rays, soup,
+};
 
 const ALL_OPTS: [TraceOptions; 4] = [
     TraceOptions {
@@ -72,7 +70,7 @@ fn agrees_with_brute_force() {
                 "too few hits to mean anything: {}",
                 c.hits_a
             );
-            let leaf = traverse::intersect_leaf_ordered(&bvh, &gpu, &rays, &opts);
+            let leaf = traverse::intersect(&bvh, &gpu, &rays, &opts);
             assert_eq!(ours, leaf, "{s} {opts:?}: leaf-ordered differs");
             for (r, h) in rays.iter().zip(&ours) {
                 check_hit_sane(r, h);
@@ -96,8 +94,8 @@ fn any_hit_matches_closest_hit() {
     }
     for opts in ALL_OPTS {
         let hits = traverse::intersect(&bvh, &tris, &rays, &opts);
-        let occ = traverse::occluded(&bvh, &tris, &rays, &opts);
-        let occ_leaf = traverse::occluded_leaf_ordered(&bvh, &gpu, &rays, &opts);
+        let occ = traverse::intersect(&bvh, &tris, &rays, &AnyHit(opts));
+        let occ_leaf = traverse::intersect(&bvh, &gpu, &rays, &AnyHit(opts));
         for (i, ((h, &o), &ol)) in hits.iter().zip(&occ).zip(&occ_leaf).enumerate() {
             assert_eq!(
                 h.is_hit(),
@@ -106,13 +104,13 @@ fn any_hit_matches_closest_hit() {
                 rays[i]
             );
             assert_eq!(o, ol, "ray {i}: leaf-ordered any-hit differs");
-            assert_eq!(o, traverse::occluded_ray(&bvh, &tris, &rays[i], &opts));
+            assert_eq!(o, traverse::intersect(&bvh, &tris, &rays[i..=i], &AnyHit(opts))[0]);
         }
     }
 }
 
 /// Our BVH + standard test agree with obvhs's PLOC BVH2 + its own triangle test on ≥ 100K bunny
-/// rays, with no non-tie mismatch (issue 2, item 7).
+/// rays, with no non-tie mismatch.
 #[test]
 fn agrees_with_obvhs_on_bunny() {
     let tris = bunny();
@@ -122,7 +120,7 @@ fn agrees_with_obvhs_on_bunny() {
     rays.extend(random_rays(b, 40_000, &mut rng));
     assert!(rays.len() >= 100_000);
 
-    let otris = obvhs_input::obvhs_triangles(&tris);
+    let otris = raypack_testkit::obvhs_triangles(&tris);
     let mut d = std::time::Duration::ZERO;
     let ob = obvhs::bvh2::builder::build_bvh2_from_tris(
         &otris,
@@ -132,14 +130,8 @@ fn agrees_with_obvhs_on_bunny() {
     let theirs: Vec<Hit> = rays
         .iter()
         .map(|r| {
-            let ray = obvhs::ray::Ray::new(
-                Vec3A::from_array(r.origin),
-                Vec3A::from_array(r.dir),
-                r.tmin,
-                r.tmax,
-            );
             let mut hit = obvhs::ray::RayHit::none();
-            if ob.ray_traverse(ray, &mut hit, |ray, id| {
+            if ob.ray_traverse(obvhs_ray(r), &mut hit, |ray, id| {
                 otris[ob.primitive_indices[id] as usize].intersect(ray)
             }) {
                 let prim = ob.primitive_indices[hit.primitive_id as usize];
@@ -305,42 +297,39 @@ fn invalid_rays_miss() {
     for opts in ALL_OPTS {
         for r in &bad {
             assert_eq!(
-                traverse::intersect_ray(&bvh, &tris, r, &opts),
-                Hit::MISS,
+                traverse::intersect(&bvh, &tris, &[*r], &opts),
+                [Hit::MISS],
                 "{r:?}"
             );
-            assert!(!traverse::occluded_ray(&bvh, &tris, r, &opts), "{r:?}");
+            assert_eq!(
+                traverse::intersect(&bvh, &tris, &[*r], &AnyHit(opts)),
+                [false],
+                "{r:?}"
+            );
         }
         // The good ray hits, at t = 2 (unit sphere), two-sided from inside too.
-        let h = traverse::intersect_ray(&bvh, &tris, &Ray::infinite(o, Vec3::Z), &opts);
+        let one = |r: Ray| traverse::intersect(&bvh, &tris, &[r], &opts)[0];
+        let h = one(Ray::infinite(o, Vec3::Z));
         assert!(h.is_hit() && (h.t - 2.0).abs() < 0.05, "{h:?}");
-        let h = traverse::intersect_ray(&bvh, &tris, &Ray::infinite(Vec3::ZERO, -Vec3::Z), &opts);
+        let h = one(Ray::infinite(Vec3::ZERO, -Vec3::Z));
         assert!(h.is_hit() && (h.t - 1.0).abs() < 0.05, "{h:?}");
         // tmin excludes the near side; tmax excludes both.
-        let h = traverse::intersect_ray(
-            &bvh,
-            &tris,
-            &Ray::new(o, Vec3::Z, 2.5, f32::INFINITY),
-            &opts,
-        );
+        let h = one(Ray::new(o, Vec3::Z, 2.5, f32::INFINITY));
         assert!(h.is_hit() && (h.t - 4.0).abs() < 0.05, "{h:?}");
-        assert!(!traverse::occluded_ray(
-            &bvh,
-            &tris,
-            &Ray::new(o, Vec3::Z, 0.0, 1.9),
-            &opts
-        ));
+        let short = [Ray::new(o, Vec3::Z, 0.0, 1.9)];
+        assert_eq!(traverse::intersect(&bvh, &tris, &short, &AnyHit(opts)), [false]);
     }
     // Empty tree.
     let empty = Bvh::default();
+    let none: &[[Vec3; 3]] = &[];
     assert_eq!(
-        traverse::intersect_ray(
+        traverse::intersect(
             &empty,
-            &[],
-            &Ray::infinite(o, Vec3::Z),
+            none,
+            &[Ray::infinite(o, Vec3::Z)],
             &TraceOptions::default()
         ),
-        Hit::MISS
+        [Hit::MISS]
     );
 }
 
@@ -398,7 +387,7 @@ fn corrupt_tree_terminates() {
     let mut rng = Rng::new(4);
     let rays = random_rays(bounds(&tris), 500, &mut rng);
     let _ = traverse::intersect(&bvh, &tris, &rays, &TraceOptions::default());
-    let _ = traverse::occluded(&bvh, &tris, &rays, &TraceOptions::default());
+    let _ = traverse::intersect(&bvh, &tris, &rays, &AnyHit(TraceOptions::default()));
 }
 
 #[test]
@@ -406,7 +395,7 @@ fn stats_count_work() {
     let tris = bunny();
     let bvh = valid_bvh(&tris, &BuildConfig::balanced());
     let rays = camera_rays(bounds(&tris), 64, 64);
-    let (hits, st) = traverse::intersect_stats(&bvh, &tris, &rays, &TraceOptions::default());
+    let (hits, st) = traverse::intersect(&bvh, &tris, &rays, &Counted(TraceOptions::default()));
     assert_eq!(
         hits,
         traverse::intersect(&bvh, &tris, &rays, &TraceOptions::default())
@@ -471,8 +460,8 @@ fn subnormal_directions_visit_no_boxes() {
     let opts = TraceOptions::default();
     for dir in [Vec3::splat(1e-40), Vec3::new(1e-42, -1e-41, 1e-39)] {
         let ray = Ray::infinite(Vec3::splat(-2.0), dir);
-        let mut stats = traverse::TraceStats::default();
-        let hit = traverse::intersect_ray_stats(&bvh, &tris, &ray, &opts, &mut stats);
+        let (hit, stats) = traverse::intersect(&bvh, &tris, &[ray], &Counted(opts));
+        let hit = hit[0];
         assert!(!hit.is_hit() || hit.t.is_finite(), "{hit:?}");
         assert!(
             stats.nodes_visited <= 1,

@@ -3,24 +3,12 @@
 //! a file or the input itself, an uncreatable folder, bad options) gives a clear message and
 //! exit 2, never a panic.
 
-use std::path::{Path, PathBuf};
-
-fn shared() -> PathBuf {
-    let dir = std::env::var_os("RAYPACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    assert!(
-        dir.join("scenes").is_dir(),
-        "shared scenes not found at {} (set RAYPACK_SHARED to the folder holding scenes/)",
-        dir.display()
-    );
-    dir
-}
+use std::path::Path;
 
 fn scene(rel: &str) -> String {
-    let p = shared().join("scenes").join(rel);
-    assert!(p.is_file(), "missing shared scene {}", p.display());
-    p.to_string_lossy().into_owned()
+    raypack_testkit::shared_scene(rel)
+        .to_string_lossy()
+        .into_owned()
 }
 
 mod common;

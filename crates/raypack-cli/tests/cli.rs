@@ -138,7 +138,7 @@ fn verify_passes_on_a_generated_scene() {
 
 #[test]
 fn verify_compares_both_gpu_kernels_when_an_adapter_exists() {
-    if std::env::var("RAYPACK_GPU_TESTS").is_ok_and(|v| v == "off") {
+    if raypack_testkit::gpu_tests_off() {
         eprintln!("RAYPACK_GPU_TESTS=off: skipping");
         return;
     }

@@ -221,9 +221,9 @@ fn check_rays(bvh: &Bvh, tris: &[[Vec3; 3]], rays: &[Ray], validated: bool) {
     };
     for opts in &MODES {
         let batch = traverse::intersect(bvh, tris, rays, opts);
-        let any = traverse::occluded(bvh, tris, rays, opts);
+        let any = traverse::intersect(bvh, tris, rays, &traverse::AnyHit(*opts));
         for (i, ray) in rays.iter().enumerate() {
-            let h = traverse::intersect_ray(bvh, tris, ray, opts);
+            let h = traverse::intersect(bvh, tris, std::slice::from_ref(ray), opts)[0];
             assert_eq!(
                 h.to_bits(),
                 batch[i].to_bits(),
@@ -248,7 +248,7 @@ fn check_rays(bvh: &Bvh, tris: &[[Vec3; 3]], rays: &[Ray], validated: bool) {
                 "ray {i} {ray:?} ({opts:?}): hit {h:?} outside the ray interval or NaN"
             );
             if let Some(g) = &gpu_tris {
-                let hl = traverse::intersect_ray_leaf_ordered(bvh, g, ray, opts);
+                let hl = traverse::intersect(bvh, g, std::slice::from_ref(ray), opts)[0];
                 assert_eq!(
                     h.to_bits(),
                     hl.to_bits(),

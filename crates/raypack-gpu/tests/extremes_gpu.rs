@@ -1,5 +1,5 @@
-//! The extremes suite (issue 5, item 5) on the GPU: the cases of
-//! `raypack-bvh/tests/extremes/harness.rs` (shared source, same seeds), traced by the
+//! The extremes suite on the GPU: the cases of
+//! `raypack_testkit::extremes` (shared with the CPU suite, same seeds), traced by the
 //! single-ray and the packet kernel in every precision mode (`standard`, `watertight`,
 //! `robust`), checked against the f64 ground truth of `raypack_bvh::reference64` with the
 //! same classification as the CPU suite. Each failure names the case, the kernel and mode, and
@@ -12,29 +12,16 @@
 //! A missing adapter FAILS these tests unless `RAYPACK_GPU_TESTS=off`, which skips them with
 //! a notice (the convention of `tests/gpu.rs`).
 
-#[path = "../../raypack-bvh/tests/common/mod.rs"]
-mod common;
-#[path = "../../raypack-bvh/tests/extremes/harness.rs"]
-#[allow(
-    dead_code,
-    reason = "shared with the CPU suite, which uses the parts this file does not"
-)]
-mod harness;
-
-#[path = "common/mod.rs"]
-mod gpu_common;
-
 use std::sync::{Arc, mpsc};
-
-use gpu_common::gpu;
 use std::time::{Duration, Instant};
 
 use glam::Vec3;
-use harness::{CPU_MODES, Case, Expect, Mode, Offset, Outcome};
 use raypack_bvh::reference64;
 use raypack_bvh::traverse::{self, TraceOptions};
 use raypack_bvh::{Hit, Ray};
 use raypack_gpu::{GpuContext, GpuScene, Kernel, Reduction, TraceConfig, Tracer as GpuTracer};
+use raypack_testkit::extremes::{self as harness, CPU_MODES, Case, Expect, Mode, Offset, Outcome};
+use raypack_testkit::gpu::gpu;
 
 // ---------------------------------------------------------------------------------------------
 // Context and tracers
@@ -392,22 +379,7 @@ fn gpu_invalid_rays_miss_without_hanging() {
 #[test]
 fn gpu_self_intersection_far_from_origin() {
     let Some((ctx, _serial)) = gpu() else { return };
-    let c = harness::center_at(1.0, 1e5);
-    let s = raypack_scene::generate::sphere(5, 1.0, c);
-    let mut rng = common::Rng::new(0x5E1F);
-    let rays: Vec<Ray> = (0..4096)
-        .map(|_| {
-            let from = c + rng.unit() * 3.0;
-            let to = c + rng.unit() * 0.7;
-            Ray::infinite(from, to - from)
-        })
-        .collect();
-    let case = Case::new(
-        "sphere r 1 at 1e5".into(),
-        s.triangles(),
-        rays,
-        Expect::Reference,
-    );
+    let case = harness::self_intersection_case(5, 4096);
     let primary = traverse::intersect(&case.bvh, &case.tris, &case.rays, &TraceOptions::robust());
     assert!(
         primary.iter().all(Hit::is_hit),

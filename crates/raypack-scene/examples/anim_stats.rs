@@ -14,14 +14,10 @@ use raypack_bvh::Bvh;
 use raypack_bvh::build::{BuildConfig, build_triangles};
 use raypack_bvh::refit::{BvhUpdater, UpdatePolicy};
 use raypack_scene::AnimatedScene;
+use raypack_testkit::median;
 
 fn build(tris: &[[glam::Vec3; 3]]) -> Bvh {
     build_triangles(tris, &BuildConfig::balanced())
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn report(s: &AnimatedScene, frames: usize) {
@@ -145,11 +141,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             _ => files.push(PathBuf::from(a)),
         }
     }
-    let shared = std::env::var_os("RAYPACK_SHARED").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-        PathBuf::from,
-    );
-    let scenes = shared.join("scenes");
+    let scenes = raypack_testkit::shared_scenes_dir;
     let default = files.is_empty();
     if default {
         for f in [
@@ -159,12 +151,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "cesium_milk_truck/CesiumMilkTruck.gltf",
             "animated_morph_sphere/AnimatedMorphSphere.gltf",
         ] {
-            files.push(scenes.join(f));
+            files.push(scenes().join(f));
         }
     }
     println!("threads: {} (rayon pool)", rayon::current_num_threads());
     if bench {
-        let bs = AnimatedScene::load(scenes.join("brain_stem/BrainStem.gltf"))?;
+        let bs = AnimatedScene::load(scenes().join("brain_stem/BrainStem.gltf"))?;
         bench_refit(&bs, 50);
         bench_refit(&bs.copies(copies.max(1), 1), 10);
         return Ok(());
@@ -173,7 +165,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         report(&AnimatedScene::load(f)?, frames);
     }
     if default && copies > 0 {
-        let big = AnimatedScene::load(scenes.join("brain_stem/BrainStem.gltf"))?.copies(copies, 1);
+        let big = AnimatedScene::load(scenes().join("brain_stem/BrainStem.gltf"))?.copies(copies, 1);
         report(&big, frames.min(10));
     }
     Ok(())

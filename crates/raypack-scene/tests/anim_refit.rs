@@ -3,27 +3,11 @@
 //! children and its triangles, every triangle referenced once) and holds every posed triangle;
 //! the automatic policy keeps its bound.
 
-use std::path::PathBuf;
-
 use raypack_bvh::build::{BuildConfig, build_triangles};
 use raypack_bvh::refit::{BvhUpdater, UpdatePolicy, triangle_boxes};
 use raypack_bvh::{Aabb, Bvh};
 use raypack_scene::AnimatedScene;
-
-/// `RAYPACK_SHARED`, else `<workspace>/../shared`; a missing folder fails the test.
-fn shared_scenes() -> PathBuf {
-    let shared = std::env::var_os("RAYPACK_SHARED").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-        PathBuf::from,
-    );
-    let scenes = shared.join("scenes");
-    assert!(
-        scenes.join("SOURCES.md").is_file(),
-        "shared scenes not found at {} (set RAYPACK_SHARED to the shared folder)",
-        scenes.display()
-    );
-    scenes
-}
+use raypack_testkit::shared_scenes_dir;
 
 fn build(tris: &[[glam::Vec3; 3]]) -> Bvh {
     build_triangles(tris, &BuildConfig::balanced())
@@ -39,7 +23,7 @@ const SCENES: &[&str] = &[
 
 #[test]
 fn refit_holds_every_animated_triangle() {
-    let dir = shared_scenes();
+    let dir = shared_scenes_dir();
     for file in SCENES {
         let s = AnimatedScene::load(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
         for (a, _, d) in s.animations() {
@@ -66,7 +50,7 @@ fn refit_holds_every_animated_triangle() {
 
 #[test]
 fn auto_policy_on_brain_stem() {
-    let s = AnimatedScene::load(shared_scenes().join("brain_stem/BrainStem.gltf")).expect("loads");
+    let s = AnimatedScene::load(shared_scenes_dir().join("brain_stem/BrainStem.gltf")).expect("loads");
     let d = s.duration(0);
     let mut sc = s.scene();
     s.pose_at(0, 0.0, &mut sc);

@@ -2,25 +2,9 @@
 //! rigged_simple's skinning and animated_morph_cube's morphing agree with values computed here
 //! from the files' raw bytes with independent, straightforward matrix math.
 
-use std::path::PathBuf;
-
 use glam::Vec3;
 use raypack_scene::AnimatedScene;
-
-/// `RAYPACK_SHARED`, else `<workspace>/../shared`; a missing folder fails the test.
-fn shared_scenes() -> PathBuf {
-    let shared = std::env::var_os("RAYPACK_SHARED").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-        PathBuf::from,
-    );
-    let scenes = shared.join("scenes");
-    assert!(
-        scenes.join("SOURCES.md").is_file(),
-        "shared scenes not found at {} (set RAYPACK_SHARED to the shared folder)",
-        scenes.display()
-    );
-    scenes
-}
+use raypack_testkit::shared_scenes_dir;
 
 /// The animated shared scenes: (file, animations, triangles).
 const ANIMATED: &[(&str, usize, usize)] = &[
@@ -36,7 +20,7 @@ const ANIMATED: &[(&str, usize, usize)] = &[
 
 #[test]
 fn every_animated_scene_poses() {
-    let dir = shared_scenes();
+    let dir = shared_scenes_dir();
     for &(file, nanim, ntris) in ANIMATED {
         let s = AnimatedScene::load(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
         assert_eq!(s.animations().len(), nanim, "{file}: animations");
@@ -77,7 +61,7 @@ fn every_animated_scene_poses() {
 
 #[test]
 fn fox_animations_by_name() {
-    let s = AnimatedScene::load(shared_scenes().join("fox/Fox.glb")).expect("fox loads");
+    let s = AnimatedScene::load(shared_scenes_dir().join("fox/Fox.glb")).expect("fox loads");
     for (i, name) in ["Survey", "Walk", "Run"].iter().enumerate() {
         assert_eq!(s.select(name).ok(), Some(i), "{name}");
     }
@@ -85,7 +69,7 @@ fn fox_animations_by_name() {
 
 #[test]
 fn milk_truck_wheels_are_rigid_instances() {
-    let s = AnimatedScene::load(shared_scenes().join("cesium_milk_truck/CesiumMilkTruck.gltf"))
+    let s = AnimatedScene::load(shared_scenes_dir().join("cesium_milk_truck/CesiumMilkTruck.gltf"))
         .expect("loads");
     assert!(s.instances.iter().all(|i| i.rigid));
     // Rigid instances: posed vertices = instance transform × mesh-local positions.
@@ -167,7 +151,7 @@ struct Raw {
 
 impl Raw {
     fn open(dir: &str, gltf_file: &str, bin_file: &str) -> Self {
-        let d = shared_scenes().join(dir);
+        let d = shared_scenes_dir().join(dir);
         let g = gltf::Gltf::open(d.join(gltf_file)).expect("json");
         let bin = std::fs::read(d.join(bin_file)).expect("bin");
         Raw {
@@ -272,7 +256,7 @@ fn rigged_simple_skinning_by_hand() {
     let jm = [mul(&w2, &ib(0)), mul(&w3, &ib(1))];
     let (pos, joints, weights) = (raw.comps(3), raw.comps(1), raw.comps(4));
 
-    let s = AnimatedScene::load(shared_scenes().join("rigged_simple/RiggedSimple.gltf"))
+    let s = AnimatedScene::load(shared_scenes_dir().join("rigged_simple/RiggedSimple.gltf"))
         .expect("loads");
     let mut sc = s.scene();
     s.pose_at(0, t, &mut sc);
@@ -315,7 +299,7 @@ fn animated_morph_cube_by_hand() {
         "AnimatedMorphCube.gltf",
         "AnimatedMorphCube.bin",
     );
-    let s = AnimatedScene::load(shared_scenes().join("animated_morph_cube/AnimatedMorphCube.gltf"))
+    let s = AnimatedScene::load(shared_scenes_dir().join("animated_morph_cube/AnimatedMorphCube.gltf"))
         .expect("loads");
     let m = trs([0.0; 3], [0.0, 0.7071067, -0.7071068, 0.0], [100.0; 3]);
     let (base, d0, d1) = (raw.comps(2), raw.comps(4), raw.comps(7));

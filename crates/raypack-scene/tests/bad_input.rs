@@ -516,16 +516,7 @@ fn gltf_bad_camera() {
 /// panic (glTF/GLB/.bin truncation must be an error; a cut OBJ may still parse).
 #[test]
 fn truncated_and_corrupted_shared_files_never_panic() {
-    let shared = std::env::var_os("RAYPACK_SHARED").map_or_else(
-        || std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-        std::path::PathBuf::from,
-    );
-    let scenes = shared.join("scenes");
-    assert!(
-        scenes.is_dir(),
-        "shared scenes not found at {} (set RAYPACK_SHARED)",
-        scenes.display()
-    );
+    let scenes = raypack_testkit::shared_scenes_dir();
     let dir = TempDir::new("fuzz");
     let cases: [(&str, &[&str]); 4] = [
         ("spot", &["spot_triangulated.obj"]),

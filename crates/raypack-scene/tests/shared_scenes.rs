@@ -1,25 +1,9 @@
 //! Every scene in `shared/scenes` loads with the triangle count and rest-pose bounding box that
 //! `shared/scenes/SOURCES.md` states, and with the attributes the file has.
 
-use std::path::PathBuf;
-
 use glam::Vec3;
 use raypack_scene::{Scene, load};
-
-/// `RAYPACK_SHARED`, else `<workspace>/../shared`; a missing folder fails the test.
-fn shared_scenes() -> PathBuf {
-    let shared = std::env::var_os("RAYPACK_SHARED").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-        PathBuf::from,
-    );
-    let scenes = shared.join("scenes");
-    assert!(
-        scenes.join("SOURCES.md").is_file(),
-        "shared scenes not found at {} (set RAYPACK_SHARED to the shared folder)",
-        scenes.display()
-    );
-    scenes
-}
+use raypack_testkit::shared_scenes_dir;
 
 struct Expected {
     file: &'static str,
@@ -161,7 +145,7 @@ fn describe(s: &Scene) -> String {
 
 #[test]
 fn every_shared_scene_matches_sources_md() {
-    let dir = shared_scenes();
+    let dir = shared_scenes_dir();
     let mut failures = Vec::new();
     for e in EXPECTED {
         let path = dir.join(e.file);

@@ -17,7 +17,7 @@ use std::time::Instant;
 
 use glam::Vec3;
 use raypack_bvh::build::{BuildConfig, build_triangles};
-use raypack_bvh::traverse::{TraceOptions, intersect, occluded};
+use raypack_bvh::traverse::{AnyHit, TraceOptions, intersect};
 use raypack_bvh::{Bvh, Hit, Ray, offset_ray_origin};
 use raypack_scene::{LightKind, Scene};
 
@@ -303,7 +303,7 @@ pub fn render_cpu(p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
     let blocked = if secondary.is_empty() {
         Vec::new()
     } else {
-        occluded(&p.bvh, &p.tris, &secondary, &opts.trace)
+        intersect(&p.bvh, &p.tris, &secondary, &AnyHit(opts.trace))
     };
 
     let mut next = 0;

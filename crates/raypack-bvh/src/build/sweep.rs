@@ -429,13 +429,8 @@ mod tests {
     /// (negative, signed zeros, subnormal, huge, repeated) and sizes around the cut-over.
     #[test]
     fn radix_sort_equals_full_sort() {
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = raypack_testkit::Rng::new(0x5047);
+        let mut next = || rng.next_u64();
         let specials = [0.0f32, -0.0, 1e-40, -1e-40, 3.0e38, -3.0e38, 1.0, -1.0];
         for n in [1usize, 63, 64, 1023, 1024, 1025, 5000] {
             for kind in 0..3 {

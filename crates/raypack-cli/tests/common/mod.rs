@@ -3,7 +3,7 @@
 
 #![allow(dead_code, reason = "each test binary uses a different subset")]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 /// Runs `raypack ARGS` in `dir` on the CPU backend (`RAYPACK_GPU=off`).
@@ -22,12 +22,7 @@ pub fn raypack_with(dir: &Path, gpu: bool, args: &[&str]) -> Output {
 }
 
 /// A fresh, empty scratch folder for one test.
-pub fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("raypack-cli-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
+pub use raypack_testkit::temp_dir as temp;
 
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

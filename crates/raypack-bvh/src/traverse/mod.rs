@@ -1,0 +1,523 @@
+//! CPU reference traversal: the loop the GPU single-ray kernel runs, written to be diffed
+//! against it.
+//!
+//! # Loop (mirrored by the WGSL kernel)
+//! 1. Reject invalid rays (NaN or infinite origin or direction, zero direction, NaN `tmin` or
+//!    `tmax`, `!(tmin < tmax)`): they miss.
+//! 2. Test the root box; on a miss, stop.
+//! 3. At an inner node, test both children's boxes (siblings: `left_or_first` and `+ 1`). Both
+//!    hit: go to the nearer (smaller entry distance; the left child on a tie) and push the
+//!    farther with its entry distance. One hit: go there. None: pop.
+//! 4. At a leaf, test its triangles, shrinking the closest distance; any-hit queries stop at the
+//!    first hit.
+//! 5. Pop: discard entries whose entry distance exceeds the closest hit found since the push.
+//!
+//! The stack holds [`TRAVERSE_STACK_SIZE`] `(node, entry t)` entries; a tree that passed
+//! [`Bvh::validate`] (depth ≤ [`MAX_DEPTH`](crate::validate::MAX_DEPTH)) never fills it. On a
+//! tree that did not pass validation the traversal still ends (at most one visit per node, out of
+//! range indices end the ray), but its answer is unspecified.
+//!
+//! # Slab test, NaN-safe (Williams et al. 2005; Ize 2013)
+//! `inv = 1 / dir` per axis, so a zero component gives `±inf` (with the sign of the zero: `-0.0`
+//! gives `-inf`). The near and far plane of each axis are *selected by the sign of `inv`*, not by
+//! `min`/`max` of the two distances, so an empty box stays empty. `0 · inf = NaN` arises only
+//! when the origin lies exactly on a slab plane of an axis the ray is parallel to; each per-axis
+//! distance is merged as `if near > t_enter { near } else { t_enter }` (and the mirror for far),
+//! a comparison that is false for NaN, so such an axis simply does not constrain the interval
+//! (the ray lies in the closed slab, for every `t`). Clamping the reciprocal to `±f32::MAX`
+//! instead would be wrong here: the product would be `0`, ending the interval at `t = 0`.
+//! With `conservative_slabs`, the far distance is multiplied by `1 + 2·γ(3)` (Ize, *Robust BVH
+//! Ray Traversal*, JCGT 2013) so rounding never culls a box the ray touches; watertight
+//! triangles need this to be watertight through the BVH (a vertex on a leaf box's face), so
+//! [`TriangleTest::Watertight`] always scales (measured: with plain slabs 0.04–0.34 % of the
+//! rays of the extremes suite's closed sphere and plane leaked through culled boxes; see
+//! [`TraceOptions::conservative_far`]).
+//!
+//! # Queries
+//! One entry point, [`intersect`], generic over the triangle order ([`Triangles`]) and the
+//! query ([`TraceQuery`]): `&opts` ([`TraceOptions`]) gives closest hits, [`AnyHit`] occlusion,
+//! [`Counted`] closest hits with [`TraceStats`]. Original-order triangles (`&[[Vec3; 3]]`) are
+//! reached through `bvh.prim_indices` (leaf slot → original index); the leaf-ordered
+//! [`GpuTriangle`] buffer of [`Bvh::gpu_triangles`] is what the GPU reads (no indirection).
+//! Triangles are two-sided; a hit needs `tmin < t < closest`. [`TriangleTest::Standard`] is
+//! Möller & Trumbore (1997) (arranged as in obvhs); [`TriangleTest::Watertight`] is Woop,
+//! Benthin & Wald, *Watertight Ray/Triangle Intersection* (JCGT 2013). The slab test lives in
+//! `ray_box.rs`, the triangle tests in `ray_tri.rs` (the names of their WGSL twins).
+
+mod ray_box;
+mod ray_tri;
+
+use glam::{Vec3, Vec3A};
+use rayon::prelude::*;
+
+use crate::validate::TRAVERSE_STACK_SIZE;
+use crate::{Bvh, GpuTriangle, Hit, Ray};
+use ray_box::{RayData, ray_box};
+use ray_tri::ray_tri;
+pub use ray_tri::WATERTIGHT_DET_EPS;
+
+/// Which ray/triangle test to run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum TriangleTest {
+    /// Möller & Trumbore, *Fast, Minimum Storage Ray/Triangle Intersection* (JGT 1997); edges
+    /// inclusive (`u, v ≥ 0`, `u + v ≤ 1`). May miss a ray through a shared edge on both sides.
+    #[default]
+    Standard,
+    /// Woop, Benthin & Wald (JCGT 2013): shear/scale into ray space (axis permutation `kx, ky,
+    /// kz`, shear `Sx, Sy, Sz`), edge functions recomputed in `f64` when one is exactly zero.
+    /// A ray through a shared edge or vertex of a closed mesh hits at least one triangle.
+    /// Always runs with conservative slabs ([`TraceOptions::conservative_far`]), and rejects
+    /// triangles that are degenerate at f32 resolution in ray space
+    /// ([`WATERTIGHT_DET_EPS`]).
+    Watertight,
+}
+
+/// Traversal options. Default: `standard` (Möller–Trumbore, plain slabs), chosen by measurement
+/// (benches/RESULTS.md, "Precision modes"): on ordinary primary rays all three modes agree
+/// with the f64 reference, and `standard` is the fastest (`robust` costs 7–11 % on the H100,
+/// ~8–10 % on the CPU). Its failures need rays aimed exactly at shared vertices or edges of a
+/// closed mesh (0.02–3.4 % of such rays leak), rays in a triangle's plane, or scales beyond
+/// 1e±12 — use `robust` where those matter (rays starting inside geometry, secondary rays).
+///
+/// The three precision modes:
+/// - `standard` (`{ Standard, conservative_slabs: false }`, [`TraceOptions::standard`]):
+///   Möller–Trumbore, plain slabs;
+/// - `watertight` (`{ Watertight, false }`, [`TraceOptions::watertight`]): Woop et al. 2013
+///   *and* Ize's conservative far distance (implied: without it the BVH leaks where the
+///   triangle test does not), degenerate-triangle rejection. 0 leaks on closed meshes at
+///   scales 1e-12 … 1e12;
+/// - `robust` (`{ Watertight, true }`, [`TraceOptions::robust`]): `watertight` plus an exact
+///   power-of-two rescaling of the triangle test per ray
+///   ([`crate::robust::scale_for_precision`]), so the test's cubic terms neither over- nor
+///   underflow beyond 1e±12; renderers add [`crate::offset_ray_origin`] for secondary rays.
+///   Answers are bit-identical to `watertight` wherever that one does not over/underflow.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct TraceOptions {
+    pub test: TriangleTest,
+    /// Multiply each box's far distance by `1 + 2·γ(3)` (Ize 2013). Implied by
+    /// [`TriangleTest::Watertight`]; with it, `true` selects `robust` (see above).
+    pub conservative_slabs: bool,
+}
+
+impl TraceOptions {
+    /// Möller–Trumbore, plain slabs (the `Default`).
+    pub const fn standard() -> Self {
+        Self {
+            test: TriangleTest::Standard,
+            conservative_slabs: false,
+        }
+    }
+
+    /// Watertight triangles (with the conservative slabs they imply).
+    pub const fn watertight() -> Self {
+        Self {
+            test: TriangleTest::Watertight,
+            conservative_slabs: false,
+        }
+    }
+
+    /// Watertight triangles, conservative slabs, per-ray rescaling: the robust setting.
+    pub const fn robust() -> Self {
+        Self {
+            test: TriangleTest::Watertight,
+            conservative_slabs: true,
+        }
+    }
+
+    /// True when the slab test scales far distances by [`CONSERVATIVE_FAR_SCALE`]:
+    /// `conservative_slabs`, or the watertight test (which needs it to be watertight through
+    /// the BVH). The GPU's `ray_box` does the same (`CONSERVATIVE || WATERTIGHT`).
+    pub const fn conservative_far(&self) -> bool {
+        self.conservative_slabs || matches!(self.test, TriangleTest::Watertight)
+    }
+
+    /// True for `robust` (watertight + `conservative_slabs`): the triangle test is rescaled
+    /// per ray by [`crate::robust::ray_scale`].
+    pub const fn is_robust(&self) -> bool {
+        self.conservative_slabs && matches!(self.test, TriangleTest::Watertight)
+    }
+}
+
+/// `γ(n) = n·ε / (1 - n·ε)` with `ε = 2⁻²⁴` (pbrt's bound on `n` rounded operations).
+pub const fn gamma(n: u32) -> f32 {
+    let e = f32::EPSILON * 0.5;
+    (n as f32 * e) / (1.0 - n as f32 * e)
+}
+
+/// Factor applied to a box's far distance with [`TraceOptions::conservative_slabs`].
+pub const CONSERVATIVE_FAR_SCALE: f32 = 1.0 + 2.0 * gamma(3);
+
+/// Work counters of a traversal.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TraceStats {
+    pub rays: u64,
+    /// Nodes popped or descended into (inner and leaf).
+    pub nodes_visited: u64,
+    /// Ray/box tests (two per inner node, plus the root).
+    pub boxes_tested: u64,
+    /// Ray/triangle tests.
+    pub tris_tested: u64,
+}
+
+impl TraceStats {
+    fn add(mut self, o: Self) -> Self {
+        self.rays += o.rays;
+        self.nodes_visited += o.nodes_visited;
+        self.boxes_tested += o.boxes_tested;
+        self.tris_tested += o.tris_tested;
+        self
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Queries
+
+/// The triangles a traversal reads, in one of two orders.
+#[derive(Clone, Copy, Debug)]
+pub enum Triangles<'a> {
+    /// Original order, reached through `bvh.prim_indices` (leaf slot → original index).
+    Original(&'a [[Vec3; 3]]),
+    /// The leaf-ordered buffer of [`Bvh::gpu_triangles`] (what the GPU reads; no indirection).
+    LeafOrdered(&'a [GpuTriangle]),
+}
+
+impl<'a> From<&'a [[Vec3; 3]]> for Triangles<'a> {
+    fn from(t: &'a [[Vec3; 3]]) -> Self {
+        Self::Original(t)
+    }
+}
+
+impl<'a> From<&'a Vec<[Vec3; 3]>> for Triangles<'a> {
+    fn from(t: &'a Vec<[Vec3; 3]>) -> Self {
+        Self::Original(t)
+    }
+}
+
+impl<'a, const N: usize> From<&'a [[Vec3; 3]; N]> for Triangles<'a> {
+    fn from(t: &'a [[Vec3; 3]; N]) -> Self {
+        Self::Original(t)
+    }
+}
+
+impl<'a> From<&'a [GpuTriangle]> for Triangles<'a> {
+    fn from(t: &'a [GpuTriangle]) -> Self {
+        Self::LeafOrdered(t)
+    }
+}
+
+impl<'a> From<&'a Vec<GpuTriangle>> for Triangles<'a> {
+    fn from(t: &'a Vec<GpuTriangle>) -> Self {
+        Self::LeafOrdered(t)
+    }
+}
+
+/// What [`intersect`] answers for each ray. [`TraceOptions`] itself asks for the closest hit;
+/// [`AnyHit`] for occlusion; [`Counted`] for the closest hit plus work counters.
+pub trait TraceQuery: Sync {
+    /// What [`intersect`] returns for a batch of rays.
+    type Output;
+    /// Stop at the first hit found (any-hit) instead of the closest.
+    const ANY_HIT: bool;
+    /// Count the work into a [`TraceStats`].
+    const COUNT: bool;
+    /// The precision mode.
+    fn options(&self) -> &TraceOptions;
+    /// The output from one hit per ray (for any-hit: some hit, or a miss) and the summed counters
+    /// (zero unless [`TraceQuery::COUNT`]).
+    fn output(hits: Vec<Hit>, stats: TraceStats) -> Self::Output;
+}
+
+/// Any-hit (occlusion) query: `true` when anything lies on the ray in `(tmin, tmax)`; the
+/// traversal stops at the first hit it finds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct AnyHit(pub TraceOptions);
+
+/// Closest-hit query that also returns the work counters, summed over all rays.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Counted(pub TraceOptions);
+
+impl TraceQuery for TraceOptions {
+    type Output = Vec<Hit>;
+    const ANY_HIT: bool = false;
+    const COUNT: bool = false;
+    fn options(&self) -> &TraceOptions {
+        self
+    }
+    fn output(hits: Vec<Hit>, _: TraceStats) -> Vec<Hit> {
+        hits
+    }
+}
+
+impl TraceQuery for AnyHit {
+    type Output = Vec<bool>;
+    const ANY_HIT: bool = true;
+    const COUNT: bool = false;
+    fn options(&self) -> &TraceOptions {
+        &self.0
+    }
+    fn output(hits: Vec<Hit>, _: TraceStats) -> Vec<bool> {
+        hits.iter().map(Hit::is_hit).collect()
+    }
+}
+
+impl TraceQuery for Counted {
+    type Output = (Vec<Hit>, TraceStats);
+    const ANY_HIT: bool = false;
+    const COUNT: bool = true;
+    fn options(&self) -> &TraceOptions {
+        &self.0
+    }
+    fn output(hits: Vec<Hit>, stats: TraceStats) -> (Vec<Hit>, TraceStats) {
+        (hits, stats)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Triangle sources
+
+/// Where the triangle of leaf slot `k` comes from.
+trait TriSource: Sync {
+    /// The triangle in leaf slot `slot` and its original primitive index.
+    fn get(&self, slot: usize) -> Option<([Vec3A; 3], u32)>;
+}
+
+/// Original-order triangles reached through `prim_indices`.
+struct OriginalOrder<'a> {
+    tris: &'a [[Vec3; 3]],
+    prim_indices: &'a [u32],
+}
+
+impl TriSource for OriginalOrder<'_> {
+    #[inline(always)]
+    fn get(&self, slot: usize) -> Option<([Vec3A; 3], u32)> {
+        let p = *self.prim_indices.get(slot)?;
+        let t = self.tris.get(p as usize)?;
+        Some(([t[0].into(), t[1].into(), t[2].into()], p))
+    }
+}
+
+/// Leaf-ordered GPU triangles (prim index in `v0[3]`).
+struct LeafOrder<'a>(&'a [GpuTriangle]);
+
+impl TriSource for LeafOrder<'_> {
+    #[inline(always)]
+    fn get(&self, slot: usize) -> Option<([Vec3A; 3], u32)> {
+        let t = self.0.get(slot)?;
+        let v = |a: &[f32; 4]| Vec3A::new(a[0], a[1], a[2]);
+        Some(([v(&t.v0), v(&t.v1), v(&t.v2)], t.prim()))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The traversal loop
+
+type Stack = [(u32, f32); TRAVERSE_STACK_SIZE];
+
+const EMPTY_STACK: Stack = [(0, 0.0); TRAVERSE_STACK_SIZE];
+
+/// Closest hit, or with [`TraceQuery::ANY_HIT`] the first hit, of one ray; work counted into
+/// `stats` with [`TraceQuery::COUNT`].
+#[inline(always)]
+fn trace<Q: TraceQuery + ?Sized, S: TriSource>(
+    bvh: &Bvh,
+    src: &S,
+    ray: &Ray,
+    opts: &TraceOptions,
+    stack: &mut Stack,
+    stats: &mut TraceStats,
+) -> Hit {
+    if Q::COUNT {
+        stats.rays += 1;
+    }
+    let mut best = Hit::MISS;
+    let Some(mut r) = RayData::new(ray, opts) else {
+        return best;
+    };
+    let nodes = bvh.nodes.as_slice();
+    let Some(root) = nodes.first() else {
+        return best;
+    };
+    r.rescale_for(opts, Vec3::from_array(root.min), Vec3::from_array(root.max));
+    if Q::COUNT {
+        stats.boxes_tested += 1;
+    }
+    if ray_box(&r, root, r.tmax).is_none() {
+        return best;
+    }
+    let mut t_closest = r.tmax;
+    let mut sp = 0usize;
+    let mut node = 0usize;
+    // At most one visit per node in a tree; more means the tree is corrupt.
+    let mut budget = nodes.len();
+    loop {
+        if budget == 0 {
+            break;
+        }
+        budget -= 1;
+        if Q::COUNT {
+            stats.nodes_visited += 1;
+        }
+        let n = &nodes[node];
+        if n.is_leaf() {
+            // Leaf: test its triangles.
+            let first = n.left_or_first as usize;
+            for slot in first..first + n.count as usize {
+                let Some((tri, prim)) = src.get(slot) else {
+                    break;
+                };
+                if Q::COUNT {
+                    stats.tris_tested += 1;
+                }
+                if let Some((t, u, v)) = ray_tri(&r, &tri, t_closest) {
+                    t_closest = t;
+                    best = Hit { t, prim, u, v };
+                    if Q::ANY_HIT {
+                        return best;
+                    }
+                }
+            }
+        } else {
+            // Inner node: test both children, descend into the nearer.
+            let c = n.left_or_first as usize;
+            if c + 1 >= nodes.len() {
+                break;
+            }
+            if Q::COUNT {
+                stats.boxes_tested += 2;
+            }
+            let tl = ray_box(&r, &nodes[c], t_closest);
+            let tr = ray_box(&r, &nodes[c + 1], t_closest);
+            match (tl, tr) {
+                (Some(a), Some(b)) => {
+                    let (near, far, t_far) = if b < a { (c + 1, c, a) } else { (c, c + 1, b) };
+                    if sp == TRAVERSE_STACK_SIZE {
+                        break; // Only an unvalidated tree gets here.
+                    }
+                    stack[sp] = (far as u32, t_far);
+                    sp += 1;
+                    node = near;
+                    continue;
+                }
+                (Some(_), None) => {
+                    node = c;
+                    continue;
+                }
+                (None, Some(_)) => {
+                    node = c + 1;
+                    continue;
+                }
+                (None, None) => {}
+            }
+        }
+        // Pop the next node still in front of the closest hit.
+        loop {
+            if sp == 0 {
+                return best;
+            }
+            sp -= 1;
+            let (i, t) = stack[sp];
+            if t <= t_closest {
+                node = i as usize;
+                break;
+            }
+        }
+    }
+    best
+}
+
+/// Rays per rayon task in the batched queries.
+pub const RAY_CHUNK: usize = 1024;
+
+/// Traces `rays` through `bvh` on `tris`, answering `query`: the closest hits for
+/// [`TraceOptions`], occlusion for [`AnyHit`], closest hits and counters for [`Counted`].
+/// `tris` is original-order triangles (`&[[Vec3; 3]]`, reached through `bvh.prim_indices`) or
+/// the leaf-ordered [`GpuTriangle`]s of [`Bvh::gpu_triangles`]; both give bit-identical
+/// answers. Answer `i` is for `rays[i]`. Chunks of [`RAY_CHUNK`] rays run in parallel on the
+/// ambient rayon pool; a batch of at most one chunk runs on the calling thread.
+pub fn intersect<'t, Q: TraceQuery>(
+    bvh: &Bvh,
+    tris: impl Into<Triangles<'t>>,
+    rays: &[Ray],
+    query: &Q,
+) -> Q::Output {
+    let (hits, stats) = match tris.into() {
+        Triangles::Original(tris) => batch::<Q, _>(
+            bvh,
+            &OriginalOrder {
+                tris,
+                prim_indices: &bvh.prim_indices,
+            },
+            rays,
+            query.options(),
+        ),
+        Triangles::LeafOrdered(tris) => batch::<Q, _>(bvh, &LeafOrder(tris), rays, query.options()),
+    };
+    Q::output(hits, stats)
+}
+
+fn batch<Q: TraceQuery, S: TriSource>(
+    bvh: &Bvh,
+    src: &S,
+    rays: &[Ray],
+    opts: &TraceOptions,
+) -> (Vec<Hit>, TraceStats) {
+    let mut out = vec![Hit::MISS; rays.len()];
+    let chunk = |(hits, rays): (&mut [Hit], &[Ray])| {
+        let mut stack = EMPTY_STACK;
+        let mut stats = TraceStats::default();
+        for (h, ray) in hits.iter_mut().zip(rays) {
+            *h = trace::<Q, S>(bvh, src, ray, opts, &mut stack, &mut stats);
+        }
+        stats
+    };
+    let stats = if rays.len() <= RAY_CHUNK {
+        chunk((&mut out, rays))
+    } else {
+        out.par_chunks_mut(RAY_CHUNK)
+            .zip(rays.par_chunks(RAY_CHUNK))
+            .map(chunk)
+            .reduce(TraceStats::default, TraceStats::add)
+    };
+    (out, stats)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Without a tree
+
+/// The closest hit by testing every triangle (no BVH): the ground truth for tests.
+pub fn intersect_brute_force(tris: &[[Vec3; 3]], ray: &Ray, opts: &TraceOptions) -> Hit {
+    let mut best = Hit::MISS;
+    let Some(mut r) = RayData::new(ray, opts) else {
+        return best;
+    };
+    if opts.is_robust() {
+        let b = tris.iter().fold(crate::Aabb::EMPTY, |b, t| {
+            b.grow(t[0]).grow(t[1]).grow(t[2])
+        });
+        r.rescale_for(opts, b.min, b.max);
+    }
+    let mut t_closest = r.tmax;
+    for (p, t) in tris.iter().enumerate() {
+        let tri = [t[0].into(), t[1].into(), t[2].into()];
+        if let Some((t, u, v)) = ray_tri(&r, &tri, t_closest) {
+            t_closest = t;
+            best = Hit {
+                t,
+                prim: p as u32,
+                u,
+                v,
+            };
+        }
+    }
+    best
+}
+
+/// One ray against one triangle in the mode of `opts` (`tmin < t < tmax`; `robust` scales
+/// the test for the triangle's own bounds); `None` on a miss.
+pub fn intersect_triangle(tri: &[Vec3; 3], ray: &Ray, opts: &TraceOptions) -> Option<Hit> {
+    let mut r = RayData::new(ray, opts)?;
+    let b = crate::Aabb::from_points(tri);
+    r.rescale_for(opts, b.min, b.max);
+    let v = [tri[0].into(), tri[1].into(), tri[2].into()];
+    ray_tri(&r, &v, r.tmax).map(|(t, u, v)| Hit { t, prim: 0, u, v })
+}
