@@ -20,17 +20,10 @@ fn root() -> PathBuf {
         .expect("workspace root")
 }
 
+/// The shared scenes folder; the suite needs at least the bunny (a missing one fails the test).
 fn scenes() -> PathBuf {
-    let shared = std::env::var_os("RAYPACK_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("../shared"));
-    let s = shared.join("scenes");
-    assert!(
-        s.join("stanford_bunny/stanford-bunny.obj").is_file(),
-        "shared scenes not found at {} (set RAYPACK_SHARED to the folder holding scenes/)",
-        s.display()
-    );
-    s
+    raypack_testkit::shared_scene("stanford_bunny/stanford-bunny.obj");
+    raypack_testkit::shared_scenes_dir()
 }
 
 fn text(o: &Output) -> String {
