@@ -37,9 +37,10 @@
 //! their vertices re-posed and their BVH refitted. The flat scene raypack traces is always
 //! written in full.
 //!
-//! The file is read by [`load`] (the node hierarchy, skins and animations), whose meshes come
-//! from [`mesh`] (the shared glTF primitive reader plus morph targets and skin influences);
-//! [`sample`] evaluates keyframes and [`pose`] morphs, skins and places the vertices.
+//! The file is read by `load` (the node hierarchy, skins and animations), whose meshes come
+//! from `mesh` (the shared glTF primitive reader, [`crate::gltf_mesh`], plus morph targets and
+//! skin influences); `sample` evaluates keyframes and `pose` morphs, skins and places the
+//! vertices.
 
 mod load;
 mod mesh;
