@@ -170,6 +170,9 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
     if args.copies == 0 {
         bail!("--copies must be at least 1");
     }
+    if args.ao_samples == 0 && matches!(args.shading, ShadingArg::Ao) {
+        bail!("--ao-samples must be at least 1");
+    }
     if args.png_threads == Some(0) {
         bail!("--png-threads must be at least 1");
     }

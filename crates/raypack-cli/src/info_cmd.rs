@@ -51,9 +51,9 @@ pub fn run(args: &InfoArgs) -> Result<i32> {
     Ok(0)
 }
 
-/// GPU bytes of the scene as `GpuScene` and `GpuRenderer` lay it out (issue 5: "model only what
-/// the scene requires"), split into the BVH, the triangles the kernels test, and the shading
-/// attributes — only those the scene has (no normal buffers without normals).
+/// GPU bytes of the scene as `GpuScene` and `GpuRenderer` lay it out, split into the BVH, the
+/// triangles the kernels test, and the shading attributes — only those the scene has (no
+/// normal buffers without normals), since only what the scene requires is uploaded.
 fn gpu_bytes(scene: raypack::scene::Scene) {
     use raypack::bvh::{BvhNode, GpuTriangle};
     use raypack::gpu_render::{GpuMaterial, ShadeTri};

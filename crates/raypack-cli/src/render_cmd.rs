@@ -172,10 +172,13 @@ impl RenderArgs {
             (None, ShadingArg::Lambert) => Shading::Lambert,
             (None, ShadingArg::Eyelight) => Shading::EyeLight,
         };
-        if let Some(f) = self.fov {
-            if !(f > 0.0 && f < 180.0) {
-                bail!("--fov must be between 0 and 180 degrees, got {f}");
-            }
+        if self.ao_samples == Some(0) {
+            bail!("--ao-samples must be at least 1");
+        }
+        if let Some(f) = self.fov
+            && !(f > 0.0 && f < 180.0)
+        {
+            bail!("--fov must be between 0 and 180 degrees, got {f}");
         }
         Ok(RenderOptions {
             width: self.size.0,

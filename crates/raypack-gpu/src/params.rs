@@ -50,12 +50,24 @@ pub struct CameraParams {
 }
 const _: () = assert!(size_of::<CameraParams>() == 64);
 
-/// `shared/peers/scene.py`'s camera placement: offset direction, distance in diagonals, fov.
-const PEER_OFFSET: [f64; 3] = [0.6, 0.4, 1.0];
-const PEER_DISTANCE: f64 = 1.6;
-const PEER_VFOV_DEG: f64 = 45.0;
-
 impl CameraParams {
+    /// The default framing of a box, the camera of `shared/peers/scene.py` (so that `raw:`
+    /// peer dumps and our own framing agree): the eye in direction `FRAME_OFFSET` (normalised)
+    /// from the box centre, [`FRAME_DISTANCE`](Self::FRAME_DISTANCE) box diagonals away,
+    /// looking at the centre with +Y up and a [`FRAME_VFOV_DEG`](Self::FRAME_VFOV_DEG)
+    /// vertical field of view ([`frame_eye`](Self::frame_eye)).
+    pub const FRAME_OFFSET: Vec3 = Vec3::new(0.6, 0.4, 1.0);
+    /// Eye distance of the default framing, in bounding-box diagonals.
+    pub const FRAME_DISTANCE: f32 = 1.6;
+    /// Vertical field of view of the default framing, in degrees.
+    pub const FRAME_VFOV_DEG: f32 = 45.0;
+
+    /// The eye of the default framing ([`FRAME_OFFSET`](Self::FRAME_OFFSET)) at `distance`
+    /// from the box centre `centre`.
+    pub fn frame_eye(centre: Vec3, distance: f32) -> Vec3 {
+        centre + Self::FRAME_OFFSET.normalize() * distance
+    }
+
     /// A camera at `eye` looking at `target`, `up` the approximate up vector, vertical field of
     /// view `yfov` (radians), image `width × height`. Computed in `f64`, stored in `f32`.
     pub fn look_at(eye: Vec3, target: Vec3, up: Vec3, yfov: f32, width: u32, height: u32) -> Self {
@@ -68,19 +80,13 @@ impl CameraParams {
         Self::from_basis(eye, f, r * th * aspect, u * th, width, height)
     }
 
-    /// The camera of `shared/peers/scene.py` framing the box `(bmin, bmax)`: eye at
-    /// `c + normalize(0.6, 0.4, 1.0) · 1.6 · diag`, looking at the centre, +Y up, 45° fov.
+    /// The default framing ([`FRAME_OFFSET`](Self::FRAME_OFFSET)) of the box `(bmin, bmax)`:
+    /// eye at `c + normalize(0.6, 0.4, 1.0) · 1.6 · diag`, looking at the centre, +Y up, 45° fov.
     pub fn peer(bmin: Vec3, bmax: Vec3, width: u32, height: u32) -> Self {
-        let (bmin, bmax) = (bmin.as_dvec3(), bmax.as_dvec3());
-        let c = 0.5 * (bmin + bmax);
-        let diag = (bmax - bmin).length();
-        let eye = c + DVec3::from_array(PEER_OFFSET).normalize() * PEER_DISTANCE * diag;
-        let f = (c - eye).normalize();
-        let r = f.cross(DVec3::Y).normalize();
-        let u = r.cross(f);
-        let th = (PEER_VFOV_DEG.to_radians() / 2.0).tan();
-        let aspect = f64::from(width) / f64::from(height.max(1));
-        Self::from_basis(eye, f, r * th * aspect, u * th, width, height)
+        let c = (bmin + bmax) * 0.5;
+        let eye = Self::frame_eye(c, Self::FRAME_DISTANCE * (bmax - bmin).length());
+        let yfov = Self::FRAME_VFOV_DEG.to_radians();
+        Self::look_at(eye, c, Vec3::Y, yfov, width, height)
     }
 
     fn from_basis(eye: DVec3, f: DVec3, r: DVec3, u: DVec3, width: u32, height: u32) -> Self {

@@ -5,16 +5,8 @@ use raypack_bvh::Ray;
 use raypack_gpu::CameraParams;
 use raypack_scene::Scene;
 
-/// Where the default framing puts the eye, relative to the bounds' centre: the direction
-/// (0.6, 0.4, 1.0) normalised, at 1.6 bounding-box diagonals — the same camera as
-/// `shared/peers/scene.py`, so `raw:` peer dumps and our own framing agree.
-pub const FRAME_OFFSET: Vec3 = Vec3::new(0.6, 0.4, 1.0);
-/// Eye distance of the default framing, in bounding-box diagonals.
-pub const FRAME_DISTANCE: f32 = 1.6;
-/// Vertical field of view of the default framing, in degrees.
-pub const FRAME_VFOV_DEG: f32 = 45.0;
-
-/// User overrides of the camera (`--eye`, `--look-at`, `--up`, `--fov`).
+/// What the user sets of the camera; everything left `None` comes from the scene's camera or
+/// the default framing.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CameraOverrides {
     pub eye: Option<Vec3>,
@@ -60,7 +52,8 @@ impl PinholeCamera {
         }
     }
 
-    /// The scene's own camera if it has one, else a framing of its bounds; then overrides.
+    /// The scene's own camera if it has one, else the default framing of its bounds
+    /// ([`CameraParams::FRAME_OFFSET`]); then overrides.
     pub fn for_scene(scene: &Scene, ov: &CameraOverrides) -> Self {
         Self::for_bounds(scene, scene.bounds(), ov)
     }
@@ -79,14 +72,14 @@ impl PinholeCamera {
         let (mut eye, mut target, mut up, mut fov) = match (scene.cameras.first(), ov.fill) {
             (Some(cam), false) => (cam.eye, cam.target, cam.up, cam.yfov.to_degrees()),
             _ => {
-                let fov = FRAME_VFOV_DEG;
+                let fov = CameraParams::FRAME_VFOV_DEG;
                 // Fill: the bounding sphere (radius diag/2) just fits the vertical field of view.
                 let dist = if ov.fill {
                     0.5 * diag / (fov.to_radians() * 0.5).sin() * 0.8
                 } else {
-                    FRAME_DISTANCE * diag
+                    CameraParams::FRAME_DISTANCE * diag
                 };
-                (c + FRAME_OFFSET.normalize() * dist, c, Vec3::Y, fov)
+                (CameraParams::frame_eye(c, dist), c, Vec3::Y, fov)
             }
         };
         if let Some(e) = ov.eye {

@@ -29,6 +29,7 @@ pub mod rays;
 pub mod reference;
 pub mod render;
 pub mod shade_compose;
+pub mod stats;
 pub mod tradeoff;
 
 pub use camera::{CameraOverrides, PinholeCamera};

@@ -82,6 +82,23 @@ impl Default for RenderOptions {
     }
 }
 
+impl RenderOptions {
+    /// Rejects options no renderer can draw: an empty image, or AO with no samples.
+    pub fn check(&self) -> Result<(), Error> {
+        if self.width == 0 || self.height == 0 {
+            return Err(Error::InvalidOption(
+                "image size must be at least 1x1".into(),
+            ));
+        }
+        if self.shading == Shading::Ao && self.ao_samples == 0 {
+            return Err(Error::InvalidOption(
+                "ambient occlusion needs at least 1 sample per pixel".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A scene with its triangles gathered and its BVH built: what every backend traces.
 #[derive(Clone, Debug)]
 pub struct Prepared {
@@ -259,16 +276,7 @@ pub fn cosine_direction(n: Vec3, u1: f32, u2: f32) -> Vec3 {
 
 /// Renders one frame on the CPU (all cores).
 pub fn render_cpu(p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
-    if opts.width == 0 || opts.height == 0 {
-        return Err(Error::InvalidOption(
-            "image size must be at least 1x1".into(),
-        ));
-    }
-    if opts.shading == Shading::Ao && opts.ao_samples == 0 {
-        return Err(Error::InvalidOption(
-            "--ao-samples must be at least 1".into(),
-        ));
-    }
+    opts.check()?;
     let cam = PinholeCamera::for_prepared(p, &opts.camera);
     let rays = cam.rays(opts.width, opts.height);
     let hits = intersect(&p.bvh, &p.tris, &rays, &opts.trace);
