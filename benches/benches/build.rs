@@ -3,8 +3,8 @@
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use raypack::bvh::build::{BuildConfig, Strategy, build_triangles};
-use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack_benches::{load, shared_scene};
+use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 
 fn scenes() -> Vec<(String, Vec<[glam::Vec3; 3]>)> {
     vec![

@@ -4,9 +4,9 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use raypack::bvh::build::BuildConfig;
 use raypack::bvh::traverse::{TraceOptions, TriangleTest, intersect};
-use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 use raypack_benches::{load, shared_scene};
+use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 
 fn traversal(c: &mut Criterion) {
     let scene = load(&shared_scene("stanford_bunny/stanford-bunny.obj"));

@@ -1,4 +1,4 @@
-//! `raypack::tradeoff` (issue 5, item 4) at `--quick` sizes: every knob value gets a row, the
+//! `raypack_lab::tradeoff` at `--quick` sizes: every knob value gets a row, the
 //! report files are written and readable, the Pareto front is non-empty and exactly the
 //! non-dominated rows, and the precision modes order as they should against the f64 reference.
 //! CPU always; the GPU (lavapipe in CI) unless `RAYPACK_GPU_TESTS=off` — a missing adapter is a
@@ -6,7 +6,7 @@
 
 use raypack::bvh::build::Strategy;
 use raypack::gpu::{ContextOptions, GpuContext};
-use raypack::tradeoff::{self, Backend, Report, Row, TradeoffOptions};
+use raypack_lab::tradeoff::{self, Backend, Report, Row, TradeoffOptions};
 use raypack_tests::temp_dir;
 
 /// Eight small spheres side by side: enough triangles for the builder knobs to differ, and
@@ -39,7 +39,7 @@ fn names(r: &Report) -> Vec<String> {
         .collect()
 }
 
-/// Every knob value of the issue has a row, with finite, plausible measurements.
+/// Every knob value has a row, with finite, plausible measurements.
 fn check_rows(r: &Report, kernels: &[&str]) {
     for s in Strategy::ALL {
         row(r, "builder", s.name());

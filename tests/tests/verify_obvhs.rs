@@ -5,8 +5,8 @@ use raypack::bvh::build::BuildConfig;
 use raypack::bvh::compare::compare_hits;
 use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Aabb, Ray};
-use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
+use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 use raypack_testkit::shared_scene_files;
 
 const RAYS: usize = 100_000;

@@ -56,6 +56,7 @@ impl SahNode for BvhNode {
     }
 }
 
+#[cfg(feature = "obvhs")]
 impl SahNode for obvhs::bvh2::node::Bvh2Node {
     fn bounds(&self) -> Aabb {
         let b = self.aabb();
@@ -165,6 +166,7 @@ impl Bvh {
     /// `first_index + 1`, leaves indexing `primitive_indices`) into a [`Bvh`], so its SAH cost
     /// can be computed with our formula and it can be validated and traversed by our code.
     /// Validate the result: nothing about the input tree is assumed.
+    #[cfg(feature = "obvhs")]
     pub fn from_obvhs_bvh2(b: &obvhs::bvh2::Bvh2) -> Bvh {
         let nodes = b
             .nodes

@@ -5,12 +5,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use raypack::animate::{
-    AnimateOptions, FrameTiming, PngWriter, UpdateComparison, animate, comparison_panels, summarize,
+    AnimateOptions, FrameTiming, PngWriter, UpdateComparison, animate, summarize,
 };
 use raypack::bvh::build::BuildConfig;
 use raypack::bvh::refit::{UpdateKind, UpdatePolicy};
 use raypack::scene::AnimatedScene;
 use raypack::{CameraOverrides, RenderOptions, Shading};
+use raypack_lab::animate_plot::comparison_panels;
 use serde_json::json;
 
 use crate::common;
@@ -354,7 +355,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             .map(|(o, t, _)| (policy_name(o.policy), t.as_slice()))
             .collect();
         let panels = comparison_panels(&title, &labelled);
-        raypack::plot::write_png_except(path, 1200, 900, &panels, &inputs)
+        raypack_lab::plot::write_png_except(path, 1200, 900, &panels, &inputs)
             .with_context(|| format!("cannot write the plot {}", path.display()))?;
     }
     if let Some(path) = &args.json {

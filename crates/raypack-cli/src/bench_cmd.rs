@@ -16,11 +16,11 @@ use raypack::gpu::{
     GpuContext, GpuScene, Kernel, Query, Reduction, SceneOptions, TimedWork, TraceConfig, Tracer,
 };
 use raypack::gpu_render::GpuRenderer;
-use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::render::{
     AO_RADIUS, RenderOptions, Shading, ShadingLight, cosine_direction, hash2, shadow_ray, surface,
 };
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
+use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 use serde::Serialize;
 
 use crate::bvh_cmd::today;

@@ -7,7 +7,7 @@ use anyhow::Result;
 use clap::{Args, ValueEnum};
 use raypack::bvh::build::{BuildConfig, Strategy, build_triangles};
 use raypack::bvh::{Aabb, Bvh};
-use raypack::reference::{ObvhsPreset, ObvhsReference};
+use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 use serde::Serialize;
 
 use crate::common::{self, DEFAULT_SCENE};

@@ -1,12 +1,12 @@
 //! `raypack tradeoff`: speed against accuracy, one knob at a time around the defaults
-//! (the engine is [`raypack::tradeoff`]); writes `tradeoff.md`, `tradeoff.png` and
+//! (the engine is [`raypack_lab::tradeoff`]); writes `tradeoff.md`, `tradeoff.png` and
 //! `tradeoff.json` into the output folder.
 
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use raypack::tradeoff::{self, Backend, TradeoffOptions};
+use raypack_lab::tradeoff::{self, Backend, TradeoffOptions};
 
 use crate::bvh_cmd::today;
 use crate::common::{self, DEFAULT_SCENE};

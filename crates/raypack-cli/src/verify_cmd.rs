@@ -7,8 +7,8 @@ use raypack::bvh::compare::compare_hits;
 use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Aabb, Ray};
 use raypack::gpu::{GpuScene, Kernel, SceneOptions, TraceConfig, Tracer};
-use raypack::reference::{ObvhsPreset, ObvhsReference};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
+use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 
 use crate::common::{self, DEFAULT_SCENE};
 

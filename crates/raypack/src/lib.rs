@@ -24,13 +24,10 @@ pub mod animate;
 pub mod camera;
 pub mod gpu_render;
 pub mod output;
-pub mod plot;
 pub mod rays;
-pub mod reference;
 pub mod render;
 pub mod shade_compose;
 pub mod stats;
-pub mod tradeoff;
 
 pub use camera::{CameraOverrides, PinholeCamera};
 pub use gpu_render::GpuRenderer;

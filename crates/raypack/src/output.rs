@@ -127,7 +127,7 @@ pub fn write_image(image: &Image, path: &Path, inputs: &[PathBuf]) -> Result<(),
 /// Writes `path` through `write(tmp)` on a temporary file in the same directory, renamed into
 /// place once complete: a failed or interrupted write never leaves a half-written `path` (the
 /// temporary is removed on error). The error is the reason, for the caller's error type.
-pub(crate) fn write_atomically(
+pub fn write_atomically(
     path: &Path,
     write: impl FnOnce(&Path) -> Result<(), String>,
 ) -> Result<(), String> {
@@ -152,7 +152,7 @@ pub(crate) fn write_atomically(
 }
 
 /// Encodes 8-bit RGB pixels as a PNG at `path`, atomically ([`write_atomically`]).
-pub(crate) fn write_rgb8_png_atomically(
+pub fn write_rgb8_png_atomically(
     path: &Path,
     rgb: &[u8],
     width: u32,

@@ -10,14 +10,14 @@
 //! - on a log axis, points with a non-positive coordinate on that axis are skipped
 //!   (a log axis cannot place them); callers that want zero-error points shown should
 //!   clamp them to a floor they document (as `raypack tradeoff` does);
-//! - a panel left with no points after that is an error ([`PlotError::NoData`]), not an
+//! - a panel left with no points after that is an error ([`Error::NoData`]), not an
 //!   empty picture.
 //!
-//! Writes are atomic like [`crate::output`]: the PNG goes to a temporary file beside the
+//! Writes are atomic like [`raypack::output`]: the PNG goes to a temporary file beside the
 //! target and is renamed over it only when complete.
 //!
 //! ```no_run
-//! use raypack::plot::{Mark, Panel, Series, write_png};
+//! use raypack_lab::plot::{Mark, Panel, Series, write_png};
 //! let panel = Panel {
 //!     title: "SAH cost per frame".into(),
 //!     x_label: "frame".into(),
@@ -27,7 +27,7 @@
 //!     series: vec![Series::new("refit", vec![(0.0, 10.0), (1.0, 12.0)], Mark::LineAndPoints)],
 //! };
 //! write_png("sah.png".as_ref(), 800, 400, &[panel])?;
-//! # Ok::<(), raypack::plot::PlotError>(())
+//! # Ok::<(), raypack_lab::Error>(())
 //! ```
 
 use std::ops::Range;
@@ -37,6 +37,8 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
+use crate::Error;
+
 /// Font family name the shipped font is registered under.
 const FONT_FAMILY: &str = "sans-serif";
 /// DejaVu Sans (Bitstream Vera licence, see `assets/fonts/LICENSE`).
@@ -45,48 +47,6 @@ const FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf")
 const LEGEND_WIDTH: u32 = 170;
 /// Largest image side accepted, in pixels (a guard against a typo allocating gigabytes).
 pub const MAX_SIDE: u32 = 16_384;
-
-/// What went wrong while drawing or writing a chart.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum PlotError {
-    /// No panels were given.
-    #[error("nothing to plot: no panels")]
-    NoPanels,
-    /// A panel has no drawable points (all missing, non-finite, or non-positive on a log axis).
-    #[error(
-        "panel '{panel}' has no drawable points ({skipped} skipped as non-finite or non-positive on a log axis)"
-    )]
-    NoData { panel: String, skipped: usize },
-    /// A `Mark::Labelled` series has a different number of labels than points.
-    #[error("series '{series}' has {points} points but {labels} labels")]
-    LabelCount {
-        series: String,
-        points: usize,
-        labels: usize,
-    },
-    /// The image size is zero, too large, or too small for the number of panels.
-    #[error(
-        "invalid image size {width}x{height} for {panels} panel(s) (each panel needs at least 80x80, each side at most {MAX_SIDE})"
-    )]
-    InvalidSize {
-        width: u32,
-        height: u32,
-        panels: usize,
-    },
-    /// The shipped font could not be registered with plotters.
-    #[error("the built-in font could not be loaded")]
-    Font,
-    /// plotters failed while drawing.
-    #[error("drawing failed: {0}")]
-    Draw(String),
-    /// The target would replace one of the caller's input files.
-    #[error("refusing to write {path}: it is one of the input files")]
-    OutputIsInput { path: PathBuf },
-    /// The PNG could not be encoded or written.
-    #[error("cannot write {path}: {reason}")]
-    Io { path: PathBuf, reason: String },
-}
 
 /// How a series is drawn.
 #[derive(Clone, Debug, PartialEq)]
@@ -135,7 +95,7 @@ pub struct Panel {
 }
 
 /// Panels stacked vertically in one PNG; errors (not panics) on IO or empty data.
-pub fn write_png(path: &Path, width: u32, height: u32, panels: &[Panel]) -> Result<(), PlotError> {
+pub fn write_png(path: &Path, width: u32, height: u32, panels: &[Panel]) -> Result<(), Error> {
     write_png_except(path, width, height, panels, &[])
 }
 
@@ -146,21 +106,21 @@ pub fn write_png_except(
     height: u32,
     panels: &[Panel],
     inputs: &[PathBuf],
-) -> Result<(), PlotError> {
+) -> Result<(), Error> {
     let rgb = render_rgb(width, height, panels)?;
-    crate::output::check_not_input(path, inputs).map_err(|_| PlotError::OutputIsInput {
+    raypack::output::check_not_input(path, inputs).map_err(|_| Error::OutputIsInput {
         path: path.to_owned(),
     })?;
     write_atomic(path, &rgb, width, height)
 }
 
 /// Draws the panels into an RGB8 buffer (`width * height * 3` bytes, row-major).
-pub fn render_rgb(width: u32, height: u32, panels: &[Panel]) -> Result<Vec<u8>, PlotError> {
+pub fn render_rgb(width: u32, height: u32, panels: &[Panel]) -> Result<Vec<u8>, Error> {
     if panels.is_empty() {
-        return Err(PlotError::NoPanels);
+        return Err(Error::NoPanels);
     }
     let n = panels.len();
-    let bad_size = || PlotError::InvalidSize {
+    let bad_size = || Error::InvalidSize {
         width,
         height,
         panels: n,
@@ -188,17 +148,17 @@ pub fn render_rgb(width: u32, height: u32, panels: &[Panel]) -> Result<Vec<u8>, 
     Ok(buf)
 }
 
-fn draw_err<E: std::fmt::Display>(e: E) -> PlotError {
-    PlotError::Draw(e.to_string())
+fn draw_err<E: std::fmt::Display>(e: E) -> Error {
+    Error::Draw(e.to_string())
 }
 
-fn register_font() -> Result<(), PlotError> {
+fn register_font() -> Result<(), Error> {
     // Register once per process; plotters keeps fonts in a global table.
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         plotters::style::register_font(FONT_FAMILY, FontStyle::Normal, FONT_BYTES).is_ok()
     });
-    if ok { Ok(()) } else { Err(PlotError::Font) }
+    if ok { Ok(()) } else { Err(Error::Font) }
 }
 
 /// A series with its drawable points (axis space) and their labels (`Mark::Labelled` only).
@@ -212,7 +172,7 @@ struct PreparedPanel<'a> {
     y: Range<f64>,
 }
 
-fn prepare_panel(panel: &Panel) -> Result<PreparedPanel<'_>, PlotError> {
+fn prepare_panel(panel: &Panel) -> Result<PreparedPanel<'_>, Error> {
     let map = |v: f64, log: bool| -> Option<f64> {
         if !v.is_finite() {
             None
@@ -229,7 +189,7 @@ fn prepare_panel(panel: &Panel) -> Result<PreparedPanel<'_>, PlotError> {
         if let Mark::Labelled(labels) = &s.mark
             && labels.len() != s.points.len()
         {
-            return Err(PlotError::LabelCount {
+            return Err(Error::LabelCount {
                 series: s.label.clone(),
                 points: s.points.len(),
                 labels: labels.len(),
@@ -255,7 +215,7 @@ fn prepare_panel(panel: &Panel) -> Result<PreparedPanel<'_>, PlotError> {
         series.push((s, pts, lbl));
     }
     if series.iter().all(|(_, p, _)| p.is_empty()) {
-        return Err(PlotError::NoData {
+        return Err(Error::NoData {
             panel: panel.title.clone(),
             skipped,
         });
@@ -307,7 +267,7 @@ fn tick_label(v: f64, log: bool) -> String {
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     p: &PreparedPanel<'_>,
-) -> Result<(), PlotError> {
+) -> Result<(), Error> {
     let font = |size: u32| (FONT_FAMILY, size).into_font();
     let log_x = p.panel.log_x;
     let log_y = p.panel.log_y;
@@ -422,9 +382,9 @@ fn draw_panel<DB: DrawingBackend>(
     Ok(())
 }
 
-fn write_atomic(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), PlotError> {
-    crate::output::write_rgb8_png_atomically(path, rgb, width, height).map_err(|reason| {
-        PlotError::Io {
+fn write_atomic(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), Error> {
+    raypack::output::write_rgb8_png_atomically(path, rgb, width, height).map_err(|reason| {
+        Error::Output {
             path: path.to_owned(),
             reason,
         }
@@ -536,14 +496,11 @@ mod tests {
 
     #[test]
     fn empty_or_unplottable_data_is_an_error() {
-        assert!(matches!(
-            render_rgb(300, 200, &[]),
-            Err(PlotError::NoPanels)
-        ));
+        assert!(matches!(render_rgb(300, 200, &[]), Err(Error::NoPanels)));
         let empty = panel(false, false, vec![Series::new("s", vec![], Mark::Line)]);
         assert!(matches!(
             render_rgb(300, 200, &[empty]),
-            Err(PlotError::NoData { .. })
+            Err(Error::NoData { .. })
         ));
         let all_zero_on_log = panel(
             true,
@@ -555,7 +512,7 @@ mod tests {
             )],
         );
         match render_rgb(300, 200, &[all_zero_on_log]) {
-            Err(PlotError::NoData { skipped, .. }) => assert_eq!(skipped, 2),
+            Err(Error::NoData { skipped, .. }) => assert_eq!(skipped, 2),
             other => panic!("expected NoData, got {other:?}"),
         }
         let bad_labels = panel(
@@ -565,7 +522,7 @@ mod tests {
         );
         assert!(matches!(
             render_rgb(300, 200, &[bad_labels]),
-            Err(PlotError::LabelCount { .. })
+            Err(Error::LabelCount { .. })
         ));
         let ok = panel(
             false,
@@ -574,11 +531,11 @@ mod tests {
         );
         assert!(matches!(
             render_rgb(0, 200, std::slice::from_ref(&ok)),
-            Err(PlotError::InvalidSize { .. })
+            Err(Error::InvalidSize { .. })
         ));
         assert!(matches!(
             render_rgb(300, 100, &[ok.clone(), ok]),
-            Err(PlotError::InvalidSize { .. })
+            Err(Error::InvalidSize { .. })
         ));
     }
 
@@ -592,13 +549,13 @@ mod tests {
         let missing = std::env::temp_dir().join("raypack-no-such-dir-xyz/a.png");
         assert!(matches!(
             write_png(&missing, 300, 200, std::slice::from_ref(&ok)),
-            Err(PlotError::Io { .. })
+            Err(Error::Output { .. })
         ));
         let dir = tmp_dir("input");
         let input = dir.join("scene.obj");
         std::fs::write(&input, "v 0 0 0\n").expect("write input");
         let r = write_png_except(&input, 300, 200, &[ok], std::slice::from_ref(&input));
-        assert!(matches!(r, Err(PlotError::OutputIsInput { .. })), "{r:?}");
+        assert!(matches!(r, Err(Error::OutputIsInput { .. })), "{r:?}");
         assert_eq!(std::fs::read_to_string(&input).expect("read"), "v 0 0 0\n");
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -10,7 +10,7 @@ use obvhs::bvh2::Bvh2;
 use obvhs::ray::RayHit;
 use obvhs::triangle::Triangle;
 use rayon::prelude::*;
-use raypack_bvh::{Bvh, BvhNode, Hit, Ray};
+use raypack_bvh::{Bvh, Hit, Ray};
 
 /// obvhs's build presets used in our tables.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -90,21 +90,7 @@ impl ObvhsReference {
     /// obvhs's tree in our node layout (same sibling-adjacent convention), so that our SAH
     /// formula and our `validate()` apply to it.
     pub fn to_bvh(&self) -> Bvh {
-        let nodes = self
-            .bvh
-            .nodes
-            .iter()
-            .map(|n| BvhNode {
-                min: Vec3::from(n.aabb.min).to_array(),
-                left_or_first: n.first_index,
-                max: Vec3::from(n.aabb.max).to_array(),
-                count: n.prim_count,
-            })
-            .collect();
-        Bvh {
-            nodes,
-            prim_indices: self.bvh.primitive_indices.clone(),
-        }
+        Bvh::from_obvhs_bvh2(&self.bvh)
     }
 
     fn oray(r: &Ray) -> obvhs::ray::Ray {
