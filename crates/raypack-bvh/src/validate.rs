@@ -89,7 +89,7 @@ impl Bvh {
     /// Checks that the tree is well formed for primitives with boxes `prim_boxes` (original
     /// order): every node's box contains its children's or its primitives' boxes (primitive
     /// boxes that are empty or not finite are exempt: the builders treat those primitives as
-    /// points, see [`crate::build`]); every primitive is referenced
+    /// points, see [`mod@crate::build`]); every primitive is referenced
     /// exactly once; every index is in range; every node is reached exactly once from the root
     /// (no cycles, no sharing, none unreachable); children are adjacent siblings after their
     /// parent; no node box is NaN; depth ≤ [`MAX_DEPTH`]. Terminates on any input.
