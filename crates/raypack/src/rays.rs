@@ -4,7 +4,7 @@
 use glam::Vec3;
 use raypack_bvh::Ray;
 
-pub use raypack_scene::generate::SplitMix64;
+pub use raypack_scene::rng::SplitMix64;
 
 /// A direction uniform on the unit sphere (two draws of `rng`).
 pub fn unit_vector(rng: &mut SplitMix64) -> Vec3 {

@@ -51,7 +51,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{Mat4, Quat, Vec3};
 
-use crate::generate::SplitMix64;
+use crate::rng::SplitMix64;
 use crate::{Material, Scene, SceneError};
 
 /// A translation, rotation and scale: a node's local transform in glTF's `T · R · S` order.
