@@ -55,25 +55,21 @@ pub fn cornell() -> Scene {
             name: "white".into(),
             base_color: Vec3::new(0.73, 0.73, 0.73),
             emission: Vec3::ZERO,
-            double_sided: false,
         },
         Material {
             name: "red".into(),
             base_color: Vec3::new(0.65, 0.05, 0.05),
             emission: Vec3::ZERO,
-            double_sided: false,
         },
         Material {
             name: "green".into(),
             base_color: Vec3::new(0.12, 0.45, 0.15),
             emission: Vec3::ZERO,
-            double_sided: false,
         },
         Material {
             name: "light".into(),
             base_color: Vec3::splat(0.78),
             emission,
-            double_sided: false,
         },
     ];
     // Quads in millimetres, corners in order (Cornell's listing).
@@ -117,9 +113,6 @@ pub fn cornell() -> Scene {
         position: Vec3::new(0.278, 0.5477, 0.2795),
         direction: Vec3::NEG_Y,
         color: emission * light_area,
-        inner_cone: 0.0,
-        outer_cone: std::f32::consts::FRAC_PI_2,
-        stand_in: true,
     };
     let camera = Camera {
         eye: Vec3::new(0.278, 0.273, -0.8),
