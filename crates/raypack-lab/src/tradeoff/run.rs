@@ -262,6 +262,7 @@ pub fn run(
                     ao_samples: samples,
                     camera: CameraOverrides::default(),
                     trace: var.trace.options,
+                    ..RenderOptions::default()
                 };
                 if let Backend::Gpu(ctx) = backend
                     && gpu_renderer.is_none()
