@@ -1,7 +1,7 @@
-//! [`Rng`]: the f32 test-data draws of the one generator, `raypack_scene::generate::SplitMix64`.
+//! [`Rng`]: the f32 test-data draws of the one generator, `raypack_scene::rng::SplitMix64`.
 
 use glam::Vec3;
-use raypack_scene::generate::SplitMix64;
+use raypack_scene::rng::SplitMix64;
 
 /// Seeded test data from [`SplitMix64`] (Steele, Lea & Flood 2014): uniform `f32`s, points and
 /// unit vectors. A seed gives the same stream on every machine.
