@@ -546,7 +546,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
             );
         }
         println!(
-            "status: {} (tolerance: mismatch rate <= {:.0e} in {})",
+            "status: {} (tolerance: mismatch rate <= {} in {})",
             if report.pass { "pass" } else { "FAIL" },
             max_rate,
             report.precision
@@ -555,7 +555,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     if !report.pass {
         for r in report.results.iter().filter(|r| !r.pass) {
             eprintln!(
-                "{} / {}: {} of {} rays differ from the CPU reference (rate {:.2e} > {:.0e}, \
+                "{} / {}: {} of {} rays differ from the CPU reference (rate {:.2e} > {}, \
                  the tolerance of {})",
                 r.kernel,
                 r.ray_type,
