@@ -18,9 +18,10 @@ fn fetch_buffer_ray(group: u32, lid: u32) -> RaySlot {
 //   sx = (2 (i + 0.5) / width - 1) * tan(fov/2) * aspect   (folded into camera.right)
 //   sy = (1 - 2 (j + 0.5) / height) * tan(fov/2)           (folded into camera.up)
 //   d  = normalize(forward + sx * right + sy * up), ray index j * width + i.
+// In a band, local row j is image row first_row + j of full_height rows.
 fn camera_ray(i: u32, j: u32) -> Ray {
     let sx = 2.0 * (f32(i) + 0.5) / f32(camera.width) - 1.0;
-    let sy = 1.0 - 2.0 * (f32(j) + 0.5) / f32(camera.height);
+    let sy = 1.0 - 2.0 * (f32(camera.first_row + j) + 0.5) / f32(camera.full_height);
     let d = normalize(camera.forward + sx * camera.right + sy * camera.up);
     return Ray(camera.eye, 0.0, d, f32_inf());
 }

@@ -56,9 +56,9 @@ struct Surface {
 // The primary ray of pixel `index` (the same rays `trace_camera` traced).
 fn primary_ray(index: u32) -> Ray {
     let i = index % camera.width;
-    let j = index / camera.width;
+    let j = camera.first_row + index / camera.width;
     let sx = 2.0 * (f32(i) + 0.5) / f32(camera.width) - 1.0;
-    let sy = 1.0 - 2.0 * (f32(j) + 0.5) / f32(camera.height);
+    let sy = 1.0 - 2.0 * (f32(j) + 0.5) / f32(camera.full_height);
     let d = normalize(camera.forward + sx * camera.right + sy * camera.up);
     return Ray(camera.eye, 0.0, d, f32_inf());
 }
@@ -148,7 +148,8 @@ fn shade_rays(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         if shade.mode == SHADE_LAMBERT {
             out = shadow_ray(s);
         } else {
-            let u = hash2(index, shade.sample);
+            // Seeded by the pixel's index in the whole image, so a band matches it.
+            let u = hash2(camera.first_row * camera.width + index, shade.sample);
             out = Ray(s.position, 0.0, cosine_direction(s.ns, u.x, u.y), shade.ao_len);
         }
     }

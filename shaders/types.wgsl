@@ -48,16 +48,17 @@ struct TraceParams {
 
 // Twin of `raypack_gpu::CameraParams` (64 bytes): a pinhole camera. `right` is scaled by
 // tan(fov_y / 2) * aspect and `up` by tan(fov_y / 2), so that pixel (i, j) looks along
-// normalize(forward + sx * right + sy * up) with sx, sy in [-1, 1].
+// normalize(forward + sx * right + sy * up) with sx, sy in [-1, 1]. Its `height` rows are
+// rows first_row .. of a full_height-row image (a band; a whole image starts at row 0).
 struct CameraParams {
     eye: vec3<f32>,
     width: u32,
     forward: vec3<f32>,
     height: u32,
     right: vec3<f32>,
-    pad0: u32,
+    first_row: u32,
     up: vec3<f32>,
-    pad1: u32,
+    full_height: u32,
 }
 
 // One ray a kernel invocation works on: where its result goes and whether it exists at all

@@ -88,6 +88,8 @@ pub struct AnimateArgs {
     /// per thread.
     #[arg(long)]
     pub png_threads: Option<usize>,
+    #[command(flatten)]
+    pub split: crate::shard::ShardArgs,
 }
 
 /// What happened to the rendered frames, for the summary and the JSON.
@@ -195,6 +197,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         }
     }
     let writes = !(args.no_render || args.no_write);
+    args.split.check(args.async_rebuild, writes)?;
     if writes {
         check_output_dir(&args.output, &args.scene)?;
     }
@@ -248,6 +251,8 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         render_frames: !args.no_render,
         read_back: !args.no_write,
         async_rebuild: args.async_rebuild,
+        only: None,
+        rebuild_every: args.split.rebuild_every,
     };
     let png_threads = args.png_threads.unwrap_or_else(default_png_threads);
     let written = write_mode(args, png_threads);
@@ -283,16 +288,20 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         } else {
             args.output.clone()
         };
+        let Some(opts) = args.split.select(opts, &folder)? else {
+            continue;
+        };
         // Without rendering the sink is never called: a spinner then, not a bar.
         let bar = if writes {
-            common::bar(frames as u64, &format!("animate ({})", policy_name(policy)))
+            let n = opts.frames_to_render().len() as u64;
+            common::bar(n, &format!("animate ({})", policy_name(policy)))
         } else {
             common::spinner(&format!("animate ({}, no images)", policy_name(policy)))
         };
         let writer = PngWriter::new(png_threads, 2 * png_threads, inputs.clone());
         let t_loop = std::time::Instant::now();
         let timings = animate(&anim, &opts, ctx.as_ref(), |i, image| {
-            writer.submit(image, folder.join(format!("{i:04}.png")))?;
+            writer.submit(image, crate::shard::frame_path(&folder, i))?;
             bar.inc(1);
             Ok(())
         });
@@ -314,6 +323,9 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             &anim, index, &opts, &backend, &timings, shown, &written, &wall,
         );
         runs.push((opts, timings, wall));
+    }
+    if runs.is_empty() {
+        return Ok(0);
     }
 
     let comparison = match runs.as_slice() {

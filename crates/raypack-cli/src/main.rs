@@ -5,7 +5,10 @@ mod bench_cmd;
 mod bvh_cmd;
 mod common;
 mod info_cmd;
+mod merge_cmd;
 mod render_cmd;
+mod shard;
+mod tile;
 mod tradeoff_cmd;
 mod verify_cmd;
 
@@ -45,6 +48,8 @@ enum Command {
     Animate(animate_cmd::AnimateArgs),
     /// Speed against accuracy, one knob at a time: tradeoff.md, tradeoff.png, tradeoff.json.
     Tradeoff(tradeoff_cmd::TradeoffArgs),
+    /// Join the bands of `render --tile I/N` into one PNG or EXR.
+    Merge(merge_cmd::MergeArgs),
 }
 
 fn main() {
@@ -59,6 +64,7 @@ fn main() {
         Some(Command::Info(a)) => info_cmd::run(&a),
         Some(Command::Animate(a)) => animate_cmd::run(&a),
         Some(Command::Tradeoff(a)) => tradeoff_cmd::run(&a),
+        Some(Command::Merge(a)) => merge_cmd::run(&a),
     };
     match result {
         Ok(code) => std::process::exit(code),

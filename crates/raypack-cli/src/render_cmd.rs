@@ -144,6 +144,8 @@ pub struct RenderArgs {
     /// Frame the scene so it fills the image (ignores the file's camera).
     #[arg(long)]
     pub fill: bool,
+    #[command(flatten)]
+    pub tile: crate::tile::TileArgs,
 }
 
 impl Default for RenderArgs {
@@ -161,6 +163,7 @@ impl Default for RenderArgs {
             up: None,
             fov: None,
             fill: false,
+            tile: Default::default(),
         }
     }
 }
@@ -199,6 +202,7 @@ impl RenderArgs {
 
 pub fn run(args: &RenderArgs) -> Result<i32> {
     let opts = args.render_options()?;
+    let rows = args.tile.rows(opts.height)?;
     // Refuse an output that would replace an input before doing any work.
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     raypack::output::Format::from_path(&args.output)?;
@@ -206,21 +210,20 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
     raypack::output::check_not_input(&args.output, &scene.source)?;
     let prepared = Prepared::new(scene, &BuildConfig::balanced());
     let t0 = Instant::now();
-    let image = match args.device.context()? {
+    let gpu = args.device.context()?;
+    let image = match &gpu {
         Some(ctx) => {
             log::info!("rendering on {}", ctx.name());
-            let r = raypack::GpuRenderer::new(
-                &ctx,
-                &prepared,
-                args.device.kernel.kernel(),
-                opts.trace,
-            )?;
-            r.render(&prepared, &opts)?
+            let r =
+                raypack::GpuRenderer::new(ctx, &prepared, args.device.kernel.kernel(), opts.trace)?;
+            r.render_rows(&prepared, &opts, rows)?
         }
-        None => raypack::render_cpu(&prepared, &opts)?,
+        None => raypack::render::render_cpu_rows(&prepared, &opts, rows)?,
     };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
-    raypack::output::write_image(&image, &args.output, &prepared.scene.source)?;
+    // What decides the written pixels besides `opts`: the bands of one image must share it.
+    let extra = format!("kernel {:?}", args.device.kernel.kernel());
+    args.tile.write(&image, &args.output, &prepared, &opts, gpu.as_ref(), &extra)?;
     println!(
         "{}: {} triangles, {}x{} in {ms:.1} ms -> {}",
         prepared.scene.name,

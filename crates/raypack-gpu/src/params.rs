@@ -32,6 +32,11 @@ const _: () = assert!(size_of::<TraceParams>() == 32);
 /// `sy = 1 - 2 (j + 0.5) / height`; `right` is scaled by `tan(fov_y / 2) * width / height` and
 /// `up` by `tan(fov_y / 2)`. Ray index `j * width + i`; `tmin = 0`, `tmax = +inf`.
 ///
+/// A camera may cover only a band of its image ([`band`](Self::band)): its `height` rows are
+/// rows `first_row ..` of a `full_height`-row image, and its row `j` gets the ray of image row
+/// `first_row + j` in the same `f32` operations, so a band's rays are bit for bit those rows
+/// of the whole image. A whole image has `first_row = 0` and `full_height = height`.
+///
 /// `repr(C)`, `Pod`, 64 bytes. WGSL twin: `CameraParams` in `shaders/types.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -43,10 +48,12 @@ pub struct CameraParams {
     pub height: u32,
     /// Unit right vector × `tan(fov_y / 2) * aspect`.
     pub right: [f32; 3],
-    pub pad0: u32,
+    /// The image row this camera's row 0 is.
+    pub first_row: u32,
     /// Unit true-up vector × `tan(fov_y / 2)`.
     pub up: [f32; 3],
-    pub pad1: u32,
+    /// Rows of the whole image (`sy` is relative to them).
+    pub full_height: u32,
 }
 const _: () = assert!(size_of::<CameraParams>() == 64);
 
@@ -96,18 +103,29 @@ impl CameraParams {
             forward: f.as_vec3().to_array(),
             height,
             right: r.as_vec3().to_array(),
-            pad0: 0,
+            first_row: 0,
             up: u.as_vec3().to_array(),
-            pad1: 0,
+            full_height: height,
         }
     }
 
-    /// The ray the GPU generates for pixel `(i, j)`, computed on the CPU in the same `f32`
-    /// operations as `camera_ray` in `shaders/ray_source_camera.wgsl` (a GPU's `normalize`
-    /// may still differ by an ulp or so).
+    /// The band of `rows` image rows from `first_row` (counted in this camera's image, which
+    /// may itself be a band): the same rays as those rows of the whole image. The caller keeps
+    /// the band inside the image.
+    pub fn band(&self, first_row: u32, rows: u32) -> Self {
+        Self {
+            first_row: self.first_row + first_row,
+            height: rows,
+            ..*self
+        }
+    }
+
+    /// The ray the GPU generates for pixel `(i, j)` (`j` counted from [`first_row`](Self::first_row)),
+    /// computed on the CPU in the same `f32` operations as `camera_ray` in
+    /// `shaders/ray_source.wgsl` (a GPU's `normalize` may still differ by an ulp or so).
     pub fn ray(&self, i: u32, j: u32) -> Ray {
         let sx = 2.0 * (i as f32 + 0.5) / self.width as f32 - 1.0;
-        let sy = 1.0 - 2.0 * (j as f32 + 0.5) / self.height as f32;
+        let sy = 1.0 - 2.0 * ((self.first_row + j) as f32 + 0.5) / self.full_height as f32;
         let d = (Vec3::from_array(self.forward)
             + sx * Vec3::from_array(self.right)
             + sy * Vec3::from_array(self.up))

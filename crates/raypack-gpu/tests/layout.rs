@@ -129,9 +129,9 @@ fn shared_structs_match_their_wgsl_twins() {
             ("forward", offset_of!(CameraParams, forward)),
             ("height", offset_of!(CameraParams, height)),
             ("right", offset_of!(CameraParams, right)),
-            ("pad0", offset_of!(CameraParams, pad0)),
+            ("first_row", offset_of!(CameraParams, first_row)),
             ("up", offset_of!(CameraParams, up)),
-            ("pad1", offset_of!(CameraParams, pad1)),
+            ("full_height", offset_of!(CameraParams, full_height)),
         ],
     );
 }

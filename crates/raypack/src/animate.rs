@@ -77,6 +77,12 @@ pub struct AnimateOptions {
     /// own pose) reports [`UpdateKind::Rebuilt`]. Off (default): the rebuild runs inside the
     /// frame.
     pub async_rebuild: bool,
+    /// Render only these frames of the sequence (strictly increasing, each below `frames`);
+    /// `None`: all. Each looks as it does in a run of all of them ([`crate::shard`]).
+    pub only: Option<Vec<usize>>,
+    /// Build the tree afresh at every multiple of this many frames (`None`: at frame 0
+    /// only), which bounds what a run starting mid-sequence replays ([`crate::shard`]).
+    pub rebuild_every: Option<std::num::NonZeroUsize>,
 }
 
 impl Default for AnimateOptions {
@@ -96,6 +102,8 @@ impl Default for AnimateOptions {
             render_frames: true,
             read_back: true,
             async_rebuild: false,
+            only: None,
+            rebuild_every: None,
         }
     }
 }
@@ -112,6 +120,7 @@ impl AnimateOptions {
         if self.frames == 0 {
             return Err(Error::InvalidOption("at least one frame is needed".into()));
         }
+        self.check_frames()?;
         self.render.check()
     }
 }
@@ -187,7 +196,9 @@ pub fn animate(
     let mut scene = anim.scene();
     anim.pose_at(opts.animation, 0.0, &mut scene);
     let tris = scene.triangles();
-    let mut updater = BvhUpdater::new(opts.policy, &tris, build).with_parallel_refit(true);
+    let new_updater =
+        |t: &[[Vec3; 3]]| BvhUpdater::new(opts.policy, t, build).with_parallel_refit(true);
+    let mut updater = new_updater(&tris);
     if opts.async_rebuild {
         let config = opts.build.clone();
         updater = updater.with_background_rebuild(move |t| build_triangles(t, &config));
@@ -216,8 +227,10 @@ pub fn animate(
     };
 
     let mut out = Vec::with_capacity(opts.frames);
-    for i in 0..opts.frames {
+    let mut timeline = crate::shard::TreeTimeline::new(opts);
+    for i in opts.frames_to_render() {
         let t = i as f32 / opts.fps;
+        let seek = timeline.seek(i, anim, opts, &mut p, &mut updater, new_updater);
 
         let t0 = Instant::now();
         anim.pose_at(opts.animation, t, &mut p.scene);
@@ -231,10 +244,13 @@ pub fn animate(
 
         let t0 = Instant::now();
         updater.exchange(&mut p.bvh);
-        let kind = updater.update(&p.tris, build);
+        let kind = match updater.update(&p.tris, build) {
+            _ if seek.rebuilt => UpdateKind::Rebuilt,
+            k => k,
+        };
         updater.exchange(&mut p.bvh);
         let sah_cost = updater.stats().cost;
-        let update_bvh_ms = ms(t0);
+        let update_bvh_ms = ms(t0) + seek.ms;
         log::debug!(
             "frame {i}: BVH {kind:?} {update_bvh_ms:.2} ms ({} nodes)",
             p.bvh.nodes.len()

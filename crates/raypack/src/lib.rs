@@ -27,7 +27,9 @@ pub mod output;
 pub mod rays;
 pub mod render;
 pub mod shade_compose;
+pub mod shard;
 pub mod stats;
+pub mod tile;
 
 pub use camera::{CameraOverrides, PinholeCamera};
 pub use gpu_render::GpuRenderer;
@@ -58,4 +60,8 @@ pub enum Error {
     /// An option value is out of range or contradicts another.
     #[error("invalid option: {0}")]
     InvalidOption(String),
+    /// Bands of an image that do not fit together (size, scene, options, a band missing or
+    /// repeated), or a band file or its metadata that cannot be read.
+    #[error("cannot merge bands: {0}")]
+    Merge(String),
 }

@@ -276,11 +276,27 @@ pub fn cosine_direction(n: Vec3, u1: f32, u2: f32) -> Vec3 {
 
 /// Renders one frame on the CPU (all cores).
 pub fn render_cpu(p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
+    render_cpu_rows(p, opts, 0..opts.height)
+}
+
+/// Renders image rows `rows` of the frame `opts` describes, on the CPU: an image of
+/// `rows.len()` rows equal to those rows of [`render_cpu`]'s (same rays, same per-pixel
+/// seeds; see [`crate::tile`]).
+pub fn render_cpu_rows(
+    p: &Prepared,
+    opts: &RenderOptions,
+    rows: std::ops::Range<u32>,
+) -> Result<Image, Error> {
     opts.check()?;
+    crate::tile::check_rows(&rows, opts.height)?;
     let cam = PinholeCamera::for_prepared(p, &opts.camera);
-    let rays = cam.rays(opts.width, opts.height);
+    let camera = cam
+        .params(opts.width, opts.height)
+        .band(rows.start, rows.len() as u32);
+    let rays = camera.rays();
+    let first_pixel = rows.start * opts.width;
     let hits = intersect(&p.bvh, &p.tris, &rays, &opts.trace);
-    let mut image = Image::new(opts.width, opts.height);
+    let mut image = Image::new(opts.width, camera.height);
     let surfaces: Vec<Option<Surface>> = rays
         .iter()
         .zip(&hits)
@@ -302,7 +318,7 @@ pub fn render_cpu(p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
             secondary.push(match opts.shading {
                 Shading::Lambert => shadow_ray(s, &light),
                 _ => {
-                    let (u1, u2) = hash2(pix as u32, k as u32);
+                    let (u1, u2) = hash2(first_pixel + pix as u32, k as u32);
                     Ray::new(s.position, cosine_direction(s.ns, u1, u2), 0.0, ao_len)
                 }
             });

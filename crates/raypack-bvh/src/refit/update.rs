@@ -330,13 +330,14 @@ impl BvhUpdater {
 /// the order of the f64 sum) for a tree whose every node is reachable from the root, as the
 /// builders make them: the sum over all nodes runs in parallel instead of walking the tree.
 pub fn sah_cost_par(bvh: &Bvh) -> f32 {
-    let sum: f64 = bvh
+    // Fixed chunks added in order: the same sum on every run and thread count (a rayon `sum`
+    // adds in an order that follows work stealing), so that rebuild decisions repeat exactly.
+    let chunks: Vec<f64> = bvh
         .nodes
-        .par_iter()
-        .with_min_len(4096)
-        .map(node_area_term)
-        .sum();
-    cost_of_area_sum(bvh, sum)
+        .par_chunks(4096)
+        .map(|c| c.iter().map(node_area_term).sum())
+        .collect();
+    cost_of_area_sum(bvh, chunks.iter().sum())
 }
 
 /// `sum / half_area(root)`: the SAH cost from the sum of every node's area term; 0 for an

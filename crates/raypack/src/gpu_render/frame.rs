@@ -113,7 +113,20 @@ impl GpuRenderer {
     /// converted into the [`Image`] straight from the mapped memory in parallel (rayon): no
     /// staging buffer per frame and no intermediate copies of the 32 bytes/pixel.
     pub fn render(&self, p: &Prepared, opts: &RenderOptions) -> Result<Image, Error> {
-        self.run_frame(p, opts, None)?;
+        self.render_rows(p, opts, 0..opts.height)
+    }
+
+    /// Renders image rows `rows` of the frame `opts` describes and reads them back: an image
+    /// of `rows.len()` rows equal to those rows of [`render`](Self::render)'s (same rays, same
+    /// per-pixel seeds; see [`crate::tile`]).
+    pub fn render_rows(
+        &self,
+        p: &Prepared,
+        opts: &RenderOptions,
+        rows: std::ops::Range<u32>,
+    ) -> Result<Image, Error> {
+        let height = rows.len() as u32;
+        self.run_band(p, opts, rows, None)?;
         let cache = self
             .frame
             .lock()
@@ -130,7 +143,7 @@ impl GpuRenderer {
         let bytes = *n64 * 32;
         let mut image = Image {
             width: opts.width,
-            height: opts.height,
+            height,
             color: Vec::new(),
             depth: Vec::new(),
             normal: Vec::new(),
@@ -207,11 +220,25 @@ impl GpuRenderer {
         opts: &RenderOptions,
         timestamps: Option<&wgpu::QuerySet>,
     ) -> Result<(), Error> {
+        self.run_band(p, opts, 0..opts.height, timestamps)
+    }
+
+    /// [`run_frame`](Self::run_frame) for image rows `rows` only.
+    fn run_band(
+        &self,
+        p: &Prepared,
+        opts: &RenderOptions,
+        rows: std::ops::Range<u32>,
+        timestamps: Option<&wgpu::QuerySet>,
+    ) -> Result<(), Error> {
         opts.check()?;
+        crate::tile::check_rows(&rows, opts.height)?;
         let device = self.ctx.device();
         let queue = self.ctx.queue();
         let cam = PinholeCamera::for_prepared(p, &opts.camera);
-        let camera = cam.params(opts.width, opts.height);
+        let camera = cam
+            .params(opts.width, opts.height)
+            .band(rows.start, rows.len() as u32);
         let n = u32::try_from(camera.pixel_count())
             .map_err(|_| Error::InvalidOption("image has more than 2^32 pixels".into()))?;
         let light = ShadingLight::for_scene(p, &cam);
