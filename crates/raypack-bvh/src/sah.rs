@@ -1,7 +1,7 @@
 //! Surface area heuristic cost of a finished tree, the paper's *quality* measure, depth and leaf
 //! statistics, and the same cost for an obvhs tree.
 //!
-//! The cost (issue 2's formula; Goldsmith & Salmon 1987, MacDonald & Booth 1990):
+//! The cost (Goldsmith & Salmon 1987, MacDonald & Booth 1990):
 //! `Σ_inner A(n)/A(root)·C_trav + Σ_leaves A(l)/A(root)·C_isect·prims(l)`, with surface areas
 //! `A` and, by default, `C_trav = C_isect = 1`. Quality (Günther et al. 2007, slide "Results")
 //! = cost(exact sweep) / cost(builder) × 100 %.
@@ -125,7 +125,7 @@ impl Bvh {
         sah_cost_of_nodes(&self.nodes, c_trav, c_isect)
     }
 
-    /// SAH cost with `C_trav = C_isect = 1`, the constants of issue 2's table.
+    /// SAH cost with `C_trav = C_isect = 1`, the constants of the build table.
     pub fn sah_cost_default(&self) -> f32 {
         self.sah_cost(DEFAULT_TRAVERSAL_COST, DEFAULT_INTERSECTION_COST)
     }

@@ -242,10 +242,12 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
                 ShadingArg::Eyelight => Shading::EyeLight,
                 ShadingArg::Lambert => Shading::Lambert,
                 ShadingArg::Ao => Shading::Ao,
+                ShadingArg::Path => Shading::Path,
             },
             ao_samples: args.ao_samples,
             camera: CameraOverrides::default(),
             trace: args.precision.trace_options(),
+            ..RenderOptions::default()
         },
         kernel: args.device.kernel.kernel(),
         render_frames: !args.no_render,

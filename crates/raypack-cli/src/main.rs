@@ -5,6 +5,7 @@ mod bench_cmd;
 mod bvh_cmd;
 mod common;
 mod info_cmd;
+mod path_args;
 mod merge_cmd;
 mod render_cmd;
 mod shard;

@@ -23,8 +23,10 @@ pub enum Backend {
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum ShadingArg {
-    /// |N·V| (eye light).
+    /// Path tracing: the scene's emitters and lights, soft shadows, colour bleeding.
     #[default]
+    Path,
+    /// |N·V| (eye light).
     Eyelight,
     /// Lambert, one point light, hard shadows.
     Lambert,
@@ -117,13 +119,15 @@ pub struct RenderArgs {
     /// Output image, .png or .exr (EXR adds depth Z and normal N.X/N.Y/N.Z channels).
     #[arg(short, long, default_value = "raypack.png")]
     pub output: PathBuf,
-    /// Image size, WxH or N.
-    #[arg(long, default_value = "1024x1024", value_parser = common::parse_size)]
-    pub size: (u32, u32),
+    /// Image size, WxH or N [default: 1024x1024; path tracing without a GPU: 512x512].
+    #[arg(long, value_parser = common::parse_size)]
+    pub size: Option<(u32, u32)>,
     #[command(flatten)]
     pub device: DeviceArgs,
-    #[arg(long, value_enum, default_value_t = ShadingArg::Eyelight)]
+    #[arg(long, value_enum, default_value_t = ShadingArg::Path)]
     pub shading: ShadingArg,
+    #[command(flatten)]
+    pub path: crate::path_args::PathArgs,
     /// Ambient-occlusion rays per pixel (implies --shading ao when given).
     #[arg(long)]
     pub ao_samples: Option<u32>,
@@ -153,9 +157,10 @@ impl Default for RenderArgs {
         Self {
             scene: None,
             output: PathBuf::from("raypack.png"),
-            size: (1024, 1024),
+            size: None,
             device: DeviceArgs::default(),
-            shading: ShadingArg::Eyelight,
+            shading: ShadingArg::Path,
+            path: crate::path_args::PathArgs::default(),
             ao_samples: None,
             precision: Precision::Standard,
             eye: None,
@@ -174,6 +179,7 @@ impl RenderArgs {
             (Some(_), _) | (None, ShadingArg::Ao) => Shading::Ao,
             (None, ShadingArg::Lambert) => Shading::Lambert,
             (None, ShadingArg::Eyelight) => Shading::EyeLight,
+            (None, ShadingArg::Path) => Shading::Path,
         };
         if self.ao_samples == Some(0) {
             bail!("--ao-samples must be at least 1");
@@ -184,8 +190,8 @@ impl RenderArgs {
             bail!("--fov must be between 0 and 180 degrees, got {f}");
         }
         Ok(RenderOptions {
-            width: self.size.0,
-            height: self.size.1,
+            width: self.size.map_or(1024, |s| s.0),
+            height: self.size.map_or(1024, |s| s.1),
             shading,
             ao_samples: self.ao_samples.unwrap_or(8),
             camera: CameraOverrides {
@@ -196,12 +202,20 @@ impl RenderArgs {
                 fill: self.fill,
             },
             trace: self.precision.trace_options(),
+            ..RenderOptions::default()
         })
     }
 }
 
 pub fn run(args: &RenderArgs) -> Result<i32> {
-    let opts = args.render_options()?;
+    let mut opts = args.render_options()?;
+    let path = opts.shading == Shading::Path;
+    let gpu = args.device.context()?.filter(|c| {
+        !path || args.device.backend == Backend::Gpu || !crate::path_args::prefer_cpu(c)
+    });
+    if path {
+        args.path.configure(&mut opts, args.size.is_some(), gpu.is_some());
+    }
     let rows = args.tile.rows(opts.height)?;
     // Refuse an output that would replace an input before doing any work.
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
@@ -210,22 +224,36 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
     raypack::output::check_not_input(&args.output, &scene.source)?;
     let prepared = Prepared::new(scene, &BuildConfig::balanced());
     let t0 = Instant::now();
-    let gpu = args.device.context()?;
     let image = match &gpu {
         Some(ctx) => {
             log::info!("rendering on {}", ctx.name());
             let r =
                 raypack::GpuRenderer::new(ctx, &prepared, args.device.kernel.kernel(), opts.trace)?;
-            r.render_rows(&prepared, &opts, rows)?
+            if path {
+                crate::path_args::render(Some(&r), &prepared, &opts, rows)?
+            } else {
+                r.render_rows(&prepared, &opts, rows)?
+            }
         }
+        None if path => crate::path_args::render(None, &prepared, &opts, rows)?,
         None => raypack::render::render_cpu_rows(&prepared, &opts, rows)?,
     };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
+    let image = match raypack::output::Format::from_path(&args.output)? {
+        raypack::output::Format::Png => args.path.tone_map(opts.shading).apply(&image),
+        raypack::output::Format::Exr => image,
+    };
     // What decides the written pixels besides `opts`: the bands of one image must share it.
-    let extra = format!("kernel {:?}", args.device.kernel.kernel());
+    let tone = args.path.tone_map(opts.shading);
+    let extra = format!("kernel {:?}, {tone:?}", args.device.kernel.kernel());
     args.tile.write(&image, &args.output, &prepared, &opts, gpu.as_ref(), &extra)?;
+    let spp = if path {
+        format!(" at {} spp", opts.path.spp)
+    } else {
+        String::new()
+    };
     println!(
-        "{}: {} triangles, {}x{} in {ms:.1} ms -> {}",
+        "{}: {} triangles, {}x{}{spp} in {ms:.1} ms -> {}",
         prepared.scene.name,
         prepared.tris.len(),
         opts.width,

@@ -184,7 +184,7 @@ mod tests {
         );
         assert!(args(Some("3..9"), "0/1", false).frames(8, &dir).is_err());
         assert!(
-            args(None, "5/6", false)
+            args(None, "4/6", false)
                 .frames(3, &dir)
                 .expect("frames")
                 .is_empty()

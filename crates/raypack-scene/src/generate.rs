@@ -55,21 +55,25 @@ pub fn cornell() -> Scene {
             name: "white".into(),
             base_color: Vec3::new(0.73, 0.73, 0.73),
             emission: Vec3::ZERO,
+            double_sided: false,
         },
         Material {
             name: "red".into(),
             base_color: Vec3::new(0.65, 0.05, 0.05),
             emission: Vec3::ZERO,
+            double_sided: false,
         },
         Material {
             name: "green".into(),
             base_color: Vec3::new(0.12, 0.45, 0.15),
             emission: Vec3::ZERO,
+            double_sided: false,
         },
         Material {
             name: "light".into(),
             base_color: Vec3::splat(0.78),
             emission,
+            double_sided: false,
         },
     ];
     // Quads in millimetres, corners in order (Cornell's listing).
@@ -113,6 +117,9 @@ pub fn cornell() -> Scene {
         position: Vec3::new(0.278, 0.5477, 0.2795),
         direction: Vec3::NEG_Y,
         color: emission * light_area,
+        inner_cone: 0.0,
+        outer_cone: std::f32::consts::FRAC_PI_2,
+        stand_in: true,
     };
     let camera = Camera {
         eye: Vec3::new(0.278, 0.273, -0.8),
@@ -131,6 +138,53 @@ pub fn cornell() -> Scene {
         lights: vec![light],
         ..Scene::default()
     }
+}
+
+/// Centre of the short block's top in the Cornell box (m): what [`cornell_with`] stands an
+/// object on.
+const SHORT_BLOCK_TOP: Vec3 = Vec3::new(0.1855, 0.165, 0.169);
+/// The longest horizontal side of an object on the short block (m): it fits the top.
+const OBJECT_SIZE: f32 = 0.12;
+
+/// The Cornell box ([`cornell`]) with `object` standing on the short block, in the box's
+/// white: scaled to [`OBJECT_SIZE`] across (proportions kept), centred on the block's top.
+/// The object keeps its vertex normals, and then the box's quads get their face normals;
+/// its texture coordinates and materials are dropped.
+pub fn cornell_with(object: &Scene) -> Scene {
+    let mut s = cornell();
+    let Some((lo, hi)) = object.bounds() else {
+        return s;
+    };
+    let ext = hi - lo;
+    let scale = OBJECT_SIZE / ext.x.max(ext.z).max(f32::MIN_POSITIVE);
+    let foot = Vec3::new(0.5 * (lo.x + hi.x), lo.y, 0.5 * (lo.z + hi.z));
+    if let Some(n) = &object.normals {
+        // The box's vertices are per quad: each takes its quad's face normal.
+        let mut box_normals = vec![Vec3::ZERO; s.positions.len()];
+        for t in &s.indices {
+            let [a, b, c] = t.map(|i| s.positions[i as usize]);
+            let face = (b - a).cross(c - a).normalize_or_zero();
+            for &i in t {
+                box_normals[i as usize] = face;
+            }
+        }
+        box_normals.extend_from_slice(n);
+        s.normals = Some(box_normals);
+    }
+    let base = s.positions.len() as u32;
+    s.positions.extend(
+        object
+            .positions
+            .iter()
+            .map(|&p| (p - foot) * scale + SHORT_BLOCK_TOP),
+    );
+    s.indices
+        .extend(object.indices.iter().map(|t| t.map(|i| i + base)));
+    if let Some(ids) = &mut s.material_ids {
+        // Material 0 is the box's white.
+        ids.resize(s.indices.len(), 0);
+    }
+    s
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -259,16 +259,22 @@ pub fn flatten(
             }
         }
         if let Some(light) = node.light() {
-            let kind = match light.kind() {
-                gltf::khr_lights_punctual::Kind::Directional => LightKind::Directional,
-                gltf::khr_lights_punctual::Kind::Point => LightKind::Point,
-                gltf::khr_lights_punctual::Kind::Spot { .. } => LightKind::Spot,
+            let (kind, inner_cone, outer_cone) = match light.kind() {
+                gltf::khr_lights_punctual::Kind::Directional => (LightKind::Directional, 0.0, 0.0),
+                gltf::khr_lights_punctual::Kind::Point => (LightKind::Point, 0.0, 0.0),
+                gltf::khr_lights_punctual::Kind::Spot {
+                    inner_cone_angle,
+                    outer_cone_angle,
+                } => (LightKind::Spot, inner_cone_angle, outer_cone_angle),
             };
             lights.push(Light {
                 kind,
                 position: eye,
                 direction: forward,
                 color: Vec3::from_array(light.color()) * light.intensity(),
+                inner_cone,
+                outer_cone,
+                stand_in: false,
             });
         }
     }

@@ -215,6 +215,7 @@ pub fn materials(doc: &gltf::Document) -> Vec<Material> {
                 ),
                 base_color: Vec3::new(r, g, b),
                 emission: Vec3::from_array(m.emissive_factor()),
+                double_sided: m.double_sided(),
             }
         })
         .collect()

@@ -48,6 +48,9 @@ pub struct Material {
     pub base_color: Vec3,
     /// Linear RGB emitted radiance.
     pub emission: Vec3,
+    /// Emits on both sides (glTF `doubleSided`); otherwise only on the side its geometric
+    /// normal (counter-clockwise winding) points to. Surfaces reflect on both sides either way.
+    pub double_sided: bool,
 }
 
 impl Default for Material {
@@ -56,6 +59,7 @@ impl Default for Material {
             name: "default".into(),
             base_color: Vec3::splat(0.8),
             emission: Vec3::ZERO,
+            double_sided: false,
         }
     }
 }
@@ -82,6 +86,13 @@ pub struct Light {
     pub direction: Vec3,
     /// Linear RGB colour times intensity.
     pub color: Vec3,
+    /// Spot lights: the half-angles (radians) of the cone inside which the light is full and
+    /// of the one outside which it is dark (glTF `innerConeAngle`, `outerConeAngle`).
+    pub inner_cone: f32,
+    pub outer_cone: f32,
+    /// Stands in for emissive geometry in shadings that cannot sample emitters (the Cornell
+    /// box's ceiling light); path tracing skips it, so that the light is not counted twice.
+    pub stand_in: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

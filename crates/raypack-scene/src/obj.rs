@@ -136,6 +136,7 @@ fn assemble(
                 .diffuse
                 .map_or(Material::default().base_color, Vec3::from_array),
             emission: m.emissive.map_or(Vec3::ZERO, Vec3::from_array),
+            double_sided: false,
         })
         .collect();
     let mut default_material: Option<u32> = None;

@@ -13,7 +13,9 @@ SCENE is one of:
   raw:DIR                           DIR/tris.f32 (+ ray_origins.f32, ray_dirs.f32, meta.json)
                                     as written by shared/peers/scene.py --dump DIR
   gen:NAME[:key=value,...]          a procedural scene, deterministic from its seed:
-    gen:cornell                       the Cornell box (the default scene), 32 triangles
+    gen:cornell[:bunny=SCENE]         the Cornell box (the default scene), 32 triangles;
+                                      bunny=SCENE stands SCENE (any spec, e.g. bunny.obj or
+                                      a stand-in (gen:sphere:subdiv=4)) on the short block
     gen:sphere[:subdiv=5,radius=1,center=X/Y/Z]
                                       watertight icosphere, 20*4^subdiv triangles (subdiv <= 10)
     gen:plane[:n=100]   (or gen:grid) n x n quad grid in [-0.5,0.5]^2 at y=0, 2n^2 triangles
@@ -231,8 +233,13 @@ fn generate_from_spec(spec: &str, rest: &str) -> Result<Scene, SceneError> {
     let mut p = Params::parse(spec, keys)?;
     let mut scene = match name {
         "cornell" => {
-            p.finish(name, "none")?;
-            generate::cornell()
+            let object = p.raw("bunny");
+            p.finish(name, "bunny")?;
+            match object {
+                // Any error in the object names the object's spec, not this one.
+                Some(src) => generate::cornell_with(&load(src)?),
+                None => generate::cornell(),
+            }
         }
         "sphere" => {
             let subdiv = p

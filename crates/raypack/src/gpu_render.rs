@@ -48,6 +48,8 @@ pub struct GpuRenderer {
     /// (the in-place path writes straight into staging memory): shading data, vertex normals.
     scratch_shade: Vec<ShadeTri>,
     scratch_normals: Vec<[f32; 4]>,
+    /// The path tracer's kernels and tables, made on the first path-traced frame.
+    path: crate::path::gpu::PathCache,
 }
 
 impl GpuRenderer {
@@ -124,6 +126,7 @@ impl GpuRenderer {
             frame: std::sync::Mutex::new(None),
             scratch_shade: Vec::new(),
             scratch_normals: Vec::new(),
+            path: Default::default(),
         })
     }
 
@@ -140,6 +143,7 @@ impl GpuRenderer {
     /// buffer); the returned [`raypack_gpu::SceneUpdate`] is `Recreated` if anything was.
     pub fn update(&mut self, p: &Prepared) -> Result<raypack_gpu::SceneUpdate, Error> {
         use raypack_gpu::SceneUpdate;
+        self.path.invalidate();
         let t0 = std::time::Instant::now();
         // Leaf-ordered triangles, in parallel into the reused array (`Bvh::gpu_triangles`).
         let tris = &p.tris;

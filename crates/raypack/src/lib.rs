@@ -24,6 +24,7 @@ pub mod animate;
 pub mod camera;
 pub mod gpu_render;
 pub mod output;
+pub mod path;
 pub mod rays;
 pub mod render;
 pub mod shade_compose;

@@ -1,5 +1,6 @@
 //! Rendered images and writing them: PNG (8-bit sRGB colour) and OpenEXR (linear RGB plus
-//! depth `Z` and normal `N.X`, `N.Y`, `N.Z` channels, 32-bit float).
+//! depth `Z`, normal `N.X`, `N.Y`, `N.Z` and, when rendered, albedo `albedo.R`, `albedo.G`,
+//! `albedo.B` channels, 32-bit float: what denoisers take).
 //!
 //! Writes are atomic: the image goes to a temporary file beside the target and is renamed
 //! over it only when complete, so a failure never leaves a half-written output; and a target
@@ -18,6 +19,9 @@ pub struct Image {
     pub color: Vec<[f32; 3]>,
     pub depth: Vec<f32>,
     pub normal: Vec<[f32; 3]>,
+    /// Base colour at the first hit, averaged over the pixel's samples (path tracing); empty
+    /// when the renderer does not produce it.
+    pub albedo: Vec<[f32; 3]>,
 }
 
 impl Image {
@@ -29,6 +33,7 @@ impl Image {
             color: vec![[0.0; 3]; n],
             depth: vec![f32::INFINITY; n],
             normal: vec![[0.0; 3]; n],
+            albedo: Vec::new(),
         }
     }
 
@@ -189,7 +194,7 @@ fn write_exr(image: &Image, path: &Path) -> Result<(), String> {
     let chan = |name: &str, v: Vec<f32>| AnyChannel::new(name, FlatSamples::F32(v));
     let col = |k: usize| image.color.iter().map(|c| c[k]).collect::<Vec<_>>();
     let nor = |k: usize| image.normal.iter().map(|c| c[k]).collect::<Vec<_>>();
-    let channels = vec![
+    let mut channels = vec![
         chan("R", col(0)),
         chan("G", col(1)),
         chan("B", col(2)),
@@ -198,6 +203,14 @@ fn write_exr(image: &Image, path: &Path) -> Result<(), String> {
         chan("N.Y", nor(1)),
         chan("N.Z", nor(2)),
     ];
+    if image.albedo.len() == image.color.len() {
+        let alb = |k: usize| image.albedo.iter().map(|c| c[k]).collect::<Vec<_>>();
+        channels.extend([
+            chan("albedo.R", alb(0)),
+            chan("albedo.G", alb(1)),
+            chan("albedo.B", alb(2)),
+        ]);
+    }
     let layer = Layer::new(
         size,
         LayerAttributes::named("raypack"),

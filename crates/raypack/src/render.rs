@@ -41,6 +41,8 @@ pub enum Shading {
     EyeLight,
     Lambert,
     Ao,
+    /// Path tracing ([`crate::path`]): area and punctual lights, soft shadows, interreflection.
+    Path,
 }
 
 impl std::str::FromStr for Shading {
@@ -50,8 +52,9 @@ impl std::str::FromStr for Shading {
             "eyelight" => Ok(Self::EyeLight),
             "lambert" => Ok(Self::Lambert),
             "ao" => Ok(Self::Ao),
+            "path" => Ok(Self::Path),
             _ => Err(Error::InvalidOption(format!(
-                "unknown shading '{s}': use eyelight, lambert or ao"
+                "unknown shading '{s}': use eyelight, lambert, ao or path"
             ))),
         }
     }
@@ -67,6 +70,8 @@ pub struct RenderOptions {
     pub ao_samples: u32,
     pub camera: CameraOverrides,
     pub trace: TraceOptions,
+    /// Samples, bounces, seed and environment (with [`Shading::Path`]).
+    pub path: crate::path::PathOptions,
 }
 
 impl Default for RenderOptions {
@@ -78,6 +83,7 @@ impl Default for RenderOptions {
             ao_samples: 8,
             camera: CameraOverrides::default(),
             trace: TraceOptions::default(),
+            path: crate::path::PathOptions::default(),
         }
     }
 }
@@ -289,6 +295,9 @@ pub fn render_cpu_rows(
 ) -> Result<Image, Error> {
     opts.check()?;
     crate::tile::check_rows(&rows, opts.height)?;
+    if opts.shading == Shading::Path {
+        return crate::path::cpu::render_rows(p, opts, rows, &|_, _| {});
+    }
     let cam = PinholeCamera::for_prepared(p, &opts.camera);
     let camera = cam
         .params(opts.width, opts.height)
@@ -304,8 +313,9 @@ pub fn render_cpu_rows(
         .collect();
 
     // Secondary rays: one shadow ray, or `ao_samples` AO rays, per hit pixel.
+    // (Path tracing returned above.)
     let per_pixel = match opts.shading {
-        Shading::EyeLight => 0,
+        Shading::EyeLight | Shading::Path => 0,
         Shading::Lambert => 1,
         Shading::Ao => opts.ao_samples as usize,
     };
@@ -339,7 +349,9 @@ pub fn render_cpu_rows(
         let vis = &blocked[next..next + per_pixel];
         next += per_pixel;
         let c = match opts.shading {
-            Shading::EyeLight => s.albedo * s.ns.dot(-ray.d().normalize()).abs(),
+            Shading::EyeLight | Shading::Path => {
+                s.albedo * s.ns.dot(-ray.d().normalize()).abs()
+            }
             Shading::Lambert => {
                 let l = light_dir(s, &light);
                 let lit = if vis[0] { 0.0 } else { s.ns.dot(l).max(0.0) };

@@ -1,5 +1,5 @@
 //! The GPU renderer's Rust structs have the size and member offsets of their WGSL twins in
-//! `shaders/shade.wgsl`, as naga lays them out (STYLE rule 2: a test, not a comment).
+//! `shaders/shade.wgsl`, as naga lays them out (a test, not a comment, keeps the layouts equal).
 
 use std::mem::{offset_of, size_of};
 

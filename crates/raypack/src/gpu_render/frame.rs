@@ -125,6 +125,9 @@ impl GpuRenderer {
         opts: &RenderOptions,
         rows: std::ops::Range<u32>,
     ) -> Result<Image, Error> {
+        if opts.shading == Shading::Path {
+            return self.render_path(p, opts, rows, &|_, _| {});
+        }
         let height = rows.len() as u32;
         self.run_band(p, opts, rows, None)?;
         let cache = self
@@ -200,6 +203,19 @@ impl GpuRenderer {
         Ok(image)
     }
 
+    /// Path-traces rows `rows` of the frame ([`crate::path`]), calling `progress` after each
+    /// pass.
+    pub fn render_path(
+        &self,
+        p: &Prepared,
+        opts: &RenderOptions,
+        rows: std::ops::Range<u32>,
+        progress: crate::path::Progress<'_>,
+    ) -> Result<Image, Error> {
+        let gpu = (&self.ctx, &self.scene, &self.tracer);
+        self.path.render_rows(gpu, p, opts, rows, progress)
+    }
+
     /// Renders one frame and waits for the GPU to finish it, without reading the pixels back
     /// (what `raypack animate --no-write` times): the same passes as [`render`](Self::render),
     /// and the same kernel status check.
@@ -246,6 +262,11 @@ impl GpuRenderer {
             Shading::EyeLight => (SHADE_EYELIGHT, 0),
             Shading::Lambert => (SHADE_LAMBERT, 1),
             Shading::Ao => (SHADE_AO, opts.ao_samples),
+            Shading::Path => {
+                return Err(Error::InvalidOption(
+                    "path-traced frames are drawn by GpuRenderer::render_path".into(),
+                ));
+            }
         };
         let params = ShadeParams {
             light_pos: light.position.to_array(),

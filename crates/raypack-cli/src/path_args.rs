@@ -1,0 +1,121 @@
+//! `raypack render`'s path-tracing options (`--spp`, `--max-bounces`, `--seed`, `--env`) and
+//! the PNG tone mapping (`--exposure`, `--tonemap`), with the defaults that depend on the
+//! device, and the progress bar of a path-traced render.
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use glam::Vec3;
+use raypack::gpu::GpuContext;
+use raypack::path::PathOptions;
+use raypack::path::tonemap::{Curve, ToneMap};
+use raypack::{GpuRenderer, Image, Prepared, RenderOptions, Shading};
+
+use crate::common;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum CurveArg {
+    /// Narkowicz's fit of the ACES filmic curve.
+    Aces,
+    /// x / (1 + x).
+    Reinhard,
+    /// Clip to [0, 1].
+    Clamp,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct PathArgs {
+    /// Path tracing: samples per pixel [default: 256 on a GPU; on a CPU or a CPU Vulkan
+    /// driver, what renders the default image in about 15 s].
+    #[arg(long)]
+    pub spp: Option<u32>,
+    /// Path tracing: the most bounces of a path (Russian roulette ends most paths sooner).
+    #[arg(long, default_value_t = PathOptions::default().max_bounces)]
+    pub max_bounces: u32,
+    /// Path tracing: the sampler's seed (the same seed gives the same image).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    /// Path tracing: constant environment radiance R,G,B (linear).
+    #[arg(long, value_parser = common::parse_vec3, default_value = "0,0,0")]
+    pub env: Vec3,
+    /// PNG: exposure in stops, applied before the tone curve.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub exposure: f32,
+    /// PNG: tone curve [default: aces with --shading path, else clamp].
+    #[arg(long, value_enum)]
+    pub tonemap: Option<CurveArg>,
+}
+
+impl Default for PathArgs {
+    fn default() -> Self {
+        Self {
+            spp: None,
+            max_bounces: PathOptions::default().max_bounces,
+            seed: 0,
+            env: Vec3::ZERO,
+            exposure: 0.0,
+            tonemap: None,
+        }
+    }
+}
+
+/// Samples per pixel of the default image where no GPU renders it: 512² on this many
+/// samples took 12–14 s on 2 cores (benches/NOTES.md, path tracing).
+pub const CPU_DEFAULT_SPP: u32 = 32;
+/// Samples per pixel of the default image on a GPU.
+pub const GPU_DEFAULT_SPP: u32 = 256;
+/// Image size of the default render where no GPU renders it.
+pub const CPU_DEFAULT_SIZE: u32 = 512;
+
+impl PathArgs {
+    /// The tone mapping of PNG output for `shading`.
+    pub fn tone_map(&self, shading: Shading) -> ToneMap {
+        let curve = match (self.tonemap, shading) {
+            (Some(CurveArg::Aces), _) | (None, Shading::Path) => Curve::Aces,
+            (Some(CurveArg::Reinhard), _) => Curve::Reinhard,
+            (Some(CurveArg::Clamp), _) | (None, _) => Curve::Clamp,
+        };
+        ToneMap {
+            exposure: self.exposure,
+            curve,
+        }
+    }
+
+    /// Fills `opts.path`, and the size when the user gave none: 1024² at 256 spp on a GPU,
+    /// 512² at [`CPU_DEFAULT_SPP`] on the CPU (`gpu` is `None` when it renders).
+    pub fn configure(&self, opts: &mut RenderOptions, size_given: bool, gpu: bool) {
+        if !size_given && !gpu {
+            opts.width = CPU_DEFAULT_SIZE;
+            opts.height = CPU_DEFAULT_SIZE;
+        }
+        let default_spp = if gpu { GPU_DEFAULT_SPP } else { CPU_DEFAULT_SPP };
+        opts.path = PathOptions {
+            spp: self.spp.unwrap_or(default_spp),
+            max_bounces: self.max_bounces,
+            seed: self.seed,
+            env: self.env,
+        };
+    }
+}
+
+/// Whether a path-traced render on `ctx` should run on the CPU instead: a CPU Vulkan driver
+/// (lavapipe) traces the default image slower than the CPU path tracer (benches/NOTES.md).
+pub fn prefer_cpu(ctx: &GpuContext) -> bool {
+    ctx.is_cpu()
+}
+
+/// Path-traces rows `rows` of `p` on `gpu` (or the CPU), with a progress bar over the samples.
+pub fn render(
+    gpu: Option<&GpuRenderer>,
+    p: &Prepared,
+    opts: &RenderOptions,
+    rows: std::ops::Range<u32>,
+) -> Result<Image> {
+    let bar = common::bar(u64::from(opts.path.spp), "path tracing (samples)");
+    let progress = |done: u32, _total: u32| bar.set_position(u64::from(done));
+    let image = match gpu {
+        Some(r) => r.render_path(p, opts, rows, &progress)?,
+        None => raypack::path::cpu::render_rows(p, opts, rows, &progress)?,
+    };
+    bar.finish_and_clear();
+    Ok(image)
+}

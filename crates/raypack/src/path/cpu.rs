@@ -1,0 +1,298 @@
+//! The CPU path tracer: the reference the GPU wavefront is tested against, with the same
+//! stages (`path_raygen`, `path_shade`, `path_accumulate`), the same sampler and the same
+//! constants as `shaders/path_*.wgsl`, and `raypack_bvh`'s reference traversal for the
+//! closest-hit and any-hit queries between them. Lanes that have finished leave the working
+//! set (the GPU traces them as empty rays, which changes nothing).
+
+use std::f32::consts::FRAC_1_PI;
+
+use glam::Vec3;
+use rayon::prelude::*;
+use raypack_bvh::traverse::{AnyHit, intersect};
+use raypack_bvh::{Hit, Ray};
+use raypack_gpu::CameraParams;
+
+use super::lights::{LightTable, light_pdf, material_of};
+use super::sampling::{
+    DIM_CAMERA, camera_ray_jittered, dim_bsdf, dim_light, power_heuristic, sample4,
+};
+use super::{
+    PathParams, PathPixel, PathState, Progress, RR_START, frame_camera, pass_params, passes,
+    resolve,
+};
+use crate::output::Image;
+use crate::render::{Prepared, RenderOptions, cosine_direction, surface};
+use crate::Error;
+
+/// A ray that hits nothing (empty interval): what finished lanes trace.
+pub const EMPTY_RAY: Ray = Ray {
+    origin: [0.0; 3],
+    tmin: 0.0,
+    dir: [0.0, 0.0, 1.0],
+    tmax: 0.0,
+};
+
+/// The pixel (in the frame) and the sample a lane traces.
+#[inline]
+pub fn lane_pixel_sample(params: &PathParams, lane: u32) -> (u32, u32) {
+    (
+        lane % params.pixels,
+        params.sample_base + lane / params.pixels,
+    )
+}
+
+/// The sampler's pixel index: the pixel's index in the whole image.
+#[inline]
+pub fn sampler_pixel(params: &PathParams, pixel: u32) -> u32 {
+    params.first_pixel + pixel
+}
+
+/// Stage 1: the camera ray of a lane (its pixel jittered) and a fresh path.
+pub fn path_raygen(cam: &CameraParams, params: &PathParams, lane: u32) -> (PathState, Ray) {
+    let (pixel, sample) = lane_pixel_sample(params, lane);
+    let u = sample4(sampler_pixel(params, pixel), sample, DIM_CAMERA, params.seed);
+    let ray = camera_ray_jittered(cam, pixel % params.width, pixel / params.width, u[0], u[1]);
+    let state = PathState {
+        throughput: [1.0; 3],
+        alive: 1,
+        hit_t: f32::INFINITY,
+        ..Default::default()
+    };
+    (state, ray)
+}
+
+fn add(a: &mut [f32; 3], b: Vec3) {
+    *a = (Vec3::from_array(*a) + b).to_array();
+}
+
+/// Stage 2, one lane: applies the previous shadow ray's verdict (`blocked`), then shades the
+/// hit of the lane's `ray` — emission (MIS-weighted against light sampling unless the ray
+/// came from the camera), one light sample (next-event estimation), one cosine-distributed
+/// BSDF sample, Russian roulette — and returns the next path ray and the shadow ray (each
+/// [`EMPTY_RAY`] when there is none).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the WGSL twin's bindings, passed explicitly"
+)]
+pub fn path_shade(
+    p: &Prepared,
+    table: &LightTable,
+    params: &PathParams,
+    lane: u32,
+    st: &mut PathState,
+    ray: &Ray,
+    hit: &Hit,
+    blocked: bool,
+) -> (Ray, Ray) {
+    if !blocked {
+        add(&mut st.radiance, Vec3::from_array(st.nee));
+    }
+    st.nee = [0.0; 3];
+    if st.alive == 0 {
+        return (EMPTY_RAY, EMPTY_RAY);
+    }
+    let beta = Vec3::from_array(st.throughput);
+    if !hit.is_hit() {
+        add(&mut st.radiance, beta * Vec3::from_array(params.env));
+        st.alive = 0;
+        return (EMPTY_RAY, EMPTY_RAY);
+    }
+    let (pixel, sample) = lane_pixel_sample(params, lane);
+    let pixel = sampler_pixel(params, pixel);
+    let s = surface(p, ray, hit);
+    let prim = hit.prim as usize;
+    let [v0, v1, v2] = p.tris[prim];
+    let ng_raw = (v1 - v0).cross(v2 - v0).normalize_or_zero();
+    let m = &table.materials[material_of(p, prim)];
+    let albedo = Vec3::from_array(m.base_color);
+    let d = ray.d();
+    if st.depth == 0 {
+        st.albedo = albedo.to_array();
+        st.normal = s.ns.to_array();
+        st.hit_t = hit.t * d.length();
+    }
+
+    // Emission, on the side the normal points to unless double-sided.
+    let emission = Vec3::from_array(m.emission);
+    let cos_e = ng_raw.dot(d);
+    if emission.max_element() > 0.0 && (cos_e < 0.0 || m.double_sided != 0) {
+        let w = if st.pdf > 0.0 {
+            power_heuristic(st.pdf, light_pdf(m.light_density, hit.t, cos_e.abs()))
+        } else {
+            1.0
+        };
+        add(&mut st.radiance, beta * emission * w);
+    }
+    st.depth += 1;
+    if st.depth > params.max_bounces {
+        st.alive = 0;
+        return (EMPTY_RAY, EMPTY_RAY);
+    }
+
+    // Next-event estimation: one light sample, MIS-weighted against the BSDF's density.
+    let ul = sample4(pixel, sample, dim_light(st.depth), params.seed);
+    let mut shadow = EMPTY_RAY;
+    if let Some(ls) = table.sample(s.position, [ul[0], ul[1], ul[2]]) {
+        let cos = s.ns.dot(ls.wi);
+        if cos > 0.0 && s.ng.dot(ls.wi) > 0.0 && ls.pdf > 0.0 && ls.li.max_element() > 0.0 {
+            let w = if ls.delta {
+                1.0
+            } else {
+                power_heuristic(ls.pdf, cos * FRAC_1_PI)
+            };
+            st.nee = (beta * albedo * FRAC_1_PI * ls.li * (cos * w / ls.pdf)).to_array();
+            shadow = ls.shadow;
+        }
+    }
+
+    // BSDF sample: cosine-distributed about the shading normal, kept above the surface.
+    let ub = sample4(pixel, sample, dim_bsdf(st.depth), params.seed);
+    let wi = cosine_direction(s.ns, ub[0], ub[1]);
+    let cos = s.ns.dot(wi);
+    let mut beta = beta * albedo;
+    st.pdf = cos * FRAC_1_PI;
+    let mut alive = cos > 0.0 && s.ng.dot(wi) > 0.0;
+    if st.depth >= RR_START {
+        let survive = beta.max_element().min(1.0);
+        alive = alive && ul[3] < survive;
+        if alive {
+            beta /= survive;
+        }
+    }
+    st.throughput = beta.to_array();
+    st.alive = u32::from(alive);
+    let next = if alive {
+        Ray::new(s.position, wi, 0.0, f32::INFINITY)
+    } else {
+        EMPTY_RAY
+    };
+    (next, shadow)
+}
+
+/// Stage 3, one pixel: adds the pass's lanes of `pixel` to its sums (the first sample of the
+/// frame starts them afresh and sets the depth).
+pub fn path_accumulate(params: &PathParams, pixel: u32, states: &[PathState], sum: &mut PathPixel) {
+    for k in 0..params.samples {
+        let st = &states[(k * params.pixels + pixel) as usize];
+        if params.sample_base + k == 0 {
+            *sum = PathPixel {
+                depth: st.hit_t,
+                ..Default::default()
+            };
+        }
+        add(&mut sum.color, Vec3::from_array(st.radiance));
+        add(&mut sum.albedo, Vec3::from_array(st.albedo));
+        add(&mut sum.normal, Vec3::from_array(st.normal));
+    }
+}
+
+/// Lanes traced together: each chunk's working set stays in cache, and chunks run in
+/// parallel.
+pub const CPU_CHUNK: usize = 1 << 14;
+
+/// One lane in flight on the CPU.
+struct Lane {
+    id: u32,
+    st: PathState,
+    ray: Ray,
+    shadow: Ray,
+    blocked: bool,
+}
+
+/// Renders a path-traced frame on the CPU (all cores), calling `progress` after each pass.
+pub fn render(p: &Prepared, opts: &RenderOptions, progress: Progress<'_>) -> Result<Image, Error> {
+    render_rows(p, opts, 0..opts.height, progress)
+}
+
+/// Rows `rows` of the frame [`render`] draws: the same paths, bit for bit (the sampler hashes
+/// whole-image pixel indices).
+pub fn render_rows(
+    p: &Prepared,
+    opts: &RenderOptions,
+    rows: std::ops::Range<u32>,
+    progress: Progress<'_>,
+) -> Result<Image, Error> {
+    let (cam, n) = frame_camera(p, opts, rows)?;
+    let path = &opts.path;
+    let table = LightTable::new(p);
+    let light_count = table.lights.len() as u32;
+    let mut sums = vec![PathPixel::default(); n as usize];
+    let mut states = Vec::new();
+    for pass in passes(u64::from(n), path.spp) {
+        let params = pass_params(&cam, path, light_count, pass);
+        states.clear();
+        states.resize(params.lanes as usize, PathState::default());
+        states
+            .par_chunks_mut(CPU_CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                let first = (c * CPU_CHUNK) as u32;
+                trace_lanes(p, &table, &cam, &params, opts, first, out);
+            });
+        sums.par_iter_mut()
+            .enumerate()
+            .for_each(|(px, s)| path_accumulate(&params, px as u32, &states, s));
+        progress(pass.0 + pass.1, path.spp);
+    }
+    Ok(resolve(&sums, cam.width, cam.height, path.spp))
+}
+
+/// Traces lanes `first..first + out.len()` of a pass to their end, bounce by bounce as the
+/// GPU does (closest hits, `path_shade`, shadow rays), and stores their final states in
+/// `out`. A lane leaves the working set once it has ended and its last shadow ray is
+/// resolved.
+fn trace_lanes(
+    p: &Prepared,
+    table: &LightTable,
+    cam: &CameraParams,
+    params: &PathParams,
+    opts: &RenderOptions,
+    first: u32,
+    out: &mut [PathState],
+) {
+    let mut work: Vec<Lane> = (first..first + out.len() as u32)
+        .map(|id| {
+            let (st, ray) = path_raygen(cam, params, id);
+            Lane {
+                id,
+                st,
+                ray,
+                shadow: EMPTY_RAY,
+                blocked: false,
+            }
+        })
+        .collect();
+    let mut rays = Vec::with_capacity(work.len());
+    for bounce in 0..=params.max_bounces {
+        if work.is_empty() {
+            break;
+        }
+        rays.clear();
+        rays.extend(work.iter().map(|w| w.ray));
+        let hits = intersect(&p.bvh, &p.tris, &rays, &opts.trace);
+        for (w, hit) in work.iter_mut().zip(&hits) {
+            let (next, shadow) =
+                path_shade(p, table, params, w.id, &mut w.st, &w.ray, hit, w.blocked);
+            w.ray = next;
+            w.shadow = shadow;
+        }
+        if bounce < params.max_bounces {
+            rays.clear();
+            rays.extend(work.iter().map(|w| w.shadow));
+            let verdict = intersect(&p.bvh, &p.tris, &rays, &AnyHit(opts.trace));
+            for (w, blocked) in work.iter_mut().zip(verdict) {
+                w.blocked = blocked;
+            }
+        }
+        work.retain(|w| {
+            let pending = w.st.alive != 0 || w.st.nee != [0.0; 3];
+            if !pending {
+                out[(w.id - first) as usize] = w.st;
+            }
+            pending
+        });
+    }
+    for w in work {
+        out[(w.id - first) as usize] = w.st;
+    }
+}

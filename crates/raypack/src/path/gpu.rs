@@ -1,0 +1,299 @@
+//! The GPU path tracer: the wavefront of `shaders/path_*.wgsl` around the traversal kernels
+//! of `raypack_gpu` (closest hit for path rays, any hit for shadow rays), on buffers that
+//! never leave the GPU. Per pass (a batch of samples of every pixel): `path_raygen`, then per
+//! bounce `intersect_buffers`, `path_shade` and `occluded_buffers`, then `path_accumulate`
+//! into per-pixel sums, which are read back once at the end.
+//!
+//! Lanes whose path has ended trace empty rays (one root-box test) rather than being
+//! compacted away: no counters, no indirect dispatch, and the same lane layout as the CPU.
+
+use std::sync::{Mutex, PoisonError};
+
+use raypack_gpu::{GpuContext, GpuError, GpuScene, Tracer};
+use wgpu::util::DeviceExt as _;
+
+use super::compose::{ENTRY_POINTS, PATH_WG_SIZE, compose_path};
+use super::lights::{LightTable, PathLight};
+use super::{
+    PathParams, PathPixel, PathState, Progress, frame_camera, pass_params, passes, resolve,
+    samples_per_pass,
+};
+use crate::Error;
+use crate::gpu_render::shade_tris;
+use crate::output::Image;
+use crate::render::{Prepared, RenderOptions};
+
+/// Storage buffers the shading stage binds: paths, rays, materials, hits, triangles, lights,
+/// shadow rays, occlusion bits, and with vertex normals their indices and the normals.
+const SHADE_STORAGE_BUFFERS: u32 = 8;
+
+/// The path tracer's pipelines and scene tables (materials, lights, per-triangle normals),
+/// made once per scene; the traversal's own scene and kernels are borrowed at render time.
+#[derive(Debug)]
+pub struct PathKernels {
+    pipelines: [wgpu::ComputePipeline; 3],
+    shade_tris: wgpu::Buffer,
+    materials: wgpu::Buffer,
+    lights: wgpu::Buffer,
+    normals: Option<(wgpu::Buffer, wgpu::Buffer)>,
+    light_count: u32,
+    frame: Mutex<Option<PathFrame>>,
+}
+
+/// The buffers of one frame size.
+#[derive(Debug)]
+struct PathFrame {
+    pixels: u32,
+    lanes: u32,
+    paths: wgpu::Buffer,
+    rays: wgpu::Buffer,
+    hits: wgpu::Buffer,
+    shadows: wgpu::Buffer,
+    bits: wgpu::Buffer,
+    sums: wgpu::Buffer,
+}
+
+impl PathFrame {
+    fn new(device: &wgpu::Device, pixels: u32, lanes: u32) -> Self {
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let buffer = |label: &str, size: u64| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size.max(16),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let l = u64::from(lanes);
+        Self {
+            pixels,
+            lanes,
+            paths: buffer("raypack path states", l * size_of::<PathState>() as u64),
+            rays: buffer("raypack path rays", l * 32),
+            hits: buffer("raypack path hits", l * 16),
+            shadows: buffer("raypack path shadow rays", l * 32),
+            bits: buffer("raypack path occlusion bits", l.div_ceil(32) * 4),
+            sums: buffer(
+                "raypack path pixel sums",
+                u64::from(pixels) * size_of::<PathPixel>() as u64,
+            ),
+        }
+    }
+}
+
+/// A storage buffer holding `bytes` (callers keep it at least 16 bytes long).
+fn storage(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: bytes,
+        usage: wgpu::BufferUsages::STORAGE,
+    })
+}
+
+impl PathKernels {
+    /// Uploads `p`'s shading tables and compiles the stages.
+    pub fn new(ctx: &GpuContext, p: &Prepared) -> Result<Self, Error> {
+        let device = ctx.device();
+        let smooth = p.scene.normals.is_some();
+        let needed = SHADE_STORAGE_BUFFERS + if smooth { 2 } else { 0 };
+        let have = device.limits().max_storage_buffers_per_shader_stage;
+        if have < needed {
+            return Err(GpuError::InvalidConfig {
+                reason: format!(
+                    "path tracing needs {needed} storage buffers per shader stage, '{}' allows {have}",
+                    ctx.name()
+                ),
+            }
+            .into());
+        }
+        let table = LightTable::new(p);
+        let light_count = table.lights.len() as u32;
+        // A binding may not be empty: an unused placeholder light.
+        let lights = if table.lights.is_empty() {
+            vec![PathLight::default()]
+        } else {
+            table.lights
+        };
+        let normals = p.scene.normals.as_ref().map(|n| {
+            let mut idx: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
+            idx.resize(idx.len().next_multiple_of(4), 0);
+            let nrm: Vec<[f32; 4]> = n.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
+            (
+                storage(device, "raypack path indices", bytemuck::cast_slice(&idx)),
+                storage(device, "raypack path normals", bytemuck::cast_slice(&nrm)),
+            )
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("raypack path"),
+            source: wgpu::ShaderSource::Wgsl(compose_path(smooth).into()),
+        });
+        let pipelines = ENTRY_POINTS.map(|entry| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: None,
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        });
+        Ok(Self {
+            pipelines,
+            shade_tris: storage(
+                device,
+                "raypack path triangles",
+                bytemuck::cast_slice(&shade_tris(p)),
+            ),
+            materials: storage(
+                device,
+                "raypack path materials",
+                bytemuck::cast_slice(&table.materials),
+            ),
+            lights: storage(device, "raypack path lights", bytemuck::cast_slice(&lights)),
+            normals,
+            light_count,
+            frame: Mutex::new(None),
+        })
+    }
+
+    fn bind(
+        &self,
+        device: &wgpu::Device,
+        stage: usize,
+        entries: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry<'_>> = entries
+            .iter()
+            .map(|(b, buf)| wgpu::BindGroupEntry {
+                binding: *b,
+                resource: buf.as_entire_binding(),
+            })
+            .collect();
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(ENTRY_POINTS[stage]),
+            layout: &self.pipelines[stage].get_bind_group_layout(0),
+            entries: &entries,
+        })
+    }
+
+    /// Renders rows `rows` of a path-traced frame of `p` (whose BVH and triangles `scene`
+    /// holds, traced by `tracer`), calling `progress` after each pass.
+    pub fn render_rows(
+        &self,
+        (ctx, scene, tracer): (&GpuContext, &GpuScene, &Tracer),
+        p: &Prepared,
+        opts: &RenderOptions,
+        rows: std::ops::Range<u32>,
+        progress: Progress<'_>,
+    ) -> Result<Image, Error> {
+        let (camera, n) = frame_camera(p, opts, rows)?;
+        let path = &opts.path;
+        let device = ctx.device();
+        let queue = ctx.queue();
+        let lanes = n * samples_per_pass(u64::from(n), path.spp);
+        let mut cache = self.frame.lock().unwrap_or_else(PoisonError::into_inner);
+        if cache.as_ref().is_none_or(|f| f.pixels != n || f.lanes != lanes) {
+            *cache = Some(PathFrame::new(device, n, lanes));
+        }
+        let Some(f) = cache.as_ref() else {
+            unreachable!("filled above")
+        };
+        let uniform = |label: &str, bytes: &[u8]| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytes,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            })
+        };
+        let cam_buf = uniform("raypack path camera", bytemuck::bytes_of(&camera));
+        let par_buf = uniform(
+            "raypack path params",
+            bytemuck::bytes_of(&PathParams::default()),
+        );
+        let common = [(0, &cam_buf), (1, &par_buf), (2, &f.paths), (3, &f.rays)];
+        let raygen_bg = self.bind(device, 0, &common);
+        let mut shade_entries = vec![
+            (1, &par_buf),
+            (2, &f.paths),
+            (3, &f.rays),
+            (4, &self.materials),
+            (5, &f.hits),
+            (6, &self.shade_tris),
+            (7, &self.lights),
+            (8, &f.shadows),
+            (11, &f.bits),
+        ];
+        if let Some((idx, nrm)) = &self.normals {
+            shade_entries.extend([(9, idx), (10, nrm)]);
+        }
+        let shade_bg = self.bind(device, 1, &shade_entries);
+        let acc_bg = self.bind(device, 2, &[(1, &par_buf), (2, &f.paths), (12, &f.sums)]);
+        let max_groups = device.limits().max_compute_workgroups_per_dimension;
+        let dispatch = |enc: &mut wgpu::CommandEncoder, stage: usize, bg, count: u32| {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(ENTRY_POINTS[stage]),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.pipelines[stage]);
+            pass.set_bind_group(0, bg, &[]);
+            // Grid-stride loops cover what one dimension of workgroups does not.
+            pass.dispatch_workgroups(count.div_ceil(PATH_WG_SIZE).clamp(1, max_groups), 1, 1);
+        };
+        for pass in passes(u64::from(n), path.spp) {
+            let params = pass_params(&camera, path, self.light_count, pass);
+            queue.write_buffer(&par_buf, 0, bytemuck::bytes_of(&params));
+            let mut enc = device.create_command_encoder(&Default::default());
+            dispatch(&mut enc, 0, &raygen_bg, params.lanes);
+            for bounce in 0..=path.max_bounces {
+                tracer.intersect_buffers(scene, &f.rays, &f.hits, params.lanes, &mut enc)?;
+                dispatch(&mut enc, 1, &shade_bg, params.lanes);
+                if bounce < path.max_bounces {
+                    tracer.occluded_buffers(scene, &f.shadows, &f.bits, params.lanes, &mut enc)?;
+                }
+            }
+            dispatch(&mut enc, 2, &acc_bg, params.pixels);
+            queue.submit([enc.finish()]);
+            ctx.wait()?;
+            progress(pass.0 + pass.1, path.spp);
+        }
+        let bytes = u64::from(n) * size_of::<PathPixel>() as u64;
+        let sums: Vec<PathPixel> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(&f.sums, bytes)?);
+        tracer.check_status(scene)?;
+        Ok(resolve(&sums, camera.width, camera.height, path.spp))
+    }
+}
+
+/// [`PathKernels`] made on first use and kept until [`PathCache::invalidate`]: what a
+/// renderer that path-traces only sometimes holds.
+#[derive(Debug, Default)]
+pub struct PathCache {
+    kernels: Mutex<Option<PathKernels>>,
+}
+
+impl PathCache {
+    /// [`PathKernels::render_rows`], making the kernels first if needed.
+    pub fn render_rows(
+        &self,
+        gpu: (&GpuContext, &GpuScene, &Tracer),
+        p: &Prepared,
+        opts: &RenderOptions,
+        rows: std::ops::Range<u32>,
+        progress: Progress<'_>,
+    ) -> Result<Image, Error> {
+        let mut k = self.kernels.lock().unwrap_or_else(PoisonError::into_inner);
+        if k.is_none() {
+            *k = Some(PathKernels::new(gpu.0, p)?);
+        }
+        let Some(k) = k.as_ref() else {
+            unreachable!("filled above")
+        };
+        k.render_rows(gpu, p, opts, rows, progress)
+    }
+
+    /// Drops the kernels' scene tables (the scene's geometry or materials changed).
+    pub fn invalidate(&self) {
+        *self.kernels.lock().unwrap_or_else(PoisonError::into_inner) = None;
+    }
+}

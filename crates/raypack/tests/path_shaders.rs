@@ -1,0 +1,125 @@
+//! The path tracer's WGSL: every variant parses and validates with naga (errors named by
+//! `shaders/file.wgsl:line`), and its structs have the size and member offsets of their Rust
+//! twins.
+
+use std::mem::{offset_of, size_of};
+
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+use naga::{Module, TypeInner};
+use raypack::gpu_render::ShadeTri;
+use raypack::path::compose::{ENTRY_POINTS, compose_path_mapped};
+use raypack::path::lights::{PathLight, PathMaterial};
+use raypack::path::{PathParams, PathPixel, PathState};
+use raypack::shade_compose::locate;
+
+fn module(smooth: bool) -> Module {
+    let (src, map) = compose_path_mapped(smooth);
+    let at = |line: Option<u32>| {
+        line.map_or_else(
+            || "<unknown>".to_owned(),
+            |l| {
+                let (file, line) = locate(&map, l);
+                format!("{file}:{line}")
+            },
+        )
+    };
+    let m = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| {
+        panic!(
+            "{}: {}\n{}",
+            at(e.location(&src).map(|l| l.line_number)),
+            e.message(),
+            e.emit_to_string(&src)
+        )
+    });
+    if let Err(e) = Validator::new(ValidationFlags::all(), Capabilities::empty()).validate(&m) {
+        panic!(
+            "{} (smooth: {smooth}): {}",
+            at(e.location(&src).map(|l| l.line_number)),
+            e.emit_to_string(&src)
+        );
+    }
+    m
+}
+
+#[test]
+fn path_wgsl_validates_with_every_entry_point() {
+    for smooth in [false, true] {
+        let m = module(smooth);
+        for entry in ENTRY_POINTS {
+            assert!(
+                m.entry_points.iter().any(|e| e.name == entry),
+                "entry point {entry} missing (smooth: {smooth})"
+            );
+        }
+    }
+}
+
+fn check(m: &Module, wgsl: &str, rust_size: usize, rust: &[(&str, usize)]) {
+    let (span, members) = m
+        .types
+        .iter()
+        .find_map(|(_, ty)| match &ty.inner {
+            TypeInner::Struct { members, span } if ty.name.as_deref() == Some(wgsl) => Some((
+                *span as usize,
+                members
+                    .iter()
+                    .map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset as usize))
+                    .collect::<Vec<_>>(),
+            )),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("struct {wgsl} not found in the composed WGSL"));
+    assert_eq!(span, rust_size, "{wgsl}: WGSL size {span}, Rust size {rust_size}");
+    let want: Vec<(String, usize)> = rust.iter().map(|(n, o)| ((*n).to_owned(), *o)).collect();
+    assert_eq!(members, want, "{wgsl}: (member, offset) differ between WGSL and Rust");
+}
+
+macro_rules! fields {
+    ($t:ty: $($f:ident),*) => {
+        &[$((stringify!($f), offset_of!($t, $f))),*]
+    };
+}
+
+#[test]
+fn path_structs_match_their_wgsl_twins() {
+    let m = module(true);
+    check(
+        &m,
+        "PathParams",
+        size_of::<PathParams>(),
+        fields!(PathParams: width, height, pixels, lanes, sample_base, samples, max_bounces,
+            seed, env, light_count, first_pixel, pad0, pad1, pad2),
+    );
+    check(
+        &m,
+        "PathState",
+        size_of::<PathState>(),
+        fields!(PathState: throughput, pdf, radiance, depth, nee, alive, albedo, hit_t, normal,
+            pad),
+    );
+    check(
+        &m,
+        "PathPixel",
+        size_of::<PathPixel>(),
+        fields!(PathPixel: color, depth, albedo, pad0, normal, pad1),
+    );
+    check(
+        &m,
+        "Material",
+        size_of::<PathMaterial>(),
+        fields!(PathMaterial: base_color, double_sided, emission, light_density),
+    );
+    check(
+        &m,
+        "PathLight",
+        size_of::<PathLight>(),
+        fields!(PathLight: p0, kind, e1, pdf, e2, cdf, emission, cos_outer, cos_inner,
+            double_sided, pad),
+    );
+    check(
+        &m,
+        "ShadeTri",
+        size_of::<ShadeTri>(),
+        fields!(ShadeTri: ng, material),
+    );
+}
