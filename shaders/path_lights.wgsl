@@ -58,7 +58,7 @@ fn sample_light(x: vec3<f32>, u: vec3<f32>) -> LightSample {
         let n = select(vec3<f32>(0.0), c / clen, clen > 0.0);
         let to = y - x;
         let d2 = dot(to, to);
-        if !(d2 > 0.0) {
+        if d2 <= 0.0 {
             return no_light();
         }
         let wi = to / sqrt(d2);
@@ -66,7 +66,7 @@ fn sample_light(x: vec3<f32>, u: vec3<f32>) -> LightSample {
         if l.double_sided != 0u {
             cos_l = abs(cos_l);
         }
-        if !(cos_l > 0.0) {
+        if cos_l <= 0.0 {
             return no_light();
         }
         // Both ends pushed off their surfaces: the ray stops short of the light.
@@ -80,7 +80,7 @@ fn sample_light(x: vec3<f32>, u: vec3<f32>) -> LightSample {
     }
     let to = l.p0 - x;
     let d2 = dot(to, to);
-    if !(d2 > 0.0) {
+    if d2 <= 0.0 {
         return no_light();
     }
     let wi = to / sqrt(d2);

@@ -1,5 +1,5 @@
-//! The path tracer converges to the right answer, on both backends, and its first image
-//! looks ray-traced. Each test fails a biased renderer:
+//! The path tracer converges to the right answer, on both backends. Each test fails a biased
+//! renderer:
 //!
 //! - white furnace: inside a closed sphere of albedo a emitting L, every pixel is
 //!   `L + L·a/(1−a)` (the reflected part `L·a/(1−a)`), and `L·Σ_{k≤B} a^k` for B bounces; a
@@ -8,15 +8,13 @@
 //!   polygon formula, and under punctual lights `ρ/π · I cos θ / d²`;
 //! - the GPU and the CPU agree in the mean within 3 standard errors at different seeds, and a
 //!   GPU render missing one bounce does not;
-//! - the RMSE against a high-spp reference falls as 1/√spp (±20 %) over 4…256 spp;
-//! - the default Cornell box render has contact shadows, penumbrae and colour bleeding.
+//! - the RMSE against a high-spp reference falls as 1/√spp (±20 %) over 4…256 spp.
 //!
-//! Small images keep the whole file within seconds. A missing GPU adapter fails unless
+//! Small images keep the whole file within seconds (`path_image.rs` checks the first image). A missing GPU adapter fails unless
 //! `RAYPACK_GPU_TESTS=off`.
 
 use glam::Vec3;
 use raypack::bvh::build::BuildConfig;
-use raypack::bvh::traverse::intersect_brute_force;
 use raypack::gpu::{ContextOptions, GpuContext, Kernel, TraceOptions};
 use raypack::path::PathOptions;
 use raypack::path::sampling::camera_ray_jittered;
@@ -123,7 +121,11 @@ fn white_furnace_converges_to_the_geometric_series() {
         env: Vec3::ZERO,
     };
     let want = f64::from(l) + f64::from(l * a / (1.0 - a));
-    assert_mean(&cpu(&p, &options(16, unlimited(1), cam)), want, "CPU, unlimited");
+    assert_mean(
+        &cpu(&p, &options(16, unlimited(1), cam)),
+        want,
+        "CPU, unlimited",
+    );
     if let Some(ctx) = &ctx {
         let img = gpu(ctx, &p, &options(16, unlimited(2), cam));
         assert_mean(&img, want, "GPU, unlimited");
@@ -158,7 +160,10 @@ fn white_furnace_converges_to_the_geometric_series() {
         CameraOverrides::default(),
     );
     let img = cpu(&p, &o);
-    assert!(img.depth.iter().any(|d| d.is_finite()), "the sphere is in view");
+    assert!(
+        img.depth.iter().any(|d| d.is_finite()),
+        "the sphere is in view"
+    );
     for (i, c) in img.color.iter().enumerate() {
         assert!(
             (Vec3::from_array(*c) - env).abs().max_element() < 1e-5,
@@ -280,7 +285,11 @@ fn direct_light_matches_the_closed_forms() {
     });
     assert_blocks(&img, &want, "area light, CPU");
     if let Some(ctx) = context() {
-        assert_blocks(&gpu(&ctx, &p, &options(size, path, PLANE_CAMERA)), &want, "area light, GPU");
+        assert_blocks(
+            &gpu(&ctx, &p, &options(size, path, PLANE_CAMERA)),
+            &want,
+            "area light, GPU",
+        );
     }
 
     // Punctual lights: only the pixel jitter is random.
@@ -297,12 +306,24 @@ fn direct_light_matches_the_closed_forms() {
     };
     let cases = [
         (light(LightKind::Point, Vec3::NEG_Y), "point"),
-        (light(LightKind::Spot, Vec3::new(0.2, -1.0, 0.0).normalize()), "spot"),
-        (light(LightKind::Directional, Vec3::new(0.3, -1.0, 0.2).normalize()), "directional"),
+        (
+            light(LightKind::Spot, Vec3::new(0.2, -1.0, 0.0).normalize()),
+            "spot",
+        ),
+        (
+            light(
+                LightKind::Directional,
+                Vec3::new(0.3, -1.0, 0.2).normalize(),
+            ),
+            "directional",
+        ),
     ];
     for (l, what) in cases {
         let p = plane_scene(rho, &[], Material::default(), vec![l]);
-        let img = cpu(&p, &options(size, PathOptions { spp: 16, ..path }, PLANE_CAMERA));
+        let img = cpu(
+            &p,
+            &options(size, PathOptions { spp: 16, ..path }, PLANE_CAMERA),
+        );
         let want = expected_on_plane(&p, size, |x| {
             let e = match l.kind {
                 LightKind::Directional => -l.direction.y * intensity,
@@ -312,7 +333,9 @@ fn direct_light_matches_the_closed_forms() {
                     let falloff = match l.kind {
                         LightKind::Spot => {
                             let (ci, co) = (l.inner_cone.cos(), l.outer_cone.cos());
-                            ((-wi.dot(l.direction) - co) / (ci - co)).clamp(0.0, 1.0).powi(2)
+                            ((-wi.dot(l.direction) - co) / (ci - co))
+                                .clamp(0.0, 1.0)
+                                .powi(2)
                         }
                         _ => 1.0,
                     };
@@ -360,7 +383,11 @@ fn gpu_and_cpu_agree_in_the_mean_and_each_is_deterministic() {
     );
     // The same seed gives the same image; another seed another.
     assert_eq!(cpu(&p, &o(1, 3)), c, "CPU render is not deterministic");
-    assert_eq!(gpu(&ctx, &p, &o(2, 3)), g, "GPU render is not deterministic");
+    assert_eq!(
+        gpu(&ctx, &p, &o(2, 3)),
+        g,
+        "GPU render is not deterministic"
+    );
     assert_ne!(cpu(&p, &o(2, 3)).color, c.color, "the seed changes nothing");
 }
 
@@ -404,7 +431,10 @@ fn rmse_falls_as_one_over_root_spp() {
         .map(|spp| {
             let rmse = expected_rmse(&p, &reference, spp, BUDGET / spp, &o);
             let s = f64::from(spp);
-            (spp, rmse * (s / (1.0 + s / f64::from(REFERENCE_SPP))).sqrt())
+            (
+                spp,
+                rmse * (s / (1.0 + s / f64::from(REFERENCE_SPP))).sqrt(),
+            )
         })
         .collect();
     let mean = rows.iter().map(|r| r.1).sum::<f64>() / rows.len() as f64;
@@ -414,185 +444,4 @@ fn rmse_falls_as_one_over_root_spp() {
             "rmse · √spp at {spp} spp is {scaled:.4}, its mean over 4…256 spp {mean:.4}: {rows:?}"
         );
     }
-}
-
-/// Where world points of the Cornell box land in an image of its camera.
-struct CornellView {
-    p: Prepared,
-    cam: raypack::gpu::CameraParams,
-}
-
-impl CornellView {
-    fn new(size: u32) -> Self {
-        let p = cornell();
-        let cam = PinholeCamera::for_prepared(&p, &CameraOverrides::default()).params(size, size);
-        Self { p, cam }
-    }
-
-    /// The pixel that sees `x`, if the camera sees it (nothing in front of it).
-    fn pixel(&self, x: Vec3) -> Option<(u32, u32)> {
-        let (eye, f) = (Vec3::from_array(self.cam.eye), Vec3::from_array(self.cam.forward));
-        let (r, u) = (Vec3::from_array(self.cam.right), Vec3::from_array(self.cam.up));
-        let d = x - eye;
-        let z = d.dot(f);
-        let sx = d.dot(r) / (r.length_squared() * z);
-        let sy = d.dot(u) / (u.length_squared() * z);
-        let (w, h) = (self.cam.width as f32, self.cam.height as f32);
-        let (i, j) = ((sx + 1.0) * 0.5 * w, (1.0 - sy) * 0.5 * h);
-        let ray = raypack::bvh::Ray::new(eye, d, 0.0, 1.0 - 1e-3);
-        let hidden = intersect_brute_force(&self.p.tris, &ray, &TraceOptions::default()).is_hit();
-        (z > 0.0 && i >= 0.0 && j >= 0.0 && i < w && j < h && !hidden).then_some((i as u32, j as u32))
-    }
-
-    /// The fraction of the ceiling light a floor point sees (8 × 8 points on each of its
-    /// triangles, uniform by area).
-    fn light_visible(&self, x: Vec3) -> f64 {
-        let ids = self.p.scene.material_ids.as_deref().expect("materials");
-        let lights: Vec<&[Vec3; 3]> = (0..self.p.tris.len())
-            .filter(|&t| self.p.scene.materials[ids[t] as usize].emission != Vec3::ZERO)
-            .map(|t| &self.p.tris[t])
-            .collect();
-        let (mut seen, mut all) = (0, 0);
-        for [a, b, c] in lights {
-            for k in 0..64 {
-                let (u, v) = ((k % 8) as f32 + 0.5, (k / 8) as f32 + 0.5);
-                let y = raypack::path::sampling::sample_triangle(*a, *b - *a, *c - *a, u / 8.0, v / 8.0);
-                let o = x + Vec3::Y * 1e-4;
-                let ray = raypack::bvh::Ray::new(o, y - o, 0.0, 1.0 - 1e-4);
-                all += 1;
-                if !intersect_brute_force(&self.p.tris, &ray, &TraceOptions::default()).is_hit() {
-                    seen += 1;
-                }
-            }
-        }
-        f64::from(seen) / f64::from(all)
-    }
-}
-
-/// Linear RGB of pixel (i, j), averaged with its neighbours above and below.
-fn column_mean(image: &Image, (i, j): (u32, u32)) -> Vec3 {
-    let rows = j.saturating_sub(1)..(j + 2).min(image.height);
-    let n = rows.len() as f32;
-    rows.map(|r| Vec3::from_array(image.color[(r * image.width + i) as usize]))
-        .sum::<Vec3>()
-        / n
-}
-
-fn luminance(c: Vec3) -> f64 {
-    f64::from(raypack::path::sampling::luminance(c))
-}
-
-/// The three looks of a path-traced Cornell box, measured on `image` (linear or tone-mapped:
-/// only orders are compared): the floor in the short block's shadow against the open floor
-/// (luminance), the pixels of intermediate value across the shadow's edge, and the back
-/// wall's red/green ratio by the red wall against by the green wall.
-struct Looks {
-    umbra: f64,
-    open: f64,
-    penumbra_pixels: usize,
-    red_side: f64,
-    green_side: f64,
-}
-
-impl Looks {
-    fn measure(view: &CornellView, image: &Image) -> Self {
-        let at = |px: (u32, u32)| Vec3::from_array(image.color[(px.1 * image.width + px.0) as usize]);
-        let floor_mean = |x0: f32, x1: f32, z0: f32, z1: f32, want: fn(f64) -> bool| {
-            let v: Vec<f64> = (0..8 * 8)
-                .map(|k| {
-                    let (a, b) = ((k % 8) as f32 / 7.0, (k / 8) as f32 / 7.0);
-                    Vec3::new(x0 + (x1 - x0) * a, 0.0, z0 + (z1 - z0) * b)
-                })
-                .filter(|x| want(view.light_visible(*x)))
-                .filter_map(|x| view.pixel(x))
-                .map(|px| luminance(at(px)))
-                .collect();
-            assert!(v.len() >= 8, "too few floor points qualify ({})", v.len());
-            v.iter().sum::<f64>() / v.len() as f64
-        };
-        let umbra = floor_mean(0.09, 0.2, 0.01, 0.05, |v| v == 0.0);
-        let open = floor_mean(0.32, 0.5, 0.03, 0.14, |v| v == 1.0);
-
-        // Along z = 5 cm from the short block's umbra to the green wall, where the light is
-        // whole (the scene's geometry is checked, so that the line does cross the edge).
-        let (start, end) = (Vec3::new(0.11, 0.0, 0.05), Vec3::new(0.005, 0.0, 0.05));
-        assert!(view.light_visible(start) == 0.0 && view.light_visible(end) > 0.95);
-        let mut profile: Vec<((u32, u32), f64)> = Vec::new();
-        for k in 0..=256 {
-            let x = start + (end - start) * (k as f32 / 256.0);
-            let Some(px) = view.pixel(x) else { continue };
-            if profile.last().is_none_or(|(q, _)| *q != px) {
-                profile.push((px, luminance(column_mean(image, px))));
-            }
-        }
-        let ends = |s: &[((u32, u32), f64)]| s.iter().map(|p| p.1).sum::<f64>() / s.len() as f64;
-        let (dark, lit) = (ends(&profile[..3]), ends(&profile[profile.len() - 3..]));
-        let penumbra_pixels = profile
-            .iter()
-            .filter(|(_, l)| (0.2..=0.8).contains(&((l - dark) / (lit - dark))))
-            .count();
-
-        // The back wall (z = 0.5592) above the tall block.
-        let wall = |x0: f32, x1: f32| {
-            let mut sum = Vec3::ZERO;
-            for k in 0..8 * 8 {
-                let (a, b) = ((k % 8) as f32 / 7.0, (k / 8) as f32 / 7.0);
-                let x = Vec3::new(x0 + (x1 - x0) * a, 0.36 + 0.16 * b, 0.559);
-                sum += view.pixel(x).map_or(Vec3::ZERO, at);
-            }
-            f64::from(sum.x / sum.y)
-        };
-        Self {
-            umbra,
-            open,
-            penumbra_pixels,
-            red_side: wall(0.30, 0.52),
-            green_side: wall(0.035, 0.255),
-        }
-    }
-
-    /// What a path-traced image must show; empty when it does.
-    fn failures(&self) -> Vec<String> {
-        let mut f = Vec::new();
-        if !(self.umbra < 0.5 * self.open) {
-            f.push(format!("shadowed floor {:.4}, open floor {:.4}", self.umbra, self.open));
-        }
-        if self.penumbra_pixels < 5 {
-            f.push(format!("a shadow edge of {} pixels", self.penumbra_pixels));
-        }
-        if !(self.red_side > 1.05 * self.green_side) {
-            f.push(format!(
-                "back wall red/green {:.4} by the red wall, {:.4} by the green",
-                self.red_side, self.green_side
-            ));
-        }
-        f
-    }
-}
-
-#[test]
-fn default_cornell_image_has_soft_shadows_and_colour_bleeding() {
-    let view = CornellView::new(128);
-    let o = options(128, PathOptions::default(), CameraOverrides::default());
-    let looks = Looks::measure(&view, &cpu(&view.p, &o));
-    assert!(looks.failures().is_empty(), "128² render: {:?}", looks.failures());
-    // Lambert shading (one point light, no bounces) shows neither penumbra nor bleeding.
-    let lambert = RenderOptions {
-        shading: Shading::Lambert,
-        ..o
-    };
-    let hard = Looks::measure(&view, &cpu(&view.p, &lambert));
-    assert!(
-        hard.penumbra_pixels < 5 && hard.red_side <= 1.05 * hard.green_side,
-        "the checks cannot tell Lambert shading from path tracing: {} pixels of edge, \
-         red/green {:.4} against {:.4}",
-        hard.penumbra_pixels,
-        hard.red_side,
-        hard.green_side
-    );
-    eprintln!(
-        "path: umbra {:.4} open {:.4} edge {} px red/green {:.4}/{:.4}; lambert: edge {} px {:.4}/{:.4}",
-        looks.umbra, looks.open, looks.penumbra_pixels, looks.red_side, looks.green_side,
-        hard.penumbra_pixels, hard.red_side, hard.green_side
-    );
 }

@@ -58,9 +58,10 @@ impl Default for PathArgs {
     }
 }
 
-/// Samples per pixel of the default image where no GPU renders it: 512² on this many
-/// samples took 12–14 s on 2 cores (benches/NOTES.md, path tracing).
-pub const CPU_DEFAULT_SPP: u32 = 32;
+/// Samples per pixel of the default image where no GPU renders it: 512² at 48 spp took
+/// 9.7 s on the 2-core CI machine (18.2 s of CPU time, 2026-12-17), inside the 15 s the
+/// first image may take with room for a busy machine; 64 spp took 12.0 s.
+pub const CPU_DEFAULT_SPP: u32 = 48;
 /// Samples per pixel of the default image on a GPU.
 pub const GPU_DEFAULT_SPP: u32 = 256;
 /// Image size of the default render where no GPU renders it.
@@ -81,13 +82,17 @@ impl PathArgs {
     }
 
     /// Fills `opts.path`, and the size when the user gave none: 1024² at 256 spp on a GPU,
-    /// 512² at [`CPU_DEFAULT_SPP`] on the CPU (`gpu` is `None` when it renders).
+    /// 512² at [`CPU_DEFAULT_SPP`] on the CPU (`gpu`: a GPU renders it).
     pub fn configure(&self, opts: &mut RenderOptions, size_given: bool, gpu: bool) {
         if !size_given && !gpu {
             opts.width = CPU_DEFAULT_SIZE;
             opts.height = CPU_DEFAULT_SIZE;
         }
-        let default_spp = if gpu { GPU_DEFAULT_SPP } else { CPU_DEFAULT_SPP };
+        let default_spp = if gpu {
+            GPU_DEFAULT_SPP
+        } else {
+            CPU_DEFAULT_SPP
+        };
         opts.path = PathOptions {
             spp: self.spp.unwrap_or(default_spp),
             max_bounces: self.max_bounces,
@@ -97,8 +102,9 @@ impl PathArgs {
     }
 }
 
-/// Whether a path-traced render on `ctx` should run on the CPU instead: a CPU Vulkan driver
-/// (lavapipe) traces the default image slower than the CPU path tracer (benches/NOTES.md).
+/// Whether a path-traced render on `ctx` should run on the CPU instead: on a CPU Vulkan driver
+/// the wavefront is slower than the CPU path tracer (lavapipe on 2 cores, 512² at 8 spp: 65 s
+/// against 8.8 s, 2026-12-17).
 pub fn prefer_cpu(ctx: &GpuContext) -> bool {
     ctx.is_cpu()
 }

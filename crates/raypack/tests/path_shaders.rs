@@ -69,9 +69,15 @@ fn check(m: &Module, wgsl: &str, rust_size: usize, rust: &[(&str, usize)]) {
             _ => None,
         })
         .unwrap_or_else(|| panic!("struct {wgsl} not found in the composed WGSL"));
-    assert_eq!(span, rust_size, "{wgsl}: WGSL size {span}, Rust size {rust_size}");
+    assert_eq!(
+        span, rust_size,
+        "{wgsl}: WGSL size {span}, Rust size {rust_size}"
+    );
     let want: Vec<(String, usize)> = rust.iter().map(|(n, o)| ((*n).to_owned(), *o)).collect();
-    assert_eq!(members, want, "{wgsl}: (member, offset) differ between WGSL and Rust");
+    assert_eq!(
+        members, want,
+        "{wgsl}: (member, offset) differ between WGSL and Rust"
+    );
 }
 
 macro_rules! fields {

@@ -5,9 +5,9 @@
 
 use std::fmt::Write as _;
 
+use super::RR_START;
 use super::lights::{LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT, LIGHT_TRIANGLE};
 use super::sampling::DIM_CAMERA;
-use super::RR_START;
 use crate::shade_compose;
 
 /// Invocations per workgroup of the path kernels.
@@ -77,7 +77,11 @@ pub fn compose_path_mapped(smooth: bool) -> (String, Vec<(&'static str, u32)>) {
     }
     // `{:?}` prints the shortest decimal that reads back as the same f32.
     let _ = writeln!(s, "const INV_PI: f32 = {:?};", std::f32::consts::FRAC_1_PI);
-    let _ = writeln!(s, "const OFFSET_ORIGIN: f32 = {:?};", raypack_bvh::OFFSET_ORIGIN);
+    let _ = writeln!(
+        s,
+        "const OFFSET_ORIGIN: f32 = {:?};",
+        raypack_bvh::OFFSET_ORIGIN
+    );
     let _ = writeln!(
         s,
         "const OFFSET_FLOAT_SCALE: f32 = {:?};",

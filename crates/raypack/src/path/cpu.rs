@@ -20,9 +20,9 @@ use super::{
     PathParams, PathPixel, PathState, Progress, RR_START, frame_camera, pass_params, passes,
     resolve,
 };
+use crate::Error;
 use crate::output::Image;
 use crate::render::{Prepared, RenderOptions, cosine_direction, surface};
-use crate::Error;
 
 /// A ray that hits nothing (empty interval): what finished lanes trace.
 pub const EMPTY_RAY: Ray = Ray {
@@ -50,7 +50,12 @@ pub fn sampler_pixel(params: &PathParams, pixel: u32) -> u32 {
 /// Stage 1: the camera ray of a lane (its pixel jittered) and a fresh path.
 pub fn path_raygen(cam: &CameraParams, params: &PathParams, lane: u32) -> (PathState, Ray) {
     let (pixel, sample) = lane_pixel_sample(params, lane);
-    let u = sample4(sampler_pixel(params, pixel), sample, DIM_CAMERA, params.seed);
+    let u = sample4(
+        sampler_pixel(params, pixel),
+        sample,
+        DIM_CAMERA,
+        params.seed,
+    );
     let ray = camera_ray_jittered(cam, pixel % params.width, pixel / params.width, u[0], u[1]);
     let state = PathState {
         throughput: [1.0; 3],

@@ -194,7 +194,10 @@ impl PathKernels {
         let queue = ctx.queue();
         let lanes = n * samples_per_pass(u64::from(n), path.spp);
         let mut cache = self.frame.lock().unwrap_or_else(PoisonError::into_inner);
-        if cache.as_ref().is_none_or(|f| f.pixels != n || f.lanes != lanes) {
+        if cache
+            .as_ref()
+            .is_none_or(|f| f.pixels != n || f.lanes != lanes)
+        {
             *cache = Some(PathFrame::new(device, n, lanes));
         }
         let Some(f) = cache.as_ref() else {

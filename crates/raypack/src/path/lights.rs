@@ -264,7 +264,7 @@ impl LightTable {
             let n = e1.cross(e2).normalize_or_zero();
             let to = y - x;
             let d2 = to.dot(to);
-            if !(d2 > 0.0) {
+            if d2 <= 0.0 {
                 return None;
             }
             let wi = to / d2.sqrt();
@@ -272,7 +272,7 @@ impl LightTable {
             if l.double_sided != 0 {
                 cos_l = cos_l.abs();
             }
-            if !(cos_l > 0.0) {
+            if cos_l <= 0.0 {
                 return None;
             }
             // Both ends pushed off their surfaces: the ray stops short of the light.
@@ -298,7 +298,7 @@ impl LightTable {
         }
         let to = p0 - x;
         let d2 = to.dot(to);
-        if !(d2 > 0.0) {
+        if d2 <= 0.0 {
             return None;
         }
         let wi = to / d2.sqrt();
@@ -343,4 +343,3 @@ pub fn light_pdf(light_density: f32, dist: f32, cos_l: f32) -> f32 {
 fn density_of(l: &PathLight) -> f64 {
     power_density(Vec3::from_array(l.emission), l.double_sided != 0)
 }
-

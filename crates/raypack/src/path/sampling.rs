@@ -102,7 +102,11 @@ mod tests {
         let var = s2 / n - mean * mean;
         assert!((mean - 0.5).abs() < 0.005, "mean {mean}");
         assert!((var - 1.0 / 12.0).abs() < 0.002, "variance {var}");
-        assert!((cross / n).abs() < 0.002, "neighbour covariance {}", cross / n);
+        assert!(
+            (cross / n).abs() < 0.002,
+            "neighbour covariance {}",
+            cross / n
+        );
     }
 
     #[test]

@@ -78,7 +78,10 @@ mod tests {
             let mut prev = 0.0;
             for i in 0..2000 {
                 let y = t.map(i as f32 * 0.01);
-                assert!((0.0..=1.0).contains(&y) && y >= prev, "{curve:?} at {i}: {y}");
+                assert!(
+                    (0.0..=1.0).contains(&y) && y >= prev,
+                    "{curve:?} at {i}: {y}"
+                );
                 prev = y;
             }
             assert_eq!(t.map(f32::NAN), 0.0);
