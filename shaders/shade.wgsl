@@ -1,8 +1,8 @@
 // The GPU renderer's shading stages, mirroring `raypack::render` (the CPU reference) stage for
-// stage and function for function: `surface`, `hash2`, `cosine_direction`, `light_dir`,
-// `shadow_ray`. Composed by `raypack::gpu_render` after types.wgsl, ray_offset.wgsl, generated
-// constants and one of shade_normals_{flat,smooth}.wgsl (vertex normals are bound only when
-// the scene has them).
+// stage and function for function: `surface`, `hash2`, `cosine_direction` (in
+// hemisphere.wgsl), `light_dir`, `shadow_ray`. Composed by `raypack::gpu_render` after
+// types.wgsl, ray_offset.wgsl, generated constants, one of shade_normals_{flat,smooth}.wgsl
+// (vertex normals are bound only when the scene has them) and hemisphere.wgsl.
 
 // Twin of `raypack::gpu_render::ShadeParams` (64 bytes).
 struct ShadeParams {
@@ -90,27 +90,6 @@ fn hash2(pixel: u32, sample: u32) -> vec2<f32> {
     let a = pcg(pixel ^ pcg(sample));
     let b = pcg(a);
     return vec2<f32>(f32(a >> 8u) / 16777216.0, f32(b >> 8u) / 16777216.0);
-}
-
-// Duff et al. 2017, "Building an Orthonormal Basis, Revisited" (mirrors
-// `raypack::render::orthonormal_pair`).
-fn orthonormal_pair(n: vec3<f32>) -> array<vec3<f32>, 2> {
-    let sign = select(-1.0, 1.0, n.z >= 0.0);
-    let a = -1.0 / (sign + n.z);
-    let b = n.x * n.y * a;
-    return array<vec3<f32>, 2>(
-        vec3<f32>(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-        vec3<f32>(b, sign + n.y * n.y * a, -n.y),
-    );
-}
-
-fn cosine_direction(n: vec3<f32>, u1: f32, u2: f32) -> vec3<f32> {
-    let tb = orthonormal_pair(n);
-    let r = sqrt(u1);
-    let phi = 6.2831855 * u2;
-    let d = tb[0] * (r * cos(phi)) + tb[1] * (r * sin(phi)) + n * sqrt(max(1.0 - u1, 0.0));
-    let len = length(d);
-    return select(n, d / len, len > 0.0);
 }
 
 fn light_dir(s: Surface) -> vec3<f32> {

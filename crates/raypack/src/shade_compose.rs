@@ -11,14 +11,16 @@ pub const RAY_OFFSET: &str = include_str!("../../../shaders/ray_offset.wgsl");
 pub const SHADE: &str = include_str!("../../../shaders/shade.wgsl");
 pub const NORMALS_FLAT: &str = include_str!("../../../shaders/shade_normals_flat.wgsl");
 pub const NORMALS_SMOOTH: &str = include_str!("../../../shaders/shade_normals_smooth.wgsl");
+pub const HEMISPHERE: &str = include_str!("../../../shaders/hemisphere.wgsl");
 
 /// Files the composition reads (for `cargo:rerun-if-changed`).
-pub const FILES: [&str; 5] = [
+pub const FILES: [&str; 6] = [
     "shaders/types.wgsl",
     "shaders/ray_offset.wgsl",
     "shaders/shade.wgsl",
     "shaders/shade_normals_flat.wgsl",
     "shaders/shade_normals_smooth.wgsl",
+    "shaders/hemisphere.wgsl",
 ];
 
 /// Invocations per workgroup of the shading kernels.
@@ -91,6 +93,7 @@ pub fn compose_shade_mapped(
         (TYPES, FILES[0]),
         (RAY_OFFSET, FILES[1]),
         normals,
+        (HEMISPHERE, FILES[5]),
         (SHADE, FILES[2]),
     ] {
         map.push((file, s.lines().count() as u32 + 1));

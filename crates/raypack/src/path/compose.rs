@@ -1,7 +1,7 @@
 //! WGSL composition of the path tracer's kernels: generated constants (from their Rust
-//! homes), then `types.wgsl`, `ray_offset.wgsl`, `path_common.wgsl`, one of
-//! `shade_normals_{flat,smooth}.wgsl`, `path_sampling.wgsl`, `path_lights.wgsl` and the three
-//! stages. One module; each entry point's pipeline binds only what it uses.
+//! homes), then `types.wgsl`, `ray_offset.wgsl`, `hemisphere.wgsl`, `path_common.wgsl`, one
+//! of `shade_normals_{flat,smooth}.wgsl`, `path_sampling.wgsl`, `path_lights.wgsl` and the
+//! three stages. One module; each entry point's pipeline binds only what it uses.
 
 use std::fmt::Write as _;
 
@@ -42,6 +42,7 @@ fn modules(smooth: bool) -> Vec<(&'static str, &'static str)> {
     let mut v = vec![
         (shade_compose::TYPES, shade_compose::FILES[0]),
         (shade_compose::RAY_OFFSET, shade_compose::FILES[1]),
+        (shade_compose::HEMISPHERE, shade_compose::FILES[5]),
     ];
     // The normals module binds path_common.wgsl's `Material`.
     v.extend(own.next());
