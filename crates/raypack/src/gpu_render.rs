@@ -27,7 +27,8 @@ use raypack_gpu::{Kernel, TraceConfig, Tracer, write_buffer_par};
 use crate::Error;
 use crate::render::Prepared;
 use crate::shade_compose;
-use data::{ShadeTriFn, normals_into, storage_init, write_buffer_fill_par};
+use data::{ShadeTriFn, normals_into, write_buffer_fill_par};
+pub(crate) use data::{compute_pipeline, storage_buffer, storage_init};
 use frame::FrameBuffers;
 
 /// A scene on the GPU with everything needed to render frames of it; buffers and pipelines
@@ -103,16 +104,7 @@ impl GpuRenderer {
             label: Some("raypack shade"),
             source: wgpu::ShaderSource::Wgsl(src.into()),
         });
-        let pipe = |entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: None,
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
+        let pipe = |entry: &str| compute_pipeline(device, &module, entry);
         Ok(Self {
             ctx: ctx.clone(),
             scene,

@@ -188,7 +188,8 @@ pub fn gpu_materials(p: &Prepared) -> Vec<GpuMaterial> {
         .collect()
 }
 
-pub(super) fn storage_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+/// A storage buffer holding `bytes` (padded to the 16 bytes a binding needs at least).
+pub(crate) fn storage_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
     // A zero-length storage binding is invalid; bind at least 16 bytes.
     let padded;
     let contents = if bytes.len() < 16 {
@@ -201,5 +202,35 @@ pub(super) fn storage_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> 
         label: Some(label),
         contents,
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+    })
+}
+
+/// A storage buffer of `size` bytes (at least 16) that kernels write and passes copy from and
+/// clear: what the per-frame buffers of both renderers are.
+pub(crate) fn storage_buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage: wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// The compute pipeline of `module`'s entry point `entry`, its layout derived from the
+/// bindings the entry point uses.
+pub(crate) fn compute_pipeline(
+    device: &wgpu::Device,
+    module: &wgpu::ShaderModule,
+    entry: &str,
+) -> wgpu::ComputePipeline {
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: None,
+        module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
     })
 }

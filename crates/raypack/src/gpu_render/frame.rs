@@ -30,17 +30,7 @@ pub(super) struct FrameBuffers {
 
 impl FrameBuffers {
     fn new(device: &wgpu::Device, n: u64) -> Self {
-        let usage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
-        let buffer = |label: &str, size: u64| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: size.max(16),
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let buffer = |label: &str, size: u64| super::storage_buffer(device, label, size);
         Self {
             count: n,
             hits: buffer("raypack hits", n * 16),

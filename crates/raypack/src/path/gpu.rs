@@ -19,7 +19,7 @@ use super::{
     samples_per_pass,
 };
 use crate::Error;
-use crate::gpu_render::shade_tris;
+use crate::gpu_render::{compute_pipeline, shade_tris, storage_buffer, storage_init};
 use crate::output::Image;
 use crate::render::{Prepared, RenderOptions};
 
@@ -55,17 +55,7 @@ struct PathFrame {
 
 impl PathFrame {
     fn new(device: &wgpu::Device, pixels: u32, lanes: u32) -> Self {
-        let usage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
-        let buffer = |label: &str, size: u64| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: size.max(16),
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let buffer = |label: &str, size: u64| storage_buffer(device, label, size);
         let l = u64::from(lanes);
         Self {
             pixels,
@@ -81,15 +71,6 @@ impl PathFrame {
             ),
         }
     }
-}
-
-/// A storage buffer holding `bytes` (callers keep it at least 16 bytes long).
-fn storage(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
-    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some(label),
-        contents: bytes,
-        usage: wgpu::BufferUsages::STORAGE,
-    })
 }
 
 impl PathKernels {
@@ -110,48 +91,38 @@ impl PathKernels {
         }
         let table = LightTable::new(p);
         let light_count = table.lights.len() as u32;
-        // A binding may not be empty: an unused placeholder light.
+        // A binding holds at least one element: an unused placeholder light.
         let lights = if table.lights.is_empty() {
             vec![PathLight::default()]
         } else {
             table.lights
         };
         let normals = p.scene.normals.as_ref().map(|n| {
-            let mut idx: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
-            idx.resize(idx.len().next_multiple_of(4), 0);
+            let idx: Vec<u32> = p.scene.indices.iter().flatten().copied().collect();
             let nrm: Vec<[f32; 4]> = n.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
             (
-                storage(device, "raypack path indices", bytemuck::cast_slice(&idx)),
-                storage(device, "raypack path normals", bytemuck::cast_slice(&nrm)),
+                storage_init(device, "raypack path indices", bytemuck::cast_slice(&idx)),
+                storage_init(device, "raypack path normals", bytemuck::cast_slice(&nrm)),
             )
         });
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("raypack path"),
             source: wgpu::ShaderSource::Wgsl(compose_path(smooth).into()),
         });
-        let pipelines = ENTRY_POINTS.map(|entry| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: None,
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        });
+        let pipelines = ENTRY_POINTS.map(|entry| compute_pipeline(device, &module, entry));
         Ok(Self {
             pipelines,
-            shade_tris: storage(
+            shade_tris: storage_init(
                 device,
                 "raypack path triangles",
                 bytemuck::cast_slice(&shade_tris(p)),
             ),
-            materials: storage(
+            materials: storage_init(
                 device,
                 "raypack path materials",
                 bytemuck::cast_slice(&table.materials),
             ),
-            lights: storage(device, "raypack path lights", bytemuck::cast_slice(&lights)),
+            lights: storage_init(device, "raypack path lights", bytemuck::cast_slice(&lights)),
             normals,
             light_count,
             frame: Mutex::new(None),
