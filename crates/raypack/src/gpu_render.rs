@@ -28,7 +28,7 @@ use crate::Error;
 use crate::render::Prepared;
 use crate::shade_compose;
 use data::{ShadeTriFn, normals_into, write_buffer_fill_par};
-pub(crate) use data::{compute_pipeline, storage_buffer, storage_init};
+pub(crate) use data::{bind_buffers, compute_pipeline, storage_buffer, storage_init};
 use frame::FrameBuffers;
 
 /// A scene on the GPU with everything needed to render frames of it; buffers and pipelines

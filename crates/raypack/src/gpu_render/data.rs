@@ -234,3 +234,24 @@ pub(crate) fn compute_pipeline(
         cache: None,
     })
 }
+
+/// A bind group of group 0 of `pipe`: buffer `buf` at binding `b` for each `(b, buf)`.
+pub(crate) fn bind_buffers(
+    device: &wgpu::Device,
+    pipe: &wgpu::ComputePipeline,
+    label: &str,
+    entries: &[(u32, &wgpu::Buffer)],
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry<'_>> = entries
+        .iter()
+        .map(|(b, buf)| wgpu::BindGroupEntry {
+            binding: *b,
+            resource: buf.as_entire_binding(),
+        })
+        .collect();
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout: &pipe.get_bind_group_layout(0),
+        entries: &entries,
+    })
+}

@@ -81,20 +81,7 @@ impl GpuRenderer {
         pipe: &wgpu::ComputePipeline,
         entries: &[(u32, &wgpu::Buffer)],
     ) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry<'_>> = entries
-            .iter()
-            .map(|(b, buf)| wgpu::BindGroupEntry {
-                binding: *b,
-                resource: buf.as_entire_binding(),
-            })
-            .collect();
-        self.ctx
-            .device()
-            .create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("raypack shade"),
-                layout: &pipe.get_bind_group_layout(0),
-                entries: &entries,
-            })
+        super::bind_buffers(self.ctx.device(), pipe, "raypack shade", entries)
     }
 
     /// Renders one frame and reads it back.

@@ -19,7 +19,7 @@ use super::{
     samples_per_pass,
 };
 use crate::Error;
-use crate::gpu_render::{compute_pipeline, shade_tris, storage_buffer, storage_init};
+use crate::gpu_render::{bind_buffers, compute_pipeline, shade_tris, storage_buffer, storage_init};
 use crate::output::Image;
 use crate::render::{Prepared, RenderOptions};
 
@@ -135,18 +135,7 @@ impl PathKernels {
         stage: usize,
         entries: &[(u32, &wgpu::Buffer)],
     ) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry<'_>> = entries
-            .iter()
-            .map(|(b, buf)| wgpu::BindGroupEntry {
-                binding: *b,
-                resource: buf.as_entire_binding(),
-            })
-            .collect();
-        device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(ENTRY_POINTS[stage]),
-            layout: &self.pipelines[stage].get_bind_group_layout(0),
-            entries: &entries,
-        })
+        bind_buffers(device, &self.pipelines[stage], ENTRY_POINTS[stage], entries)
     }
 
     /// Renders rows `rows` of a path-traced frame of `p` (whose BVH and triangles `scene`
