@@ -389,6 +389,14 @@ fn gpu_and_cpu_agree_in_the_mean_and_each_is_deterministic() {
         "GPU render is not deterministic"
     );
     assert_ne!(cpu(&p, &o(2, 3)).color, c.color, "the seed changes nothing");
+    // Frames without read-back (animation, timing) path-trace too.
+    let r = GpuRenderer::new(&ctx, &p, Kernel::Single, TraceOptions::default()).expect("renderer");
+    r.render_no_readback(&p, &o(2, 3))
+        .expect("path-traced frame without read-back");
+    let t = r
+        .time_frames(&p, &o(2, 3), 0, 1)
+        .expect("timed path-traced frames");
+    assert!(t.median_wall_ms > 0.0, "{t:?}");
 }
 
 /// Expected RMSE against `reference` of a `spp`-sample render, estimated over `renders`

@@ -30,6 +30,7 @@ use crate::shade_compose;
 use data::{ShadeTriFn, normals_into, write_buffer_fill_par};
 pub(crate) use data::{bind_buffers, compute_pipeline, storage_buffer, storage_init};
 use frame::FrameBuffers;
+pub(crate) use timing::timestamp_pass;
 
 /// A scene on the GPU with everything needed to render frames of it; buffers and pipelines
 /// are reused from frame to frame.

@@ -240,9 +240,8 @@ impl GpuRenderer {
             Shading::Lambert => (SHADE_LAMBERT, 1),
             Shading::Ao => (SHADE_AO, opts.ao_samples),
             Shading::Path => {
-                return Err(Error::InvalidOption(
-                    "path-traced frames are drawn by GpuRenderer::render_path".into(),
-                ));
+                let gpu = (&self.ctx, &self.scene, &self.tracer);
+                return self.path.trace_rows(gpu, p, opts, rows, timestamps);
             }
         };
         let params = ShadeParams {

@@ -86,7 +86,7 @@ pub struct FrameTiming {
 
 /// An empty compute pass that writes timestamp `index` of `qs` (at its start for 0, its end
 /// otherwise).
-pub(super) fn timestamp_pass(enc: &mut wgpu::CommandEncoder, qs: &wgpu::QuerySet, index: u32) {
+pub(crate) fn timestamp_pass(enc: &mut wgpu::CommandEncoder, qs: &wgpu::QuerySet, index: u32) {
     let _ = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
         label: Some("raypack frame timestamp"),
         timestamp_writes: Some(wgpu::ComputePassTimestampWrites {

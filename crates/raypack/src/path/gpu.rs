@@ -19,7 +19,9 @@ use super::{
     samples_per_pass,
 };
 use crate::Error;
-use crate::gpu_render::{bind_buffers, compute_pipeline, shade_tris, storage_buffer, storage_init};
+use crate::gpu_render::{
+    bind_buffers, compute_pipeline, shade_tris, storage_buffer, storage_init, timestamp_pass,
+};
 use crate::output::Image;
 use crate::render::{Prepared, RenderOptions};
 
@@ -139,15 +141,39 @@ impl PathKernels {
     }
 
     /// Renders rows `rows` of a path-traced frame of `p` (whose BVH and triangles `scene`
-    /// holds, traced by `tracer`), calling `progress` after each pass.
+    /// holds, traced by `tracer`) and reads it back, calling `progress` after each pass.
     pub fn render_rows(
+        &self,
+        gpu: (&GpuContext, &GpuScene, &Tracer),
+        p: &Prepared,
+        opts: &RenderOptions,
+        rows: std::ops::Range<u32>,
+        progress: Progress<'_>,
+    ) -> Result<Image, Error> {
+        let (width, height) = (opts.width, rows.len() as u32);
+        self.trace_rows(gpu, p, opts, rows, progress, None)?;
+        let cache = self.frame.lock().unwrap_or_else(PoisonError::into_inner);
+        let Some(f) = cache.as_ref() else {
+            unreachable!("trace_rows made the buffers")
+        };
+        let bytes = u64::from(f.pixels) * size_of::<PathPixel>() as u64;
+        let sums: Vec<PathPixel> =
+            bytemuck::pod_collect_to_vec(&gpu.0.read_buffer(&f.sums, bytes)?);
+        Ok(resolve(&sums, width, height, opts.path.spp))
+    }
+
+    /// Traces rows `rows` of a path-traced frame into the per-pixel sums, which stay on the
+    /// GPU; `timestamps`: a two-entry query set written before the first pass and after the
+    /// last.
+    pub fn trace_rows(
         &self,
         (ctx, scene, tracer): (&GpuContext, &GpuScene, &Tracer),
         p: &Prepared,
         opts: &RenderOptions,
         rows: std::ops::Range<u32>,
         progress: Progress<'_>,
-    ) -> Result<Image, Error> {
+        timestamps: Option<&wgpu::QuerySet>,
+    ) -> Result<(), Error> {
         let (camera, n) = frame_camera(p, opts, rows)?;
         let path = &opts.path;
         let device = ctx.device();
@@ -204,10 +230,14 @@ impl PathKernels {
             // Grid-stride loops cover what one dimension of workgroups does not.
             pass.dispatch_workgroups(count.div_ceil(PATH_WG_SIZE).clamp(1, max_groups), 1, 1);
         };
-        for pass in passes(u64::from(n), path.spp) {
+        let all = passes(u64::from(n), path.spp);
+        for (k, &pass) in all.iter().enumerate() {
             let params = pass_params(&camera, path, self.light_count, pass);
             queue.write_buffer(&par_buf, 0, bytemuck::bytes_of(&params));
             let mut enc = device.create_command_encoder(&Default::default());
+            if let Some(qs) = timestamps.filter(|_| k == 0) {
+                timestamp_pass(&mut enc, qs, 0);
+            }
             dispatch(&mut enc, 0, &raygen_bg, params.lanes);
             for bounce in 0..=path.max_bounces {
                 tracer.intersect_buffers(scene, &f.rays, &f.hits, params.lanes, &mut enc)?;
@@ -217,14 +247,15 @@ impl PathKernels {
                 }
             }
             dispatch(&mut enc, 2, &acc_bg, params.pixels);
+            if let Some(qs) = timestamps.filter(|_| k + 1 == all.len()) {
+                timestamp_pass(&mut enc, qs, 1);
+            }
             queue.submit([enc.finish()]);
             ctx.wait()?;
             progress(pass.0 + pass.1, path.spp);
         }
-        let bytes = u64::from(n) * size_of::<PathPixel>() as u64;
-        let sums: Vec<PathPixel> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(&f.sums, bytes)?);
         tracer.check_status(scene)?;
-        Ok(resolve(&sums, camera.width, camera.height, path.spp))
+        Ok(())
     }
 }
 
@@ -245,14 +276,37 @@ impl PathCache {
         rows: std::ops::Range<u32>,
         progress: Progress<'_>,
     ) -> Result<Image, Error> {
+        self.with_kernels(gpu.0, p, |k| k.render_rows(gpu, p, opts, rows, progress))
+    }
+
+    fn with_kernels<T>(
+        &self,
+        ctx: &GpuContext,
+        p: &Prepared,
+        f: impl FnOnce(&PathKernels) -> Result<T, Error>,
+    ) -> Result<T, Error> {
         let mut k = self.kernels.lock().unwrap_or_else(PoisonError::into_inner);
         if k.is_none() {
-            *k = Some(PathKernels::new(gpu.0, p)?);
+            *k = Some(PathKernels::new(ctx, p)?);
         }
         let Some(k) = k.as_ref() else {
             unreachable!("filled above")
         };
-        k.render_rows(gpu, p, opts, rows, progress)
+        f(k)
+    }
+
+    /// [`PathKernels::trace_rows`] (no read-back), making the kernels first if needed.
+    pub fn trace_rows(
+        &self,
+        gpu: (&GpuContext, &GpuScene, &Tracer),
+        p: &Prepared,
+        opts: &RenderOptions,
+        rows: std::ops::Range<u32>,
+        timestamps: Option<&wgpu::QuerySet>,
+    ) -> Result<(), Error> {
+        self.with_kernels(gpu.0, p, |k| {
+            k.trace_rows(gpu, p, opts, rows, &|_, _| {}, timestamps)
+        })
     }
 
     /// Drops the kernels' scene tables (the scene's geometry or materials changed).
