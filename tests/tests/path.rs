@@ -143,6 +143,15 @@ fn white_furnace_converges_to_the_geometric_series() {
         assert_mean(&cpu(&p, &o), want, &format!("CPU, {bounces} bounces"));
     }
 
+    // Single-sided, the sphere emits outwards only: inside, nothing is lit.
+    let (mut p, cam) = furnace_sphere(a, l);
+    p.scene.materials[0].double_sided = false;
+    let dark = cpu(&p, &options(16, unlimited(4), cam));
+    assert!(
+        grey(&dark).iter().all(|&g| g == 0.0),
+        "an emitter lights its back side"
+    );
+
     // A white sphere under a uniform sky reflects exactly the sky: it disappears.
     let mut s = raypack::scene::generate::sphere(3, 1.0, Vec3::ZERO);
     s.normals = None;
@@ -346,6 +355,20 @@ fn direct_light_matches_the_closed_forms() {
         });
         assert_blocks(&img, &want, what);
     }
+}
+
+#[test]
+fn cornell_box_lights_are_its_ceiling_quad_alone() {
+    // The stand-in point light is not sampled: the quad's two triangles are the lights.
+    let table = raypack::path::lights::LightTable::new(&cornell());
+    assert_eq!(table.lights.len(), 2, "{:?}", table.lights);
+    assert!(
+        table
+            .lights
+            .iter()
+            .all(|l| l.kind == raypack::path::lights::LIGHT_TRIANGLE)
+    );
+    assert_eq!(table.lights[1].cdf, 1.0);
 }
 
 fn cornell() -> Prepared {
