@@ -24,8 +24,8 @@ pub enum CurveArg {
 
 #[derive(Args, Debug, Clone)]
 pub struct PathArgs {
-    /// Path tracing: samples per pixel [default: 256 on a GPU; on a CPU or a CPU Vulkan
-    /// driver, what renders the default image in about 15 s].
+    /// Path tracing: samples per pixel [default: 256 on a GPU, 48 on the CPU, which also
+    /// stands in for a CPU Vulkan driver unless --backend gpu].
     #[arg(long)]
     pub spp: Option<u32>,
     /// Path tracing: the most bounces of a path (Russian roulette ends most paths sooner).
@@ -35,7 +35,7 @@ pub struct PathArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u32,
     /// Path tracing: constant environment radiance R,G,B (linear).
-    #[arg(long, value_parser = common::parse_vec3, default_value = "0,0,0")]
+    #[arg(long, value_parser = common::parse_vec3, default_value = "0,0,0", allow_hyphen_values = true)]
     pub env: Vec3,
     /// PNG: exposure in stops, applied before the tone curve.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
