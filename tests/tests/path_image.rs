@@ -257,3 +257,26 @@ fn readme_cornell_png_is_the_path_traced_1024_image() {
         looks.failures()
     );
 }
+
+#[test]
+fn cornell_with_a_bunny_stands_it_on_the_short_block() {
+    let s = raypack::scene::load("gen:cornell:bunny=(gen:sphere:subdiv=2)").expect("spec");
+    let box_tris = raypack::scene::generate::cornell().triangle_count();
+    assert_eq!(s.triangle_count(), box_tris + 320);
+    let ids = s.material_ids.as_deref().expect("materials");
+    assert!(
+        ids[box_tris..]
+            .iter()
+            .all(|&m| s.materials[m as usize].name == "white")
+    );
+    assert_eq!(s.normals.as_ref().map(Vec::len), Some(s.positions.len()));
+    let lowest = (box_tris..s.triangle_count())
+        .flat_map(|t| s.triangle(t))
+        .map(|v| v.y)
+        .fold(f32::INFINITY, f32::min);
+    assert!(
+        (lowest - 0.165).abs() < 1e-4,
+        "the object's lowest point is at y = {lowest}"
+    );
+    assert!(raypack::scene::load("gen:cornell:bunny=nope.obj").is_err());
+}

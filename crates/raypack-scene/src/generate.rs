@@ -140,8 +140,7 @@ pub fn cornell() -> Scene {
     }
 }
 
-/// Centre of the short block's top in the Cornell box (m): what [`cornell_with`] stands an
-/// object on.
+/// Centre of the short block's top in the Cornell box (m), where [`cornell_with`] stands objects.
 const SHORT_BLOCK_TOP: Vec3 = Vec3::new(0.1855, 0.165, 0.169);
 /// The longest horizontal side of an object on the short block (m): it fits the top.
 const OBJECT_SIZE: f32 = 0.12;
@@ -172,18 +171,14 @@ pub fn cornell_with(object: &Scene) -> Scene {
         s.normals = Some(box_normals);
     }
     let base = s.positions.len() as u32;
-    s.positions.extend(
-        object
-            .positions
-            .iter()
-            .map(|&p| (p - foot) * scale + SHORT_BLOCK_TOP),
-    );
+    let placed = object.positions.iter().map(|&p| (p - foot) * scale);
+    s.positions.extend(placed.map(|p| p + SHORT_BLOCK_TOP));
     s.indices
         .extend(object.indices.iter().map(|t| t.map(|i| i + base)));
-    if let Some(ids) = &mut s.material_ids {
-        // Material 0 is the box's white.
-        ids.resize(s.indices.len(), 0);
-    }
+    // Material 0 is the box's white.
+    s.material_ids = s
+        .material_ids
+        .map(|ids| [ids, vec![0; object.indices.len()]].concat());
     s
 }
 
