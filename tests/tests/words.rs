@@ -123,7 +123,11 @@ fn the_scan_flags_the_words_and_spares_ordinary_ones() {
         "the lead (Pb) shield",
     ];
     for s in spared {
-        assert!(findings(s).is_empty(), "flagged ordinary text: {s}: {:?}", findings(s));
+        assert!(
+            findings(s).is_empty(),
+            "flagged ordinary text: {s}: {:?}",
+            findings(s)
+        );
     }
 }
 

@@ -206,8 +206,8 @@ fn main() {
                 mrays(ms_leaf)
             );
         }
-        let (_, st) =
-            one.install(|| traverse::intersect(&bvh, tris, &rays, &Counted(TraceOptions::default())));
+        let (_, st) = one
+            .install(|| traverse::intersect(&bvh, tris, &rays, &Counted(TraceOptions::default())));
         println!(
             "  per ray: {:.2} nodes visited, {:.2} boxes, {:.2} triangles",
             st.nodes_visited as f64 / st.rays as f64,
@@ -237,7 +237,9 @@ fn main() {
                 n = 0;
                 for r in &rays {
                     let mut hit = obvhs::ray::RayHit::none();
-                    if ob.ray_traverse(kit::obvhs_ray(r), &mut hit, |ray, id| ordered[id].intersect(ray)) {
+                    if ob.ray_traverse(kit::obvhs_ray(r), &mut hit, |ray, id| {
+                        ordered[id].intersect(ray)
+                    }) {
                         n += 1;
                     }
                 }

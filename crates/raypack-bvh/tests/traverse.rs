@@ -104,7 +104,10 @@ fn any_hit_matches_closest_hit() {
                 rays[i]
             );
             assert_eq!(o, ol, "ray {i}: leaf-ordered any-hit differs");
-            assert_eq!(o, traverse::intersect(&bvh, &tris, &rays[i..=i], &AnyHit(opts))[0]);
+            assert_eq!(
+                o,
+                traverse::intersect(&bvh, &tris, &rays[i..=i], &AnyHit(opts))[0]
+            );
         }
     }
 }
@@ -317,7 +320,10 @@ fn invalid_rays_miss() {
         let h = one(Ray::new(o, Vec3::Z, 2.5, f32::INFINITY));
         assert!(h.is_hit() && (h.t - 4.0).abs() < 0.05, "{h:?}");
         let short = [Ray::new(o, Vec3::Z, 0.0, 1.9)];
-        assert_eq!(traverse::intersect(&bvh, &tris, &short, &AnyHit(opts)), [false]);
+        assert_eq!(
+            traverse::intersect(&bvh, &tris, &short, &AnyHit(opts)),
+            [false]
+        );
     }
     // Empty tree.
     let empty = Bvh::default();

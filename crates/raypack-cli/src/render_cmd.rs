@@ -214,7 +214,8 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
         !path || args.device.backend == Backend::Gpu || !crate::path_args::prefer_cpu(c)
     });
     if path {
-        args.path.configure(&mut opts, args.size.is_some(), gpu.is_some());
+        args.path
+            .configure(&mut opts, args.size.is_some(), gpu.is_some());
     }
     let rows = args.tile.rows(opts.height)?;
     // Refuse an output that would replace an input before doing any work.
@@ -246,7 +247,8 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
     // What decides the written pixels besides `opts`: the bands of one image must share it.
     let tone = args.path.tone_map(opts.shading);
     let extra = format!("kernel {:?}, {tone:?}", args.device.kernel.kernel());
-    args.tile.write(&image, &args.output, &prepared, &opts, gpu.as_ref(), &extra)?;
+    args.tile
+        .write(&image, &args.output, &prepared, &opts, gpu.as_ref(), &extra)?;
     let spp = if path {
         format!(" at {} spp", opts.path.spp)
     } else {

@@ -100,7 +100,13 @@ fn paper_quick_suite_runs_and_its_tables_are_its_records() {
     let t0 = Instant::now();
     let o = Command::new("bash")
         .arg(root.join("benches/run.sh"))
-        .args(["--suite", "paper", "--quick", "--bin", env!("CARGO_BIN_EXE_raypack")])
+        .args([
+            "--suite",
+            "paper",
+            "--quick",
+            "--bin",
+            env!("CARGO_BIN_EXE_raypack"),
+        ])
         .arg("--out")
         .arg(&out)
         .arg("--scenes")
@@ -119,10 +125,22 @@ fn paper_quick_suite_runs_and_its_tables_are_its_records() {
         .expect("results folder")
         .map(|e| e.expect("entry").path())
         .collect();
-    assert_eq!(runs.len(), 1, "expected one run folder in {}: {runs:?}", out.display());
+    assert_eq!(
+        runs.len(),
+        1,
+        "expected one run folder in {}: {runs:?}",
+        out.display()
+    );
     let run = &runs[0];
-    let name = run.file_name().expect("name").to_string_lossy().into_owned();
-    assert!(name.ends_with("-quick"), "run folder {name} should end in -quick");
+    let name = run
+        .file_name()
+        .expect("name")
+        .to_string_lossy()
+        .into_owned();
+    assert!(
+        name.ends_with("-quick"),
+        "run folder {name} should end in -quick"
+    );
     let mut records: Vec<Value> = std::fs::read_dir(run)
         .expect("run folder")
         .map(|e| e.expect("entry").path())
@@ -156,7 +174,10 @@ fn paper_quick_suite_runs_and_its_tables_are_its_records() {
                 .lines()
                 .find(|l| l.starts_with(&format!("| {label} |")))
                 .unwrap_or_else(|| panic!("no row for {label} in:\n{table}"));
-            assert!(row.contains(&format!("| {} |", grouped(tris))), "{label}: triangles in {row}");
+            assert!(
+                row.contains(&format!("| {} |", grouped(tris))),
+                "{label}: triangles in {row}"
+            );
             for f in frames {
                 let k = f["kernel"].as_str().expect("kernel");
                 let cell = format!(
@@ -178,7 +199,10 @@ fn paper_quick_suite_runs_and_its_tables_are_its_records() {
         .output()
         .expect("run python3");
     assert!(o.status.success(), "summarize.py check: {}", text(&o));
-    assert!(secs < 180.0, "the quick paper suite took {secs:.0} s (CI allows it about 60 s)");
+    assert!(
+        secs < 180.0,
+        "the quick paper suite took {secs:.0} s (CI allows it about 60 s)"
+    );
 }
 
 #[test]

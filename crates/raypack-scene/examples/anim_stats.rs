@@ -165,7 +165,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         report(&AnimatedScene::load(f)?, frames);
     }
     if default && copies > 0 {
-        let big = AnimatedScene::load(scenes().join("brain_stem/BrainStem.gltf"))?.copies(copies, 1);
+        let big =
+            AnimatedScene::load(scenes().join("brain_stem/BrainStem.gltf"))?.copies(copies, 1);
         report(&big, frames.min(10));
     }
     Ok(())

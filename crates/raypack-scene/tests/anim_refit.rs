@@ -50,7 +50,8 @@ fn refit_holds_every_animated_triangle() {
 
 #[test]
 fn auto_policy_on_brain_stem() {
-    let s = AnimatedScene::load(shared_scenes_dir().join("brain_stem/BrainStem.gltf")).expect("loads");
+    let s =
+        AnimatedScene::load(shared_scenes_dir().join("brain_stem/BrainStem.gltf")).expect("loads");
     let d = s.duration(0);
     let mut sc = s.scene();
     s.pose_at(0, 0.0, &mut sc);

@@ -299,8 +299,9 @@ fn animated_morph_cube_by_hand() {
         "AnimatedMorphCube.gltf",
         "AnimatedMorphCube.bin",
     );
-    let s = AnimatedScene::load(shared_scenes_dir().join("animated_morph_cube/AnimatedMorphCube.gltf"))
-        .expect("loads");
+    let s =
+        AnimatedScene::load(shared_scenes_dir().join("animated_morph_cube/AnimatedMorphCube.gltf"))
+            .expect("loads");
     let m = trs([0.0; 3], [0.0, 0.7071067, -0.7071068, 0.0], [100.0; 3]);
     let (base, d0, d1) = (raw.comps(2), raw.comps(4), raw.comps(7));
     let mut sc = s.scene();

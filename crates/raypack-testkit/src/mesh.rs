@@ -198,4 +198,3 @@ pub fn soup(n: usize, size: f32, rng: &mut Rng) -> Vec<[Vec3; 3]> {
         })
         .collect()
 }
-

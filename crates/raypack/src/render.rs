@@ -349,9 +349,7 @@ pub fn render_cpu_rows(
         let vis = &blocked[next..next + per_pixel];
         next += per_pixel;
         let c = match opts.shading {
-            Shading::EyeLight | Shading::Path => {
-                s.albedo * s.ns.dot(-ray.d().normalize()).abs()
-            }
+            Shading::EyeLight | Shading::Path => s.albedo * s.ns.dot(-ray.d().normalize()).abs(),
             Shading::Lambert => {
                 let l = light_dir(s, &light);
                 let lit = if vis[0] { 0.0 } else { s.ns.dot(l).max(0.0) };

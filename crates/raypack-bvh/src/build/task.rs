@@ -4,8 +4,8 @@
 
 use bytemuck::Zeroable;
 
-use super::{BuildConfig, MAX_BINS, PARALLEL_MIN_PRIMS, Strategy};
 use super::prims::Box3A;
+use super::{BuildConfig, MAX_BINS, PARALLEL_MIN_PRIMS, Strategy};
 use crate::BvhNode;
 use crate::validate::MAX_DEPTH;
 
@@ -146,7 +146,13 @@ pub(crate) fn decide(
 }
 
 /// Builds the subtree of `task` into `out`, whose slot `node` is the task's node.
-pub(super) fn grow<T: NodeTask>(ctx: &Ctx<'_>, task: T, node: usize, depth: u32, out: &mut Vec<BvhNode>) {
+pub(super) fn grow<T: NodeTask>(
+    ctx: &Ctx<'_>,
+    task: T,
+    node: usize,
+    depth: u32,
+    out: &mut Vec<BvhNode>,
+) {
     let Err(task) = task.hand_over(ctx, node, depth, out) else {
         return;
     };

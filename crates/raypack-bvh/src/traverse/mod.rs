@@ -53,8 +53,8 @@ use rayon::prelude::*;
 use crate::validate::TRAVERSE_STACK_SIZE;
 use crate::{Bvh, GpuTriangle, Hit, Ray};
 use ray_box::{RayData, ray_box};
-use ray_tri::ray_tri;
 pub use ray_tri::WATERTIGHT_DET_EPS;
+use ray_tri::ray_tri;
 
 /// Which ray/triangle test to run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
