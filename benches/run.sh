@@ -9,7 +9,7 @@ usage() {
     cat <<'EOF'
 usage: benches/run.sh --suite peers|paper|scale|build|anim --bin PATH --out DIR --scenes DIR
                       [--quick] [--warp] [--kernels LIST] [--inputs DIR [--inputs-only]] [--card NAME]
-                      [--docs FILE,FILE | --no-docs] [-- EXTRA BENCH ARGS...]
+                      [--sizes N,N,...] [--docs FILE,FILE | --no-docs] [-- EXTRA BENCH ARGS...]
 
   --suite    peers: raypack (and Warp with --warp) on the peers' exact triangles and rays
              paper: the paper's results table, frames per second at 1024²
@@ -26,6 +26,7 @@ usage: benches/run.sh --suite peers|paper|scale|build|anim --bin PATH --out DIR 
   --inputs   where generated inputs are made and reused (default: a temporary folder)
   --inputs-only  make the inputs in --inputs and stop (e.g. in the background while other
              things are set up; the peers' largest input takes a minute)
+  --sizes    scale: the triangle counts, comma-separated (default 12.7M, 25M, 35M, 50M, 100M)
   --card     name of the card for the folder and tables (default: from `raypack info`)
   --docs     documents whose tables are regenerated (default: README.md and
              benches/RESULTS.md, except with --quick); --no-docs: none
@@ -36,7 +37,7 @@ EOF
 die() { echo "run.sh: $*" >&2; exit 2; }
 abspath() { (cd "$(dirname "$1")" && printf '%s/%s\n' "$(pwd -P)" "$(basename "$1")"); }
 
-INPUTS_ONLY=0 SUITE= BIN= RESULTS_DIR= SCENES= QUICK=0 WARP=${RAYPACK_BENCH_WARP:-0} KERNELS= INPUTS= CARD= DOCS=default
+INPUTS_ONLY=0 SUITE= BIN= RESULTS_DIR= SCENES= QUICK=0 WARP=${RAYPACK_BENCH_WARP:-0} KERNELS= INPUTS= CARD= DOCS=default SIZES_ARG=
 EXTRA=()
 while [ $# -gt 0 ]; do
     case $1 in
@@ -50,6 +51,7 @@ while [ $# -gt 0 ]; do
         --inputs) INPUTS=${2:?--inputs needs a folder}; shift 2 ;;
         --inputs-only) INPUTS_ONLY=1; shift ;;
         --card) CARD=${2:?--card needs a name}; shift 2 ;;
+        --sizes) SIZES_ARG=${2:?--sizes needs a list}; shift 2 ;;
         --docs) DOCS=${2:?--docs needs files}; shift 2 ;;
         --no-docs) DOCS=; shift ;;
         -h|--help) usage; exit 0 ;;
@@ -110,6 +112,7 @@ INVOCATION="benches/run.sh --suite $SUITE --bin raypack --out \$RESULTS --scenes
 [ "$QUICK" = 1 ] && INVOCATION+=" --quick"
 [ "$WARP" = 1 ] && [ "$SUITE" = peers ] && INVOCATION+=" --warp"
 [ -n "$KERNELS" ] && INVOCATION+=" --kernels $KERNELS"
+[ -n "$SIZES_ARG" ] && INVOCATION+=" --sizes $SIZES_ARG"
 [ ${#EXTRA[@]} -gt 0 ] && INVOCATION+=" -- ${EXTRA[*]}"
 
 FAILED=()
@@ -219,6 +222,7 @@ scale)
     K=${KERNELS:-single,single+unchecked}
     if [ "$QUICK" = 1 ]; then SIZES="100000 300000"; REPEATS=2; T=(--size 128 --warmup 1 --repeats 3)
     else SIZES="12700000 25000000 35000000 50000000 100000000"; REPEATS=5; T=(); fi
+    [ -n "$SIZES_ARG" ] && SIZES=${SIZES_ARG//,/ }
     # Interleaved repeats: the kernel list REPEATS times over, in one process (one build).
     KR=$K; for _ in $(seq 2 "$REPEATS"); do KR+=",$K"; done
     order=0
