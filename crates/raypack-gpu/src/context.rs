@@ -1,8 +1,12 @@
-//! The headless wgpu context: adapter choice, device with the adapter's own limits.
+//! The wgpu context raypack runs on: a headless device it opens itself (adapter choice, the
+//! adapter's own limits), or the caller's device ([`GpuContext::from_device`]).
 
 use std::fmt;
 use std::sync::Arc;
 
+use crate::requirements::{
+    DeviceRequirements, OPTIONAL_FEATURES, check_features, check_limits, log_fallbacks,
+};
 use crate::{GpuError, Result};
 
 /// How to pick the adapter.
@@ -17,9 +21,11 @@ pub struct ContextOptions {
 }
 
 /// A device and queue on one adapter, with the features raypack uses enabled when present.
+/// Cloning shares the device.
 #[derive(Clone, Debug)]
 pub struct GpuContext {
-    pub(crate) adapter: Arc<wgpu::Adapter>,
+    /// The adapter, where raypack opened the device itself.
+    pub(crate) adapter: Option<Arc<wgpu::Adapter>>,
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,
     pub(crate) info: wgpu::AdapterInfo,
@@ -109,25 +115,42 @@ fn type_rank(t: wgpu::DeviceType) -> u8 {
     }
 }
 
-/// Features raypack enables when the adapter has them.
-const WANTED_FEATURES: [(&str, wgpu::Features); 6] = [
-    ("SUBGROUP", wgpu::Features::SUBGROUP),
-    ("SUBGROUP_BARRIER", wgpu::Features::SUBGROUP_BARRIER),
-    ("TIMESTAMP_QUERY", wgpu::Features::TIMESTAMP_QUERY),
-    (
-        "TIMESTAMP_QUERY_INSIDE_ENCODERS",
-        wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
-    ),
-    ("SHADER_F16", wgpu::Features::SHADER_F16),
-    // Kernels compiled by raypack itself (`TraceConfig::uninit_stack`).
-    ("PASSTHROUGH_SHADERS", wgpu::Features::PASSTHROUGH_SHADERS),
-];
-
 impl GpuContext {
     /// Opens a headless Vulkan device (see [`ContextOptions`] for the adapter choice) with
-    /// the adapter's own limits and the features in `WANTED_FEATURES` it supports.
+    /// the adapter's own limits and the [`OPTIONAL_FEATURES`] it supports.
     pub fn new(opts: &ContextOptions) -> Result<Self> {
         pollster::block_on(Self::new_async(opts))
+    }
+
+    /// raypack on the caller's device: its buffers can be passed to raypack's `*_into` calls
+    /// and an `Accel`'s traversal bound in the caller's own shaders. The device must meet
+    /// [`REQUIRED_LIMITS`](crate::REQUIRED_LIMITS) (an error names the first it misses);
+    /// request it with [`DeviceRequirements::for_adapter`] to get the adapter's own limits and
+    /// the [`OPTIONAL_FEATURES`] it has. Each optional feature the device lacks is logged once
+    /// (`log::info!`) with what raypack does instead (its hits stay the same). The adapter
+    /// information is the device's own (`Device::adapter_info`).
+    ///
+    /// raypack reports its own errors through error scopes and leaves the device's
+    /// uncaptured-error handler to the caller.
+    pub fn from_device(device: &wgpu::Device, queue: &wgpu::Queue) -> Result<Self> {
+        let info = device.adapter_info();
+        check_limits(&info.name, &device.limits())?;
+        check_features(&info.name, device.features())?;
+        log_fallbacks(&info.name, device.features());
+        Ok(Self {
+            adapter: None,
+            device: device.clone(),
+            queue: queue.clone(),
+            info,
+            uncaptured: Arc::new(std::sync::Mutex::new(None)),
+        })
+    }
+
+    /// Opens a device on `adapter` with [`DeviceRequirements::for_adapter`], raypack's
+    /// handler for uncaptured errors installed (as [`GpuContext::new`] does): for callers that
+    /// choose the adapter themselves, e.g. one compatible with a window's surface.
+    pub fn from_adapter(adapter: wgpu::Adapter) -> Result<Self> {
+        pollster::block_on(Self::open(adapter))
     }
 
     async fn new_async(opts: &ContextOptions) -> Result<Self> {
@@ -169,24 +192,14 @@ impl GpuContext {
                 reason: format!("only CPU adapters are present ({})", names.join(", ")),
             });
         };
+        Self::open(adapter).await
+    }
+
+    async fn open(adapter: wgpu::Adapter) -> Result<Self> {
         let info = adapter.get_info();
-        let mut features = wgpu::Features::empty();
-        for (_, f) in WANTED_FEATURES {
-            if adapter.features().contains(f) {
-                features |= f;
-            }
-        }
-        // The adapter's own limits, not the 128 MiB defaults.
-        let limits = adapter.limits();
+        let req = DeviceRequirements::for_adapter(&adapter)?;
         let (device, queue) = adapter
-            .request_device(&wgpu::DeviceDescriptor {
-                label: Some("raypack"),
-                required_features: features,
-                required_limits: limits,
-                experimental_features: wgpu::ExperimentalFeatures::disabled(),
-                memory_hints: wgpu::MemoryHints::Performance,
-                trace: wgpu::Trace::Off,
-            })
+            .request_device(&req.descriptor(Some("raypack")))
             .await
             .map_err(|e| GpuError::RequestDevice {
                 adapter: info.name.clone(),
@@ -208,8 +221,9 @@ impl GpuContext {
             info.device_type,
             info.driver
         );
+        log_fallbacks(&info.name, device.features());
         Ok(Self {
-            adapter: Arc::new(adapter),
+            adapter: Some(Arc::new(adapter)),
             device,
             queue,
             info,
@@ -223,6 +237,12 @@ impl GpuContext {
 
     pub fn queue(&self) -> &wgpu::Queue {
         &self.queue
+    }
+
+    /// The adapter, where raypack opened the device ([`GpuContext::new`],
+    /// [`GpuContext::from_adapter`]); `None` on a caller's device.
+    pub fn adapter(&self) -> Option<&wgpu::Adapter> {
+        self.adapter.as_deref()
     }
 
     pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
@@ -263,7 +283,6 @@ impl GpuContext {
     pub fn info(&self) -> AdapterInfoReport {
         let l = self.device.limits();
         let f = self.device.features();
-        let _ = &self.adapter;
         AdapterInfoReport {
             name: self.info.name.clone(),
             driver: self.info.driver.clone(),
@@ -272,9 +291,9 @@ impl GpuContext {
             device_type: format!("{:?}", self.info.device_type),
             subgroup_min_size: self.info.subgroup_min_size,
             subgroup_max_size: self.info.subgroup_max_size,
-            features: WANTED_FEATURES
+            features: OPTIONAL_FEATURES
                 .iter()
-                .map(|(n, x)| (*n, f.contains(*x)))
+                .map(|(n, x, _)| (*n, f.contains(*x)))
                 .collect(),
             max_storage_buffer_binding_size: l.max_storage_buffer_binding_size,
             max_buffer_size: l.max_buffer_size,

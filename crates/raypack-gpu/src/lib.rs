@@ -48,6 +48,7 @@ mod config;
 mod context;
 mod params;
 mod reduce;
+mod requirements;
 mod scene;
 mod spirv;
 mod tracer;
@@ -56,6 +57,9 @@ mod variants;
 pub use config::{Kernel, Query, Reduction, TraceConfig};
 pub use context::{AdapterInfoReport, ContextOptions, GpuContext};
 pub use params::{CameraParams, TraceParams};
+pub use requirements::{
+    DeviceRequirements, OPTIONAL_FEATURES, REQUIRED_FEATURES, REQUIRED_LIMITS, RequiredLimit,
+};
 pub use reduce::{LaneVote, run_packet_reduce};
 pub use scene::{GpuScene, SceneOptions, SceneUpdate, write_buffer_par};
 pub use tracer::{TimedRun, TimedWork, TimingSource, Tracer, WARMUP_MIN};
@@ -91,6 +95,18 @@ pub enum GpuError {
     MissingFeature {
         adapter: String,
         feature: &'static str,
+        needed_for: &'static str,
+    },
+    /// A device handed to [`GpuContext::from_device`] has a limit below what raypack needs.
+    #[error(
+        "'{adapter}': {limit} is {have}, raypack needs at least {need} (for {needed_for}); \
+         request the adapter's limits (DeviceRequirements::for_adapter)"
+    )]
+    InsufficientLimit {
+        adapter: String,
+        limit: &'static str,
+        have: u64,
+        need: u64,
         needed_for: &'static str,
     },
     /// The scene needs more storage than the adapter's limits allow.
