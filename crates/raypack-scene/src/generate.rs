@@ -56,24 +56,28 @@ pub fn cornell() -> Scene {
             base_color: Vec3::new(0.73, 0.73, 0.73),
             emission: Vec3::ZERO,
             double_sided: false,
+            ..Material::default()
         },
         Material {
             name: "red".into(),
             base_color: Vec3::new(0.65, 0.05, 0.05),
             emission: Vec3::ZERO,
             double_sided: false,
+            ..Material::default()
         },
         Material {
             name: "green".into(),
             base_color: Vec3::new(0.12, 0.45, 0.15),
             emission: Vec3::ZERO,
             double_sided: false,
+            ..Material::default()
         },
         Material {
             name: "light".into(),
             base_color: Vec3::splat(0.78),
             emission,
             double_sided: false,
+            ..Material::default()
         },
     ];
     // Quads in millimetres, corners in order (Cornell's listing).

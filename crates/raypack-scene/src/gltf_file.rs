@@ -187,7 +187,7 @@ fn gltf_precheck(bytes: &[u8]) -> Option<String> {
 }
 
 /// `%XX` decoding of a relative URI; `None` when the result is not UTF-8 or an escape is bad.
-fn percent_decode(s: &str) -> Option<String> {
+pub(crate) fn percent_decode(s: &str) -> Option<String> {
     let bytes = s.as_bytes();
     let mut out = Vec::with_capacity(bytes.len());
     let mut i = 0;

@@ -17,8 +17,8 @@
 //!   does: area-weighted vertex normals, UV (0, 0). A node whose world matrix has a negative
 //!   determinant (a mirror) gets its triangles' winding flipped, as the spec asks, so
 //!   counter-clockwise stays the front face.
-//! - **Materials**: [`gltf_mesh::materials`]; image files are never read. Primitives without a
-//!   material get an appended default one. No materials in the file → `material_ids` is `None`.
+//! - **Materials**: [`crate::gltf_material::materials`], with their textures. Primitives
+//!   without a material get an appended default one. No materials in the file → `material_ids` is `None`.
 //! - **Cameras**: perspective ones, from their node's world transform (looking down −Z, up +Y);
 //!   orthographic ones are skipped with a warning. **Lights**: `KHR_lights_punctual`, colour ×
 //!   intensity (the extension's units: candela for point and spot, lux for directional).
@@ -29,7 +29,7 @@ use std::path::Path;
 use glam::{Mat3, Mat4, Vec2, Vec3};
 
 use crate::gltf_file::{GltfFile, open};
-use crate::gltf_mesh::{self, PrimitiveData, SkippedPrimitive, read_mesh};
+use crate::gltf_mesh::{PrimitiveData, SkippedPrimitive, read_mesh};
 use crate::{Camera, Light, LightKind, Material, Scene, SceneError};
 
 /// One placed node: its index in `document.nodes()` and its world transform.
@@ -184,7 +184,7 @@ pub fn flatten(
     }
 
     let has_materials = doc.materials().len() > 0;
-    let mut materials = gltf_mesh::materials(doc);
+    let (mut materials, textures) = crate::gltf_material::materials(file);
     let mut default_material: Option<u32> = None;
 
     let mut positions = Vec::with_capacity(total_v);
@@ -289,6 +289,7 @@ pub fn flatten(
         uvs,
         material_ids,
         materials,
+        textures,
         cameras,
         lights,
         rays: None,

@@ -202,22 +202,11 @@ fn assemble_triangles(mode: Mode, order: &[u32]) -> Vec<[u32; 3]> {
     }
 }
 
-/// The document's materials: `baseColorFactor` (RGB) → `base_color`, `emissiveFactor` →
-/// `emission`; textures are ignored. Unnamed ones are called `material N`.
+/// The document's materials without their textures ([`crate::gltf_material::factors`]);
+/// [`crate::gltf_material::materials`] reads the textures too.
 pub fn materials(doc: &gltf::Document) -> Vec<Material> {
     doc.materials()
-        .map(|m| {
-            let [r, g, b, _] = m.pbr_metallic_roughness().base_color_factor();
-            Material {
-                name: m.name().map_or_else(
-                    || format!("material {}", m.index().unwrap_or(0)),
-                    str::to_owned,
-                ),
-                base_color: Vec3::new(r, g, b),
-                emission: Vec3::from_array(m.emissive_factor()),
-                double_sided: m.double_sided(),
-            }
-        })
+        .map(|m| crate::gltf_material::factors(&m))
         .collect()
 }
 

@@ -14,7 +14,9 @@ use std::path::{Path, PathBuf};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
+pub use material::{AlphaMode, Material, SurfacePoint, TextureRef};
 pub use spec::{GEN_HELP, load};
+pub use texture::{Texture, Wrap};
 
 /// Everything a user can get wrong about a scene.
 #[derive(Debug, thiserror::Error)]
@@ -38,30 +40,6 @@ pub enum SceneError {
     /// The scene has no triangles.
     #[error("{name}: the scene has no triangles")]
     Empty { name: String },
-}
-
-/// A surface's look, as far as raypack shades it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Material {
-    pub name: String,
-    /// Linear RGB albedo.
-    pub base_color: Vec3,
-    /// Linear RGB emitted radiance.
-    pub emission: Vec3,
-    /// Emits on both sides (glTF `doubleSided`); otherwise only on the side its geometric
-    /// normal (counter-clockwise winding) points to. Surfaces reflect on both sides either way.
-    pub double_sided: bool,
-}
-
-impl Default for Material {
-    fn default() -> Self {
-        Self {
-            name: "default".into(),
-            base_color: Vec3::splat(0.8),
-            emission: Vec3::ZERO,
-            double_sided: false,
-        }
-    }
 }
 
 /// A pinhole camera in world space.
@@ -124,11 +102,14 @@ pub struct Scene {
     pub indices: Vec<[u32; 3]>,
     /// Per-vertex world-space normals, when the source has them.
     pub normals: Option<Vec<Vec3>>,
-    /// Per-vertex texture coordinates, when the source has them.
+    /// Per-vertex texture coordinates, when the source has them, in glTF's convention
+    /// (v = 0 is the top row of a texture).
     pub uvs: Option<Vec<Vec2>>,
     /// Per-triangle index into `materials`, when the source has materials.
     pub material_ids: Option<Vec<u32>>,
     pub materials: Vec<Material>,
+    /// The images materials sample (empty for an untextured scene).
+    pub textures: Vec<Texture>,
     pub cameras: Vec<Camera>,
     pub lights: Vec<Light>,
     pub rays: Option<RayDump>,
@@ -245,6 +226,37 @@ impl Scene {
                 )));
             }
         }
+        let nt = self.textures.len();
+        for m in &self.materials {
+            let refs = [
+                m.base_color_texture,
+                m.emissive_texture,
+                m.metallic_roughness_texture,
+            ];
+            if let Some(r) = refs
+                .into_iter()
+                .flatten()
+                .find(|r| r.texture as usize >= nt)
+            {
+                return Err(malformed(format!(
+                    "material '{}' uses texture {}, but there are only {nt} textures",
+                    m.name, r.texture
+                )));
+            }
+        }
+        if let Some(t) = self.textures.iter().find(|t| {
+            t.width == 0
+                || t.height == 0
+                || t.texels.len() as u64 != u64::from(t.width) * u64::from(t.height)
+        }) {
+            return Err(malformed(format!(
+                "texture '{}' has {} texels for {}x{}",
+                t.name,
+                t.texels.len(),
+                t.width,
+                t.height
+            )));
+        }
         for (c, cam) in self.cameras.iter().enumerate() {
             let finite = cam.eye.is_finite() && cam.target.is_finite() && cam.up.is_finite();
             if !finite
@@ -311,8 +323,11 @@ pub use anim::AnimatedScene;
 pub mod generate;
 pub mod gltf_file;
 pub mod gltf_load;
+pub mod gltf_material;
 pub mod gltf_mesh;
+pub mod material;
 pub mod obj;
 pub mod raw;
 pub mod rng;
 pub mod spec;
+pub mod texture;

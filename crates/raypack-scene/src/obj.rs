@@ -8,7 +8,9 @@
 //!   vertex normals of that mesh's own triangles (what a smooth-shaded OBJ viewer shows),
 //!   missing UVs become (0, 0); a warning says which meshes were filled. A mesh whose faces
 //!   give normals or UVs for only some corners counts as not having them.
-//! - **materials**: from the `mtllib` files, `Kd` → `base_color`, `Ke` → `emission`. A missing
+//! - **materials**: from the `mtllib` files, `Kd` → `base_color`, `Ke` → `emission`, `map_Kd`
+//!   → `base_color_texture` (repeating; an unreadable image is a warning). UVs are flipped to
+//!   glTF's convention (v = 0 at the top row). Lambertian: no specular lobe. A missing
 //!   or unreadable .mtl is a warning, not an error (the geometry is still good); the scene then
 //!   has no materials. With materials, faces without a (known) `usemtl` get an appended
 //!   default material.
@@ -18,11 +20,12 @@
 //! [`SceneError::Malformed`], naming the file and, where it can be found, the line.
 
 use std::cell::RefCell;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
 
-use crate::{Material, Scene, SceneError};
+use crate::{Material, Scene, SceneError, Texture, TextureRef, Wrap};
 
 /// Loads an OBJ file (and its .mtl files) into one flat scene. See the module docs.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
@@ -128,17 +131,7 @@ fn assemble(
         );
     }
 
-    let mut scene_materials: Vec<Material> = materials
-        .iter()
-        .map(|m| Material {
-            name: m.name.clone(),
-            base_color: m
-                .diffuse
-                .map_or(Material::default().base_color, Vec3::from_array),
-            emission: m.emissive.map_or(Vec3::ZERO, Vec3::from_array),
-            double_sided: false,
-        })
-        .collect();
+    let (mut scene_materials, textures) = obj_materials(path, materials);
     let mut default_material: Option<u32> = None;
 
     let total_vertices: usize = models.iter().map(|m| m.mesh.positions.len() / 3).sum();
@@ -195,10 +188,11 @@ fn assemble(
         }
         if let Some(out) = &mut uvs {
             if has(mesh, mesh.texcoords.len(), 2) {
+                // OBJ's v grows upwards; glTF's (the scene's) downwards from the top row.
                 out.extend(
                     mesh.texcoords
                         .chunks_exact(2)
-                        .map(|c| Vec2::new(c[0], c[1])),
+                        .map(|c| Vec2::new(c[0], 1.0 - c[1])),
                 );
             } else {
                 out.extend(std::iter::repeat_n(Vec2::ZERO, local.len()));
@@ -224,8 +218,58 @@ fn assemble(
         uvs,
         material_ids,
         materials: scene_materials,
+        textures,
         ..Scene::default()
     })
+}
+
+/// The scene materials of an OBJ's .mtl materials (`Kd`, `Ke`, `map_Kd`) and the textures
+/// their `map_Kd` files hold, each file decoded once; an unreadable one is a warning.
+fn obj_materials(path: &Path, materials: &[tobj::Material]) -> (Vec<Material>, Vec<Texture>) {
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut textures = Vec::new();
+    let mut files: HashMap<String, Option<u32>> = HashMap::new();
+    let out = materials
+        .iter()
+        .map(|m| {
+            let texture = m.diffuse_texture.as_ref().and_then(|file| {
+                *files.entry(file.clone()).or_insert_with(|| {
+                    let p = dir.join(file);
+                    let decoded = std::fs::read(&p)
+                        .map_err(|e| e.to_string())
+                        .and_then(|b| Texture::decode(file, &b));
+                    match decoded {
+                        Ok(t) => {
+                            textures.push(t);
+                            Some((textures.len() - 1) as u32)
+                        }
+                        Err(e) => {
+                            log::warn!(
+                                "{}: material '{}': map_Kd {}: {e}; left out",
+                                path.display(),
+                                m.name,
+                                p.display()
+                            );
+                            None
+                        }
+                    }
+                })
+            });
+            Material {
+                name: m.name.clone(),
+                base_color: m
+                    .diffuse
+                    .map_or(Material::default().base_color, Vec3::from_array),
+                emission: m.emissive.map_or(Vec3::ZERO, Vec3::from_array),
+                base_color_texture: texture.map(|texture| TextureRef {
+                    texture,
+                    wrap: [Wrap::Repeat; 2],
+                }),
+                ..Material::default()
+            }
+        })
+        .collect();
+    (out, textures)
 }
 
 /// Area-weighted vertex normals (the sum of the incident triangles' unnormalised normals).
