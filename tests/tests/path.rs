@@ -79,6 +79,7 @@ fn lambertian(name: &str, albedo: f32, emission: f32, double_sided: bool) -> Mat
         base_color: Vec3::splat(albedo),
         emission: Vec3::splat(emission),
         double_sided,
+        ..Material::default()
     }
 }
 
