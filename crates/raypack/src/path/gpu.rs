@@ -167,12 +167,60 @@ impl PathKernels {
     /// last.
     pub fn trace_rows(
         &self,
+        gpu: (&GpuContext, &GpuScene, &Tracer),
+        p: &Prepared,
+        opts: &RenderOptions,
+        rows: std::ops::Range<u32>,
+        progress: Progress<'_>,
+        timestamps: Option<&wgpu::QuerySet>,
+    ) -> Result<(), Error> {
+        self.trace(gpu, p, opts, rows, progress, timestamps, None)
+    }
+
+    /// Traces only samples `first..first + count` of every pixel of a whole frame, added to
+    /// the per-pixel sums that earlier calls left (sample 0 restarts them): a progressive
+    /// viewer's one pass per frame. After samples `0..n` the sums equal an `n`-sample
+    /// [`trace_rows`](Self::trace_rows), bit for bit (the same per-sample values, added in
+    /// the same order). `count` is at most [`samples_per_pass`] of the frame at `opts.path.spp`.
+    pub fn trace_samples(
+        &self,
+        gpu: (&GpuContext, &GpuScene, &Tracer),
+        p: &Prepared,
+        opts: &RenderOptions,
+        (first, count): (u32, u32),
+    ) -> Result<(), Error> {
+        let most = samples_per_pass(
+            u64::from(opts.width) * u64::from(opts.height),
+            opts.path.spp,
+        );
+        if count == 0 || count > most {
+            return Err(Error::InvalidOption(format!(
+                "a pass of this frame traces 1 to {most} samples, got {count}"
+            )));
+        }
+        let pass = Some((first, count));
+        self.trace(gpu, p, opts, 0..opts.height, &|_, _| {}, None, pass)
+    }
+
+    /// The per-pixel sums ([`PathPixel`]s, storage and copy source) of the latest frame.
+    pub fn sums(&self) -> Option<wgpu::Buffer> {
+        let cache = self.frame.lock().unwrap_or_else(PoisonError::into_inner);
+        cache.as_ref().map(|f| f.sums.clone())
+    }
+
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "trace_rows and trace_samples in one body"
+    )]
+    fn trace(
+        &self,
         (ctx, scene, tracer): (&GpuContext, &GpuScene, &Tracer),
         p: &Prepared,
         opts: &RenderOptions,
         rows: std::ops::Range<u32>,
         progress: Progress<'_>,
         timestamps: Option<&wgpu::QuerySet>,
+        only: Option<(u32, u32)>,
     ) -> Result<(), Error> {
         let (camera, n) = frame_camera(p, opts, rows)?;
         let path = &opts.path;
@@ -230,7 +278,7 @@ impl PathKernels {
             // Grid-stride loops cover what one dimension of workgroups does not.
             pass.dispatch_workgroups(count.div_ceil(PATH_WG_SIZE).clamp(1, max_groups), 1, 1);
         };
-        let all = passes(u64::from(n), path.spp);
+        let all = only.map_or_else(|| passes(u64::from(n), path.spp), |pass| vec![pass]);
         for (k, &pass) in all.iter().enumerate() {
             let params = pass_params(&camera, path, self.light_count, pass);
             queue.write_buffer(&par_buf, 0, bytemuck::bytes_of(&params));
