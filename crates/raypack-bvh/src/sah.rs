@@ -6,7 +6,6 @@
 //! `A` and, by default, `C_trav = C_isect = 1`. Quality (Günther et al. 2007, slide "Results")
 //! = cost(exact sweep) / cost(builder) × 100 %.
 
-use glam::Vec3;
 
 use crate::{Aabb, Bvh, BvhNode};
 
@@ -60,7 +59,7 @@ impl SahNode for BvhNode {
 impl SahNode for obvhs::bvh2::node::Bvh2Node {
     fn bounds(&self) -> Aabb {
         let b = self.aabb();
-        Aabb::new(Vec3::from(b.min), Vec3::from(b.max))
+        Aabb::new(glam::Vec3::from(b.min), glam::Vec3::from(b.max))
     }
     fn prim_count(&self) -> u32 {
         self.prim_count

@@ -410,6 +410,35 @@ fn stats_count_work() {
     assert!(st.nodes_visited >= st.rays / 2 && st.boxes_tested >= st.rays);
     let nhit = hits.iter().filter(|h| h.is_hit()).count() as u64;
     assert!(st.tris_tested >= nhit);
+    assert!(st.max_stack >= 1 && st.max_stack < u64::from(bvh.depth()));
+
+    // Per ray: the same hits, and counters that add up to the batch's.
+    let (per_hits, per) =
+        traverse::intersect_per_ray(&bvh, &tris, &rays, &TraceOptions::default(), false);
+    assert_eq!(per_hits, hits);
+    let sum =
+        |f: fn(&raypack_bvh::RayStats) -> u32| per.iter().map(|s| u64::from(f(s))).sum::<u64>();
+    assert_eq!(sum(|s| s.nodes), st.nodes_visited);
+    assert_eq!(sum(|s| s.boxes), st.boxes_tested);
+    assert_eq!(sum(|s| s.tris), st.tris_tested);
+    assert_eq!(
+        per.iter().map(|s| u64::from(s.max_stack)).max(),
+        Some(st.max_stack)
+    );
+    // Any-hit stops early: never more work than the closest hit, the same occlusion answer.
+    let (any_hits, any) =
+        traverse::intersect_per_ray(&bvh, &tris, &rays, &TraceOptions::default(), true);
+    let occluded = traverse::intersect(&bvh, &tris, &rays, &AnyHit(TraceOptions::default()));
+    assert_eq!(
+        any_hits.iter().map(Hit::is_hit).collect::<Vec<_>>(),
+        occluded
+    );
+    assert!(
+        any.iter()
+            .zip(&per)
+            .all(|(a, c)| a.tris <= c.tris && a.nodes <= c.nodes)
+    );
+    assert!(any.iter().zip(&per).any(|(a, c)| a.tris < c.tris));
 }
 
 #[test]

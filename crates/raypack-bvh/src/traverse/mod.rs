@@ -157,6 +157,8 @@ pub struct TraceStats {
     pub boxes_tested: u64,
     /// Ray/triangle tests.
     pub tris_tested: u64,
+    /// The deepest the stack got (entries after a push), the largest over all rays.
+    pub max_stack: u64,
 }
 
 impl TraceStats {
@@ -165,7 +167,35 @@ impl TraceStats {
         self.nodes_visited += o.nodes_visited;
         self.boxes_tested += o.boxes_tested;
         self.tris_tested += o.tris_tested;
+        self.max_stack = self.max_stack.max(o.max_stack);
         self
+    }
+}
+
+/// One ray's work counters, laid out as the GPU counting kernels write them (`vec4<u32>` per
+/// ray: nodes, boxes, triangles, stack depth).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct RayStats {
+    /// Nodes popped or descended into (inner and leaf), as [`TraceStats::nodes_visited`].
+    pub nodes: u32,
+    /// Ray/box tests, as [`TraceStats::boxes_tested`].
+    pub boxes: u32,
+    /// Ray/triangle tests.
+    pub tris: u32,
+    /// The deepest the ray's stack got (entries after a push).
+    pub max_stack: u32,
+}
+
+impl RayStats {
+    fn from_trace(s: &TraceStats) -> Self {
+        let c = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
+        Self {
+            nodes: c(s.nodes_visited),
+            boxes: c(s.boxes_tested),
+            tris: c(s.tris_tested),
+            max_stack: c(s.max_stack),
+        }
     }
 }
 
@@ -235,6 +265,22 @@ pub struct AnyHit(pub TraceOptions);
 /// Closest-hit query that also returns the work counters, summed over all rays.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct Counted(pub TraceOptions);
+
+/// Any-hit query with work counters (for [`intersect_per_ray`]).
+#[derive(Clone, Copy, Debug)]
+struct CountedAny(TraceOptions);
+
+impl TraceQuery for CountedAny {
+    type Output = (Vec<Hit>, TraceStats);
+    const ANY_HIT: bool = true;
+    const COUNT: bool = true;
+    fn options(&self) -> &TraceOptions {
+        &self.0
+    }
+    fn output(hits: Vec<Hit>, stats: TraceStats) -> (Vec<Hit>, TraceStats) {
+        (hits, stats)
+    }
+}
 
 impl TraceQuery for TraceOptions {
     type Output = Vec<Hit>;
@@ -395,6 +441,9 @@ fn trace<Q: TraceQuery + ?Sized, S: TriSource>(
                     }
                     stack[sp] = (far as u32, t_far);
                     sp += 1;
+                    if Q::COUNT {
+                        stats.max_stack = stats.max_stack.max(sp as u64);
+                    }
                     node = near;
                     continue;
                 }
@@ -479,6 +528,48 @@ fn batch<Q: TraceQuery, S: TriSource>(
             .reduce(TraceStats::default, TraceStats::add)
     };
     (out, stats)
+}
+
+/// Each ray's answer and its own work counters: closest hits, or with `any_hit` the first hit
+/// found (what an occlusion query stops at). The counts are the ones the GPU's counting
+/// `single` kernel reports for the same ray (a test checks them ray for ray).
+pub fn intersect_per_ray<'t>(
+    bvh: &Bvh,
+    tris: impl Into<Triangles<'t>>,
+    rays: &[Ray],
+    opts: &TraceOptions,
+    any_hit: bool,
+) -> (Vec<Hit>, Vec<RayStats>) {
+    fn run<Q: TraceQuery, S: TriSource>(
+        bvh: &Bvh,
+        src: &S,
+        rays: &[Ray],
+        opts: &TraceOptions,
+    ) -> (Vec<Hit>, Vec<RayStats>) {
+        rays.par_chunks(RAY_CHUNK)
+            .flat_map_iter(|chunk| {
+                let mut stack = EMPTY_STACK;
+                chunk
+                    .iter()
+                    .map(|ray| {
+                        let mut stats = TraceStats::default();
+                        let h = trace::<Q, S>(bvh, src, ray, opts, &mut stack, &mut stats);
+                        (h, RayStats::from_trace(&stats))
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .unzip()
+    }
+    let original = |tris| OriginalOrder {
+        tris,
+        prim_indices: &bvh.prim_indices,
+    };
+    match (tris.into(), any_hit) {
+        (Triangles::Original(t), false) => run::<Counted, _>(bvh, &original(t), rays, opts),
+        (Triangles::Original(t), true) => run::<CountedAny, _>(bvh, &original(t), rays, opts),
+        (Triangles::LeafOrdered(t), false) => run::<Counted, _>(bvh, &LeafOrder(t), rays, opts),
+        (Triangles::LeafOrdered(t), true) => run::<CountedAny, _>(bvh, &LeafOrder(t), rays, opts),
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
