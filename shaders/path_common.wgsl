@@ -16,9 +16,9 @@ struct PathParams {
     env: vec3<f32>,
     light_count: u32,
     first_pixel: u32,
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
+    env_width: u32,
+    env_height: u32,
+    env_select: f32,
 }
 
 // Twin of `raypack::path::PathState` (80 bytes): one lane between stages.
@@ -45,12 +45,29 @@ struct PathPixel {
     pad1: f32,
 }
 
-// Twin of `raypack::path::lights::PathMaterial` (32 bytes).
+// Twin of `raypack::path::material::PathMaterial` (64 bytes).
 struct Material {
     base_color: vec3<f32>,
     double_sided: u32,
     emission: vec3<f32>,
     light_density: f32,
+    metallic: f32,
+    roughness: f32,
+    specular: f32,
+    alpha: f32,
+    base_texture: u32,
+    emissive_texture: u32,
+    mr_texture: u32,
+    alpha_cutoff: f32,
+}
+
+// A material at one surface point (twin of `raypack_scene::SurfacePoint`).
+struct SurfacePoint {
+    base_color: vec3<f32>,
+    alpha: f32,
+    emission: vec3<f32>,
+    metallic: f32,
+    roughness: f32,
 }
 
 // Twin of `raypack::path::lights::PathLight` (80 bytes); see there for what each kind keeps.
@@ -65,7 +82,8 @@ struct PathLight {
     cos_outer: f32,
     cos_inner: f32,
     double_sided: u32,
-    pad: vec2<u32>,
+    prim: u32,
+    material: u32,
 }
 
 // Twin of `raypack::gpu_render::ShadeTri` (16 bytes): unit geometric normal (as wound) and

@@ -15,10 +15,13 @@ struct LightSample {
     shadow: Ray,
     // False when the chosen light sends nothing towards the shading point.
     valid: bool,
+    // The light's index; for triangles, the barycentrics of the point sampled.
+    light: u32,
+    bary: vec2<f32>,
 }
 
 fn no_light() -> LightSample {
-    return LightSample(vec3<f32>(0.0), 0.0, vec3<f32>(0.0), false, empty_ray(), false);
+    return LightSample(vec3<f32>(0.0), 0.0, vec3<f32>(0.0), false, empty_ray(), false, 0u, vec2<f32>(0.0));
 }
 
 // The light whose CDF interval holds `u` (binary search; the table is not empty).
@@ -50,9 +53,12 @@ fn sample_light(x: vec3<f32>, u: vec3<f32>) -> LightSample {
     if params.light_count == 0u {
         return no_light();
     }
-    let l = lights[pick_light(u.x)];
+    let index = pick_light(u.x);
+    let l = lights[index];
     if l.kind == LIGHT_TRIANGLE {
         let y = sample_triangle(l.p0, l.e1, l.e2, u.y, u.z);
+        let su = sqrt(u.y);
+        let bary = vec2<f32>(su * (1.0 - u.z), su * u.z);
         let c = cross(l.e1, l.e2);
         let clen = length(c);
         let n = select(vec3<f32>(0.0), c / clen, clen > 0.0);
@@ -72,11 +78,14 @@ fn sample_light(x: vec3<f32>, u: vec3<f32>) -> LightSample {
         // Both ends pushed off their surfaces: the ray stops short of the light.
         let facing = select(n, -n, dot(n, to) > 0.0);
         let target_point = offset_ray_origin(y, facing);
-        return LightSample(wi, l.pdf * d2 / cos_l, l.emission, false, Ray(x, 0.0, target_point - x, 1.0), true);
+        return LightSample(wi, l.pdf * d2 / cos_l, l.emission, false, Ray(x, 0.0, target_point - x, 1.0), true, index, bary);
+    }
+    if l.kind == LIGHT_ENV {
+        return sample_env_light(x, u.yz, l.pdf, index);
     }
     if l.kind == LIGHT_DIRECTIONAL {
         let wi = -l.e1;
-        return LightSample(wi, l.pdf, l.emission, true, Ray(x, 0.0, wi, f32_inf()), true);
+        return LightSample(wi, l.pdf, l.emission, true, Ray(x, 0.0, wi, f32_inf()), true, index, vec2<f32>(0.0));
     }
     let to = l.p0 - x;
     let d2 = dot(to, to);
@@ -88,5 +97,5 @@ fn sample_light(x: vec3<f32>, u: vec3<f32>) -> LightSample {
     if l.kind == LIGHT_SPOT {
         falloff = spot_falloff(-dot(wi, l.e1), l.cos_inner, l.cos_outer);
     }
-    return LightSample(wi, l.pdf, l.emission * (falloff / d2), true, Ray(x, 0.0, to, 1.0), true);
+    return LightSample(wi, l.pdf, l.emission * (falloff / d2), true, Ray(x, 0.0, to, 1.0), true, index, vec2<f32>(0.0));
 }

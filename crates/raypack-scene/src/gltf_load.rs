@@ -290,6 +290,7 @@ pub fn flatten(
         material_ids,
         materials,
         textures,
+        environment: None,
         cameras,
         lights,
         rays: None,

@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
+pub use environment::Environment;
 pub use material::{AlphaMode, Material, SurfacePoint, TextureRef};
 pub use spec::{GEN_HELP, load};
 pub use texture::{Texture, Wrap};
@@ -110,6 +111,9 @@ pub struct Scene {
     pub materials: Vec<Material>,
     /// The images materials sample (empty for an untextured scene).
     pub textures: Vec<Texture>,
+    /// The radiance of rays that leave the scene, when an image gives it (no file format
+    /// raypack loads has one: `raypack render --env FILE` sets it).
+    pub environment: Option<Environment>,
     pub cameras: Vec<Camera>,
     pub lights: Vec<Light>,
     pub rays: Option<RayDump>,
@@ -319,6 +323,7 @@ fn par_position_first<T: Sync>(v: &[T], bad: impl Fn(&T) -> bool + Sync) -> Opti
 }
 
 pub mod anim;
+pub mod environment;
 pub use anim::AnimatedScene;
 pub mod generate;
 pub mod gltf_file;

@@ -7,13 +7,13 @@ use std::mem::{offset_of, size_of};
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use naga::{Module, TypeInner};
 use raypack::gpu_render::ShadeTri;
-use raypack::path::compose::{ENTRY_POINTS, compose_path_mapped};
+use raypack::path::compose::{ENTRY_POINTS, PathVariant, compose_variant_mapped};
 use raypack::path::lights::{PathLight, PathMaterial};
 use raypack::path::{PathParams, PathPixel, PathState};
 use raypack::shade_compose::locate;
 
-fn module(smooth: bool) -> Module {
-    let (src, map) = compose_path_mapped(smooth);
+fn module(variant: PathVariant) -> Module {
+    let (src, map) = compose_variant_mapped(variant);
     let at = |line: Option<u32>| {
         line.map_or_else(
             || "<unknown>".to_owned(),
@@ -33,7 +33,7 @@ fn module(smooth: bool) -> Module {
     });
     if let Err(e) = Validator::new(ValidationFlags::all(), Capabilities::empty()).validate(&m) {
         panic!(
-            "{} (smooth: {smooth}): {}",
+            "{} ({variant:?}): {}",
             at(e.location(&src).map(|l| l.line_number)),
             e.emit_to_string(&src)
         );
@@ -43,12 +43,12 @@ fn module(smooth: bool) -> Module {
 
 #[test]
 fn path_wgsl_validates_with_every_entry_point() {
-    for smooth in [false, true] {
-        let m = module(smooth);
+    for variant in PathVariant::all() {
+        let m = module(variant);
         for entry in ENTRY_POINTS {
             assert!(
                 m.entry_points.iter().any(|e| e.name == entry),
-                "entry point {entry} missing (smooth: {smooth})"
+                "entry point {entry} missing ({variant:?})"
             );
         }
     }
@@ -88,13 +88,17 @@ macro_rules! fields {
 
 #[test]
 fn path_structs_match_their_wgsl_twins() {
-    let m = module(true);
+    let m = module(PathVariant {
+        smooth: true,
+        textured: true,
+        env_map: true,
+    });
     check(
         &m,
         "PathParams",
         size_of::<PathParams>(),
         fields!(PathParams: width, height, pixels, lanes, sample_base, samples, max_bounces,
-            seed, env, light_count, first_pixel, pad0, pad1, pad2),
+            seed, env, light_count, first_pixel, env_width, env_height, env_select),
     );
     check(
         &m,
@@ -113,14 +117,16 @@ fn path_structs_match_their_wgsl_twins() {
         &m,
         "Material",
         size_of::<PathMaterial>(),
-        fields!(PathMaterial: base_color, double_sided, emission, light_density),
+        fields!(PathMaterial: base_color, double_sided, emission, light_density, metallic,
+            roughness, specular, alpha, base_texture, emissive_texture, mr_texture,
+            alpha_cutoff),
     );
     check(
         &m,
         "PathLight",
         size_of::<PathLight>(),
         fields!(PathLight: p0, kind, e1, pdf, e2, cdf, emission, cos_outer, cos_inner,
-            double_sided, pad),
+            double_sided, prim, material),
     );
     check(
         &m,

@@ -4,15 +4,15 @@
 //! closest-hit and any-hit queries between them. Lanes that have finished leave the working
 //! set (the GPU traces them as empty rays, which changes nothing).
 
-use std::f32::consts::FRAC_1_PI;
-
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use raypack_bvh::traverse::{AnyHit, intersect};
 use raypack_bvh::{Hit, Ray};
 use raypack_gpu::CameraParams;
 
-use super::lights::{LightTable, light_pdf, material_of};
+use super::bsdf::Bsdf;
+use super::lights::{LIGHT_TRIANGLE, LightTable, light_pdf, material_of};
+use super::material::{NO_TEXTURE, PathMaterial, eval, uv_at};
 use super::sampling::{
     DIM_CAMERA, camera_ray_jittered, dim_bsdf, dim_light, power_heuristic, sample4,
 };
@@ -22,7 +22,7 @@ use super::{
 };
 use crate::Error;
 use crate::output::Image;
-use crate::render::{Prepared, RenderOptions, cosine_direction, surface};
+use crate::render::{Prepared, RenderOptions, surface};
 
 /// A ray that hits nothing (empty interval): what finished lanes trace.
 pub const EMPTY_RAY: Ray = Ray {
@@ -72,8 +72,8 @@ fn add(a: &mut [f32; 3], b: Vec3) {
 
 /// Stage 2, one lane: applies the previous shadow ray's verdict (`blocked`), then shades the
 /// hit of the lane's `ray` — emission (MIS-weighted against light sampling unless the ray
-/// came from the camera), one light sample (next-event estimation), one cosine-distributed
-/// BSDF sample, Russian roulette — and returns the next path ray and the shadow ray (each
+/// came from the camera), one light sample (next-event estimation), one sample of the glTF
+/// BSDF ([`Bsdf`]), Russian roulette — and returns the next path ray and the shadow ray (each
 /// [`EMPTY_RAY`] when there is none).
 #[expect(
     clippy::too_many_arguments,
@@ -98,7 +98,19 @@ pub fn path_shade(
     }
     let beta = Vec3::from_array(st.throughput);
     if !hit.is_hit() {
-        add(&mut st.radiance, beta * Vec3::from_array(params.env));
+        let env = match &table.env {
+            Some(env) => {
+                let d = ray.d().normalize();
+                let w = if st.pdf > 0.0 {
+                    power_heuristic(st.pdf, table.env_select * env.pdf(d))
+                } else {
+                    1.0
+                };
+                env.radiance(d) * w
+            }
+            None => Vec3::from_array(params.env),
+        };
+        add(&mut st.radiance, beta * env);
         st.alive = 0;
         return (EMPTY_RAY, EMPTY_RAY);
     }
@@ -109,54 +121,84 @@ pub fn path_shade(
     let [v0, v1, v2] = p.tris[prim];
     let ng_raw = (v1 - v0).cross(v2 - v0).normalize_or_zero();
     let m = &table.materials[material_of(p, prim)];
-    let albedo = Vec3::from_array(m.base_color);
+    let at = |m: &PathMaterial, prim: usize, b1: f32, b2: f32| {
+        let uv = if table.texture_slots.is_empty() {
+            Vec2::ZERO
+        } else {
+            uv_at(p, prim, b1, b2)
+        };
+        eval(m, &table.texture_slots, &p.scene.textures, uv)
+    };
+    let sp = at(m, prim, hit.u, hit.v);
     let d = ray.d();
     if st.depth == 0 {
-        st.albedo = albedo.to_array();
+        st.albedo = sp.base_color.to_array();
         st.normal = s.ns.to_array();
         st.hit_t = hit.t * d.length();
     }
 
     // Emission, on the side the normal points to unless double-sided.
-    let emission = Vec3::from_array(m.emission);
     let cos_e = ng_raw.dot(d);
-    if emission.max_element() > 0.0 && (cos_e < 0.0 || m.double_sided != 0) {
+    if sp.emission.max_element() > 0.0 && (cos_e < 0.0 || m.double_sided != 0) {
         let w = if st.pdf > 0.0 {
             power_heuristic(st.pdf, light_pdf(m.light_density, hit.t, cos_e.abs()))
         } else {
             1.0
         };
-        add(&mut st.radiance, beta * emission * w);
+        add(&mut st.radiance, beta * sp.emission * w);
     }
     st.depth += 1;
     if st.depth > params.max_bounces {
         st.alive = 0;
         return (EMPTY_RAY, EMPTY_RAY);
     }
+    let bsdf = Bsdf {
+        base_color: sp.base_color,
+        metallic: sp.metallic,
+        roughness: sp.roughness,
+        specular: m.specular,
+    };
+    let wo = -d.normalize();
 
     // Next-event estimation: one light sample, MIS-weighted against the BSDF's density.
     let ul = sample4(pixel, sample, dim_light(st.depth), params.seed);
     let mut shadow = EMPTY_RAY;
     if let Some(ls) = table.sample(s.position, [ul[0], ul[1], ul[2]]) {
         let cos = s.ns.dot(ls.wi);
-        if cos > 0.0 && s.ng.dot(ls.wi) > 0.0 && ls.pdf > 0.0 && ls.li.max_element() > 0.0 {
-            let w = if ls.delta {
-                1.0
-            } else {
-                power_heuristic(ls.pdf, cos * FRAC_1_PI)
-            };
-            st.nee = (beta * albedo * FRAC_1_PI * ls.li * (cos * w / ls.pdf)).to_array();
-            shadow = ls.shadow;
+        if cos > 0.0 && s.ng.dot(ls.wi) > 0.0 && ls.pdf > 0.0 {
+            let l = &table.lights[ls.light as usize];
+            let mut li = ls.li;
+            if l.kind == LIGHT_TRIANGLE {
+                let lm = &table.materials[l.material as usize];
+                if lm.emissive_texture != NO_TEXTURE {
+                    li = at(lm, l.prim as usize, ls.bary[0], ls.bary[1]).emission;
+                }
+            }
+            if li.max_element() > 0.0 {
+                let w = if ls.delta {
+                    1.0
+                } else {
+                    power_heuristic(ls.pdf, bsdf.pdf(s.ns, wo, ls.wi))
+                };
+                let f = bsdf.eval(s.ns, wo, ls.wi);
+                st.nee = (beta * f * li * (cos * w / ls.pdf)).to_array();
+                shadow = ls.shadow;
+            }
         }
     }
 
-    // BSDF sample: cosine-distributed about the shading normal, kept above the surface.
+    // BSDF sample about the shading normal, kept above the surface.
     let ub = sample4(pixel, sample, dim_bsdf(st.depth), params.seed);
-    let wi = cosine_direction(s.ns, ub[0], ub[1]);
+    let wi = bsdf.sample(s.ns, wo, [ub[0], ub[1], ub[2]]);
     let cos = s.ns.dot(wi);
-    let mut beta = beta * albedo;
-    st.pdf = cos * FRAC_1_PI;
-    let mut alive = cos > 0.0 && s.ng.dot(wi) > 0.0;
+    let pdf = bsdf.pdf(s.ns, wo, wi);
+    let mut alive = cos > 0.0 && s.ng.dot(wi) > 0.0 && pdf > 0.0;
+    let mut beta = if alive {
+        beta * bsdf.eval(s.ns, wo, wi) * (cos / pdf)
+    } else {
+        Vec3::ZERO
+    };
+    st.pdf = pdf;
     if st.depth >= RR_START {
         let survive = beta.max_element().min(1.0);
         alive = alive && ul[3] < survive;
@@ -220,11 +262,11 @@ pub fn render_rows(
     let (cam, n) = frame_camera(p, opts, rows)?;
     let path = &opts.path;
     let table = LightTable::new(p);
-    let light_count = table.lights.len() as u32;
+    let info = table.info();
     let mut sums = vec![PathPixel::default(); n as usize];
     let mut states = Vec::new();
     for pass in passes(u64::from(n), path.spp) {
-        let params = pass_params(&cam, path, light_count, pass);
+        let params = pass_params(&cam, path, &info, pass);
         states.clear();
         states.resize(params.lanes as usize, PathState::default());
         states

@@ -12,8 +12,9 @@ use std::sync::{Mutex, PoisonError};
 use raypack_gpu::{GpuContext, GpuError, GpuScene, Tracer};
 use wgpu::util::DeviceExt as _;
 
-use super::compose::{ENTRY_POINTS, PATH_WG_SIZE, compose_path};
-use super::lights::{LightTable, PathLight};
+use super::compose::{ENTRY_POINTS, PATH_WG_SIZE, PathVariant, compose_variant_mapped};
+use super::lights::{LightInfo, LightTable, PathLight};
+use super::material::{pack_textures, triangle_uvs};
 use super::{
     PathParams, PathPixel, PathState, Progress, frame_camera, pass_params, passes, resolve,
     samples_per_pass,
@@ -26,7 +27,8 @@ use crate::output::Image;
 use crate::render::{Prepared, RenderOptions};
 
 /// Storage buffers the shading stage binds: paths, rays, materials, hits, triangles, lights,
-/// shadow rays, occlusion bits, and with vertex normals their indices and the normals.
+/// shadow rays, occlusion bits; with vertex normals their indices and the normals, with
+/// textures the UVs and the packed textures, with an environment map its tables.
 const SHADE_STORAGE_BUFFERS: u32 = 8;
 
 /// The path tracer's pipelines and scene tables (materials, lights, per-triangle normals),
@@ -38,7 +40,11 @@ pub struct PathKernels {
     materials: wgpu::Buffer,
     lights: wgpu::Buffer,
     normals: Option<(wgpu::Buffer, wgpu::Buffer)>,
-    light_count: u32,
+    /// Textured scenes: per-triangle UVs and the packed textures.
+    textures: Option<(wgpu::Buffer, wgpu::Buffer)>,
+    /// The environment map's tables.
+    env: Option<wgpu::Buffer>,
+    lights_info: LightInfo,
     frame: Mutex<Option<PathFrame>>,
 }
 
@@ -79,9 +85,18 @@ impl PathKernels {
     /// Uploads `p`'s shading tables and compiles the stages.
     pub fn new(ctx: &GpuContext, p: &Prepared) -> Result<Self, Error> {
         let device = ctx.device();
-        let smooth = p.scene.normals.is_some();
-        let needed = SHADE_STORAGE_BUFFERS + if smooth { 2 } else { 0 };
-        let have = device.limits().max_storage_buffers_per_shader_stage;
+        let table = LightTable::new(p);
+        let variant = PathVariant {
+            smooth: p.scene.normals.is_some(),
+            textured: !table.texture_slots.is_empty(),
+            env_map: table.env.is_some(),
+        };
+        let needed = SHADE_STORAGE_BUFFERS
+            + 2 * u32::from(variant.smooth)
+            + 2 * u32::from(variant.textured)
+            + u32::from(variant.env_map);
+        let limits = device.limits();
+        let have = limits.max_storage_buffers_per_shader_stage;
         if have < needed {
             return Err(GpuError::InvalidConfig {
                 reason: format!(
@@ -91,8 +106,49 @@ impl PathKernels {
             }
             .into());
         }
-        let table = LightTable::new(p);
-        let light_count = table.lights.len() as u32;
+        let max_binding = u64::from(limits.max_storage_buffer_binding_size);
+        let lights_info = table.info();
+        let textures = if variant.textured {
+            let packed = pack_textures(&table.texture_slots, &p.scene.textures, max_binding)
+                .ok_or_else(|| GpuError::InvalidConfig {
+                    reason: format!(
+                        "{} texture slots do not fit '{}''s {max_binding}-byte storage binding",
+                        table.texture_slots.len(),
+                        ctx.name()
+                    ),
+                })?;
+            let uvs = triangle_uvs(p);
+            Some((
+                storage_init(device, "raypack path uvs", bytemuck::cast_slice(&uvs)),
+                storage_init(
+                    device,
+                    "raypack path textures",
+                    bytemuck::cast_slice(&packed),
+                ),
+            ))
+        } else {
+            None
+        };
+        let env = match &table.env {
+            Some(e) if 4 * e.data.len() as u64 > max_binding => {
+                return Err(GpuError::InvalidConfig {
+                    reason: format!(
+                        "the {}x{} environment map needs {} bytes; '{}' binds at most {max_binding}",
+                        e.width,
+                        e.height,
+                        4 * e.data.len(),
+                        ctx.name()
+                    ),
+                }
+                .into());
+            }
+            Some(e) => Some(storage_init(
+                device,
+                "raypack path environment",
+                bytemuck::cast_slice(&e.data),
+            )),
+            None => None,
+        };
         // A binding holds at least one element: an unused placeholder light.
         let lights = if table.lights.is_empty() {
             vec![PathLight::default()]
@@ -109,7 +165,7 @@ impl PathKernels {
         });
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("raypack path"),
-            source: wgpu::ShaderSource::Wgsl(compose_path(smooth).into()),
+            source: wgpu::ShaderSource::Wgsl(compose_variant_mapped(variant).0.into()),
         });
         let pipelines = ENTRY_POINTS.map(|entry| compute_pipeline(device, &module, entry));
         Ok(Self {
@@ -126,7 +182,9 @@ impl PathKernels {
             ),
             lights: storage_init(device, "raypack path lights", bytemuck::cast_slice(&lights)),
             normals,
-            light_count,
+            textures,
+            env,
+            lights_info,
             frame: Mutex::new(None),
         })
     }
@@ -265,6 +323,12 @@ impl PathKernels {
         if let Some((idx, nrm)) = &self.normals {
             shade_entries.extend([(9, idx), (10, nrm)]);
         }
+        if let Some((uvs, texels)) = &self.textures {
+            shade_entries.extend([(13, uvs), (14, texels)]);
+        }
+        if let Some(env) = &self.env {
+            shade_entries.push((15, env));
+        }
         let shade_bg = self.bind(device, 1, &shade_entries);
         let acc_bg = self.bind(device, 2, &[(1, &par_buf), (2, &f.paths), (12, &f.sums)]);
         let max_groups = device.limits().max_compute_workgroups_per_dimension;
@@ -280,7 +344,7 @@ impl PathKernels {
         };
         let all = only.map_or_else(|| passes(u64::from(n), path.spp), |pass| vec![pass]);
         for (k, &pass) in all.iter().enumerate() {
-            let params = pass_params(&camera, path, self.light_count, pass);
+            let params = pass_params(&camera, path, &self.lights_info, pass);
             queue.write_buffer(&par_buf, 0, bytemuck::bytes_of(&params));
             let mut enc = device.create_command_encoder(&Default::default());
             if let Some(qs) = timestamps.filter(|_| k == 0) {

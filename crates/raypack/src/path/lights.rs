@@ -1,6 +1,7 @@
 //! The lights of a path-traced scene, in one table sampled by power with a CDF: every
-//! emissive triangle (an area light of its material's radiance) and every punctual light of
-//! the scene (point, spot, directional) except stand-ins for emissive geometry. The CPU side
+//! emissive triangle (an area light of its material's radiance; an emissive texture scales
+//! what a sample finds, not the triangle's share), every punctual light of the scene (point,
+//! spot, directional) except stand-ins for emissive geometry, and the environment map. The CPU side
 //! of `shaders/path_lights.wgsl`: the same table, the same sampling and densities.
 
 use bytemuck::{Pod, Zeroable};
@@ -9,14 +10,19 @@ use rayon::prelude::*;
 use raypack_bvh::{Ray, offset_ray_origin};
 use raypack_scene::{Light, LightKind};
 
+use raypack_scene::TextureRef;
+
+use super::env::EnvTable;
+use super::material::material_table;
 use super::sampling::{luminance, sample_triangle};
-use crate::render::{DEFAULT_ALBEDO, Prepared};
+use crate::render::Prepared;
 
 /// Values of `PathLight::kind`.
 pub const LIGHT_TRIANGLE: u32 = 0;
 pub const LIGHT_POINT: u32 = 1;
 pub const LIGHT_SPOT: u32 = 2;
 pub const LIGHT_DIRECTIONAL: u32 = 3;
+pub const LIGHT_ENV: u32 = 4;
 
 /// One light. `repr(C)`, `Pod`, 80 bytes. WGSL twin: `PathLight` in
 /// `shaders/path_common.wgsl`.
@@ -25,6 +31,7 @@ pub const LIGHT_DIRECTIONAL: u32 = 3;
 /// probability over area. Point and spot lights: position `p0`, intensity `emission`, `pdf` =
 /// selection probability; spots shine along `e1` (unit), full inside `cos_inner`, none outside
 /// `cos_outer`. Directional lights: direction of travel `e1` (unit), irradiance `emission`.
+/// The environment map: `pdf` = selection probability, the rest unused.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct PathLight {
@@ -39,33 +46,36 @@ pub struct PathLight {
     pub cos_outer: f32,
     pub cos_inner: f32,
     pub double_sided: u32,
-    pub pad: [u32; 2],
+    /// Triangles: the triangle (scene order) and its material, for emissive textures.
+    pub prim: u32,
+    pub material: u32,
 }
 const _: () = assert!(size_of::<PathLight>() == 80);
 
-/// A material as the path tracer reads it. `repr(C)`, `Pod`, 32 bytes. WGSL twin: `Material`
-/// in `shaders/path_common.wgsl`.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct PathMaterial {
-    pub base_color: [f32; 3],
-    /// 1: emits on both sides.
-    pub double_sided: u32,
-    pub emission: [f32; 3],
-    /// Light-sampling density per unit area of its emissive triangles (their selection
-    /// probability over area: the same for every triangle of the material, as lights are
-    /// sampled by power); 0 when it does not emit.
-    pub light_density: f32,
-}
-const _: () = assert!(size_of::<PathMaterial>() == 32);
+pub use super::material::PathMaterial;
 
 /// Every light of a scene and the materials, with the sampling densities filled in.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LightTable {
     pub lights: Vec<PathLight>,
     pub materials: Vec<PathMaterial>,
+    /// The texture slots the materials index ([`material_table`]).
+    pub texture_slots: Vec<TextureRef>,
+    /// The environment map's tables, when the scene has a map that is not black.
+    pub env: Option<EnvTable>,
+    /// The environment light's selection probability (0 without a map).
+    pub env_select: f32,
     /// Total luminous power the CDF is normalised by (0 without lights).
     pub total_power: f64,
+}
+
+/// What the per-pass constants need of a [`LightTable`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LightInfo {
+    pub light_count: u32,
+    pub env_width: u32,
+    pub env_height: u32,
+    pub env_select: f32,
 }
 
 /// One light sample seen from a shading point.
@@ -81,6 +91,10 @@ pub struct LightSample {
     pub delta: bool,
     /// The shadow ray (to the light, stopping short of it).
     pub shadow: Ray,
+    /// The light's index in the table, and for triangles the barycentrics (of its second and
+    /// third vertices) of the point sampled.
+    pub light: u32,
+    pub bary: [f32; 2],
 }
 
 /// The material index of triangle `i` ([`crate::gpu_render::shade_tris`] uses the same rule).
@@ -129,23 +143,7 @@ impl LightTable {
     /// [`Light::stand_in`]s.
     pub fn new(p: &Prepared) -> Self {
         let scene = &p.scene;
-        let mut materials: Vec<PathMaterial> = if scene.materials.is_empty() {
-            vec![PathMaterial {
-                base_color: [DEFAULT_ALBEDO; 3],
-                ..Default::default()
-            }]
-        } else {
-            scene
-                .materials
-                .iter()
-                .map(|m| PathMaterial {
-                    base_color: m.base_color.to_array(),
-                    double_sided: u32::from(m.double_sided),
-                    emission: m.emission.to_array(),
-                    light_density: 0.0,
-                })
-                .collect()
-        };
+        let (mut materials, texture_slots) = material_table(p);
         let density: Vec<f64> = materials
             .iter()
             .map(|m| power_density(Vec3::from_array(m.emission), m.double_sided != 0))
@@ -166,6 +164,8 @@ impl LightTable {
                         e2: (v2 - v0).to_array(),
                         emission: materials[m].emission,
                         double_sided: materials[m].double_sided,
+                        prim: i as u32,
+                        material: m as u32,
                         ..Default::default()
                     };
                     (light, power)
@@ -200,9 +200,19 @@ impl LightTable {
             };
             (light, punctual_power(l, radius))
         });
+        let env = scene.environment.as_ref().and_then(EnvTable::new);
+        let env_light = env.as_ref().map(|e| {
+            let light = PathLight {
+                kind: LIGHT_ENV,
+                ..Default::default()
+            };
+            let r = f64::from(radius.max(f32::MIN_POSITIVE));
+            (light, std::f64::consts::PI * r * r * e.integral)
+        });
         let all: Vec<(PathLight, f64)> = tri_lights
             .into_iter()
             .chain(punctual)
+            .chain(env_light)
             .filter(|(_, power)| *power > 0.0)
             .collect();
         let total_power: f64 = all.iter().map(|(_, w)| w).sum();
@@ -226,10 +236,28 @@ impl LightTable {
                 m.light_density = (d / total_power) as f32;
             }
         }
+        let env_select = lights
+            .iter()
+            .find(|l| l.kind == LIGHT_ENV)
+            .map_or(0.0, |l| l.pdf);
         Self {
             lights,
             materials,
+            texture_slots,
+            env,
+            env_select,
             total_power,
+        }
+    }
+
+    /// The table's sizes and the environment's selection probability.
+    pub fn info(&self) -> LightInfo {
+        let (env_width, env_height) = self.env.as_ref().map_or((0, 0), |e| (e.width, e.height));
+        LightInfo {
+            light_count: self.lights.len() as u32,
+            env_width,
+            env_height,
+            env_select: self.env_select,
         }
     }
 
@@ -254,13 +282,17 @@ impl LightTable {
         if self.lights.is_empty() {
             return None;
         }
-        let l = &self.lights[self.pick(u[0])];
+        let index = self.pick(u[0]);
+        let l = &self.lights[index];
+        let light = index as u32;
         let p0 = Vec3::from_array(l.p0);
         let e1 = Vec3::from_array(l.e1);
         let emission = Vec3::from_array(l.emission);
         if l.kind == LIGHT_TRIANGLE {
             let e2 = Vec3::from_array(l.e2);
             let y = sample_triangle(p0, e1, e2, u[1], u[2]);
+            let su = u[1].sqrt();
+            let bary = [su * (1.0 - u[2]), su * u[2]];
             let n = e1.cross(e2).normalize_or_zero();
             let to = y - x;
             let d2 = to.dot(to);
@@ -284,6 +316,21 @@ impl LightTable {
                 pdf: l.pdf * d2 / cos_l,
                 delta: false,
                 shadow: Ray::new(x, target - x, 0.0, 1.0),
+                light,
+                bary,
+            });
+        }
+        if l.kind == LIGHT_ENV {
+            let env = self.env.as_ref()?;
+            let (wi, li, pdf) = env.sample([u[1], u[2]]);
+            return Some(LightSample {
+                wi,
+                li,
+                pdf: l.pdf * pdf,
+                delta: false,
+                shadow: Ray::new(x, wi, 0.0, f32::INFINITY),
+                light,
+                bary: [0.0; 2],
             });
         }
         if l.kind == LIGHT_DIRECTIONAL {
@@ -294,6 +341,8 @@ impl LightTable {
                 pdf: l.pdf,
                 delta: true,
                 shadow: Ray::new(x, wi, 0.0, f32::INFINITY),
+                light,
+                bary: [0.0; 2],
             });
         }
         let to = p0 - x;
@@ -313,6 +362,8 @@ impl LightTable {
             pdf: l.pdf,
             delta: true,
             shadow: Ray::new(x, to, 0.0, 1.0),
+            light,
+            bary: [0.0; 2],
         })
     }
 }

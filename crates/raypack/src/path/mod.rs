@@ -1,5 +1,6 @@
-//! Path tracing: unidirectional paths over Lambertian surfaces with next-event estimation to
-//! the scene's lights, combined with BSDF sampling by multiple importance sampling (Veach &
+//! Path tracing: unidirectional paths over glTF metallic-roughness surfaces ([`bsdf`]; plain
+//! Lambertian for materials without a specular lobe), textured ([`material`]), with
+//! next-event estimation to the scene's lights and environment map ([`env`]), combined with BSDF sampling by multiple importance sampling (Veach &
 //! Guibas, "Optimally Combining Sampling Techniques for Monte Carlo Rendering", SIGGRAPH 1995:
 //! the power heuristic), and Russian roulette after [`RR_START`] bounces.
 //!
@@ -21,10 +22,13 @@
 //! image depends on the seed and the sample count only, and the first `n` samples of a longer
 //! render are exactly an `n`-sample render (progressive refinement).
 
+pub mod bsdf;
 pub mod compose;
 pub mod cpu;
+pub mod env;
 pub mod gpu;
 pub mod lights;
+pub mod material;
 pub mod sampling;
 pub mod tonemap;
 
@@ -146,9 +150,10 @@ pub struct PathParams {
     /// the sampler hashes whole-image indices, so a band is bit for bit those rows of the
     /// whole image.
     pub first_pixel: u32,
-    pub pad0: u32,
-    pub pad1: u32,
-    pub pad2: u32,
+    /// The environment map's size (0 without one) and its light's selection probability.
+    pub env_width: u32,
+    pub env_height: u32,
+    pub env_select: f32,
 }
 const _: () = assert!(size_of::<PathParams>() == 64);
 
@@ -184,9 +189,15 @@ pub fn passes(pixels: u64, spp: u32) -> Vec<(u32, u32)> {
 pub fn pass_params(
     camera: &CameraParams,
     opts: &PathOptions,
-    light_count: u32,
+    lights: &lights::LightInfo,
     (sample_base, samples): (u32, u32),
 ) -> PathParams {
+    let lights::LightInfo {
+        light_count,
+        env_width,
+        env_height,
+        env_select,
+    } = *lights;
     let (width, height) = (camera.width, camera.height);
     let pixels = width * height;
     PathParams {
@@ -201,9 +212,9 @@ pub fn pass_params(
         env: opts.env.to_array(),
         light_count,
         first_pixel: camera.first_row * width,
-        pad0: 0,
-        pad1: 0,
-        pad2: 0,
+        env_width,
+        env_height,
+        env_select,
     }
 }
 
