@@ -43,6 +43,9 @@
 //! # Ok(()) }
 //! ```
 
+mod accel;
+mod accel_module;
+mod accel_wgsl;
 pub mod compose;
 mod config;
 mod context;
@@ -54,13 +57,15 @@ mod spirv;
 mod tracer;
 mod variants;
 
+pub use accel::{Accel, AccelDesc, Geometry, Layout, occlusion_words};
+pub use accel_module::{AccelModule, DEFAULT_GROUP, ModuleOptions, PARAMS_BINDING, STATUS_BINDING};
 pub use config::{Kernel, Query, Reduction, TraceConfig};
 pub use context::{AdapterInfoReport, ContextOptions, GpuContext};
 pub use params::{CameraParams, TraceParams};
+pub use reduce::{LaneVote, run_packet_reduce};
 pub use requirements::{
     DeviceRequirements, OPTIONAL_FEATURES, REQUIRED_FEATURES, REQUIRED_LIMITS, RequiredLimit,
 };
-pub use reduce::{LaneVote, run_packet_reduce};
 pub use scene::{GpuScene, SceneOptions, SceneUpdate, write_buffer_par};
 pub use tracer::{TimedRun, TimedWork, TimingSource, Tracer, WARMUP_MIN};
 

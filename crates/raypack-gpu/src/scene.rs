@@ -64,7 +64,7 @@ pub struct GpuScene {
     /// vertex triples.
     pub(crate) vertices: Option<wgpu::Buffer>,
     /// The node array is a [`WideBvh`] (4 slots per inner node, `trace_wide`) instead of a
-    /// binary tree. Static only, like the indexed layout.
+    /// binary tree ([`GpuScene::update_wide`] updates it).
     pub(crate) wide: bool,
 }
 
@@ -74,6 +74,29 @@ pub struct GpuScene {
 enum TriangleData<'a> {
     Soup(&'a [GpuTriangle]),
     Indexed(&'a [[u32; 4]], &'a [[f32; 3]]),
+}
+
+/// `(i0, i1, i2, prim)` of every triangle in `bvh`'s leaf order, each index checked against
+/// the `nv` vertices.
+pub(crate) fn leaf_quads(bvh: &Bvh, nv: usize, indices: &[[u32; 3]]) -> Result<Vec<[u32; 4]>> {
+    let mut leaf = Vec::with_capacity(bvh.prim_indices.len());
+    for &p in &bvh.prim_indices {
+        let t = indices
+            .get(p as usize)
+            .ok_or_else(|| GpuError::InvalidConfig {
+                reason: format!(
+                    "BVH primitive {p} has no triangle ({} given)",
+                    indices.len()
+                ),
+            })?;
+        if t.iter().any(|&i| i as usize >= nv) {
+            return Err(GpuError::InvalidConfig {
+                reason: format!("triangle {p} indexes a vertex beyond the {nv} given"),
+            });
+        }
+        leaf.push([t[0], t[1], t[2], p]);
+    }
+    Ok(leaf)
 }
 
 /// What [`GpuScene::update`] did.
@@ -109,8 +132,8 @@ impl GpuScene {
     /// about 50–60 GPU bytes per triangle with the BVH instead of ~82 (`raypack info` prints
     /// both). The kernels gather a triangle's vertices through its indices (a dependent load;
     /// the speed cost is measured in benches/NOTES.md). Hits are bit-identical to the 48-byte
-    /// layout's (the same f32 positions reach the same tests). Static scenes only:
-    /// [`GpuScene::update`] refuses an indexed scene.
+    /// layout's (the same f32 positions reach the same tests). [`GpuScene::update_indexed`]
+    /// updates it.
     pub fn new_indexed(
         ctx: &GpuContext,
         bvh: &Bvh,
@@ -118,29 +141,13 @@ impl GpuScene {
         indices: &[[u32; 3]],
         opts: &SceneOptions,
     ) -> Result<Self> {
-        let nv = positions.len();
-        let mut leaf = Vec::with_capacity(bvh.prim_indices.len());
-        for &p in &bvh.prim_indices {
-            let t = indices
-                .get(p as usize)
-                .ok_or_else(|| GpuError::InvalidConfig {
-                    reason: format!(
-                        "BVH primitive {p} has no triangle ({} given)",
-                        indices.len()
-                    ),
-                })?;
-            if t.iter().any(|&i| i as usize >= nv) {
-                return Err(GpuError::InvalidConfig {
-                    reason: format!("triangle {p} indexes a vertex beyond the {nv} given"),
-                });
-            }
-            leaf.push([t[0], t[1], t[2], p]);
-        }
+        let leaf = leaf_quads(bvh, positions.len(), indices)?;
         Self::upload(ctx, bvh, TriangleData::Indexed(&leaf, positions), opts)
     }
 
     /// A [`WideBvh`] and its leaf-ordered triangles (the binary tree's [`Bvh::gpu_triangles`]:
-    /// the collapse keeps the leaves) for [`Kernel::Wide`](crate::Kernel::Wide). Static only.
+    /// the collapse keeps the leaves) for [`Kernel::Wide`](crate::Kernel::Wide). Updated by
+    /// [`GpuScene::update_wide`].
     pub fn new_wide(
         ctx: &GpuContext,
         wide: &WideBvh,
@@ -275,29 +282,6 @@ impl GpuScene {
         })
     }
 
-    /// Brings the scene up to date with a refitted or rebuilt tree over the same scene:
-    /// `tris` are `bvh`'s leaf-ordered triangles ([`Bvh::gpu_triangles`]).
-    ///
-    /// - Both arrays fit the current buffers (always after a refit — same topology, same
-    ///   counts — and after a rebuild whose node count stays within the capacity): they are
-    ///   written whole with `queue.write_buffer` into the existing buffers; bind group and
-    ///   pipelines are kept. Returns [`SceneUpdate::InPlace`].
-    /// - An array outgrew its buffers: they are recreated with 1/8 headroom, together with the
-    ///   bind group layout and bind group. The traversal pipelines are cached by variant
-    ///   (stack size, chunk counts) in the [`Tracer`](crate::Tracer) and need no rebuild
-    ///   unless the chunk count changed, in which case the tracer compiles that variant once.
-    ///   Returns [`SceneUpdate::Recreated`].
-    ///
-    /// Stack size: the kernels' traversal stack is chosen from the tree depth. A rebuild that
-    /// makes the tree deeper than the current stack switches to the next larger stack size
-    /// (the tracer compiles and caches that variant on first use); a shallower tree keeps the
-    /// larger stack, so a depth that wobbles between frames never recompiles anything. A tree
-    /// deeper than every stack size is [`GpuError::BvhTooDeep`] and leaves the scene as it was.
-    ///
-    /// The structure is checked (as in [`GpuScene::new`]) unless it equals, node for node,
-    /// the one the previous update checked (a refit: only boxes changed); a corrupt tree is
-    /// [`GpuError::CorruptBvh`] and leaves the scene as it was. Large arrays are copied into
-    /// wgpu's staging memory by several threads.
     /// Nodes and triangles the current buffers hold without being recreated by
     /// [`GpuScene::update`].
     pub fn capacity(&self) -> (usize, usize) {
@@ -342,6 +326,17 @@ impl GpuScene {
     /// The binding numbers of the scene's bind group layout (group 1).
     pub(crate) fn binding_numbers(&self) -> Vec<u32> {
         binding_numbers(self.chunk_bindings(), self.vertices.is_some())
+    }
+
+    /// The buffer behind each binding number of group 1 (what [`Self::binding_numbers`]
+    /// lists, in its order).
+    pub(crate) fn bindings(&self) -> Vec<(u32, &wgpu::Buffer)> {
+        let slots = self.chunk_bindings() as usize;
+        let buffers = (0..slots)
+            .map(|k| buffers::repeat_last(&self.node_buffers, k))
+            .chain((0..slots).map(|k| buffers::repeat_last(&self.tri_buffers, k)))
+            .chain(self.vertices.as_ref());
+        self.binding_numbers().into_iter().zip(buffers).collect()
     }
 
     /// Bindings per array the kernels declare: the larger chunk count of the two arrays.

@@ -218,6 +218,11 @@ impl Tracer {
         &self.config
     }
 
+    /// The status words the kernels report errors in ([`Tracer::check_status`] reads them).
+    pub(crate) fn status_buffer(&self) -> &wgpu::Buffer {
+        &self.status
+    }
+
     /// Records one traversal dispatch into `encoder`.
     fn encode(
         &self,

@@ -55,7 +55,7 @@ pub(super) fn binding_numbers(slots: u32, vertices: bool) -> Vec<u32> {
 }
 
 /// Buffer `k` of a chunk list, or its last one past the end (every list holds at least one).
-fn repeat_last(buffers: &[wgpu::Buffer], k: usize) -> &wgpu::Buffer {
+pub(super) fn repeat_last(buffers: &[wgpu::Buffer], k: usize) -> &wgpu::Buffer {
     &buffers[k.min(buffers.len().saturating_sub(1))]
 }
 

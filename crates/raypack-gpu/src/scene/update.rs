@@ -1,28 +1,127 @@
-//! Bringing an uploaded scene up to date with a refitted or rebuilt tree: in place when the
-//! arrays fit, else into recreated buffers; a refit's unchanged topology skips the check.
+//! Bringing an uploaded scene up to date with a refitted or rebuilt tree, in each of the three
+//! layouts: in place when the arrays fit, else into recreated buffers; a refit's unchanged
+//! topology skips the check.
 
-use raypack_bvh::{Bvh, BvhNode, GpuTriangle};
+use raypack_bvh::wide::WIDTH;
+use raypack_bvh::{Bvh, BvhNode, GpuTriangle, WideBvh};
+use wgpu::util::DeviceExt as _;
 
 use super::buffers::{
-    alloc_chunks, plan_chunks, same_topology, scene_bind_group, write_chunks,
+    alloc_chunks, plan_chunks, same_topology, scene_bind_group, write_buffer_par, write_chunks,
     write_triangles_filled,
 };
-use super::check::checked_depth;
+use super::check::checked_tree;
 use super::{GpuScene, SceneUpdate};
 use crate::compose::{STACK_SIZES, traverse_stack};
 use crate::{GpuContext, GpuError, Result};
 
 impl GpuScene {
+    /// Brings the scene up to date with a refitted or rebuilt tree over the same scene:
+    /// `tris` are `bvh`'s leaf-ordered triangles ([`Bvh::gpu_triangles`]).
+    ///
+    /// - Both arrays fit the current buffers (always after a refit — same topology, same
+    ///   counts — and after a rebuild whose node count stays within the capacity): they are
+    ///   written whole with `queue.write_buffer` into the existing buffers; bind group and
+    ///   pipelines are kept. Returns [`SceneUpdate::InPlace`].
+    /// - An array outgrew its buffers: they are recreated with 1/8 headroom, together with the
+    ///   bind group layout and bind group. The traversal pipelines are cached by variant
+    ///   (stack size, chunk counts) in the [`Tracer`](crate::Tracer) and need no rebuild
+    ///   unless the chunk count changed, in which case the tracer compiles that variant once.
+    ///   Returns [`SceneUpdate::Recreated`].
+    ///
+    /// Stack size: the kernels' traversal stack is chosen from the tree depth. A rebuild that
+    /// makes the tree deeper than the current stack switches to the next larger stack size
+    /// (the tracer compiles and caches that variant on first use); a shallower tree keeps the
+    /// larger stack, so a depth that wobbles between frames never recompiles anything. A tree
+    /// deeper than every stack size is [`GpuError::BvhTooDeep`] and leaves the scene as it was.
+    ///
+    /// The structure is checked (as in [`GpuScene::new`]) unless it equals, node for node,
+    /// the one the previous update checked (a refit: only boxes changed); a corrupt tree is
+    /// [`GpuError::CorruptBvh`] and leaves the scene as it was. Large arrays are copied into
+    /// wgpu's staging memory by several threads. The other layouts: [`update_wide`](Self::update_wide),
+    /// [`update_indexed`](Self::update_indexed).
     pub fn update(
         &mut self,
         ctx: &GpuContext,
         bvh: &Bvh,
         tris: &[GpuTriangle],
     ) -> Result<SceneUpdate> {
+        self.refuse_layout(false, false)?;
         let tri_bytes: &[u8] = bytemuck::cast_slice(tris);
-        self.update_impl(ctx, bvh, tris.len(), &|ctx, buffers, per| {
-            write_chunks(ctx, buffers, tri_bytes, per * size_of::<GpuTriangle>());
-        })
+        let tris = Tris {
+            count: tris.len(),
+            elem: size_of::<GpuTriangle>(),
+            write: &|ctx, buffers, per| {
+                write_chunks(ctx, buffers, tri_bytes, per * size_of::<GpuTriangle>());
+            },
+        };
+        self.update_impl(ctx, &bvh.nodes, 2, &tris, None)
+    }
+
+    /// [`update`](Self::update) of a 4-wide scene ([`GpuScene::new_wide`]): `wide` collapsed
+    /// from the refitted or rebuilt binary tree, `tris` that tree's leaf-ordered triangles.
+    pub fn update_wide(
+        &mut self,
+        ctx: &GpuContext,
+        wide: &WideBvh,
+        tris: &[GpuTriangle],
+    ) -> Result<SceneUpdate> {
+        self.refuse_layout(true, false)?;
+        let tri_bytes: &[u8] = bytemuck::cast_slice(tris);
+        let tris = Tris {
+            count: tris.len(),
+            elem: size_of::<GpuTriangle>(),
+            write: &|ctx, buffers, per| {
+                write_chunks(ctx, buffers, tri_bytes, per * size_of::<GpuTriangle>());
+            },
+        };
+        self.update_impl(ctx, &wide.nodes, WIDTH, &tris, None)
+    }
+
+    /// [`update`](Self::update) of an indexed scene ([`GpuScene::new_indexed`]): the shared
+    /// positions are written whole, and the index quads in `bvh`'s leaf order (a rebuild
+    /// reorders them; a refit writes the same ones).
+    pub fn update_indexed(
+        &mut self,
+        ctx: &GpuContext,
+        bvh: &Bvh,
+        positions: &[[f32; 3]],
+        indices: &[[u32; 3]],
+    ) -> Result<SceneUpdate> {
+        self.refuse_layout(false, true)?;
+        let quads = super::leaf_quads(bvh, positions.len(), indices)?;
+        let quad_bytes: &[u8] = bytemuck::cast_slice(&quads);
+        let tris = Tris {
+            count: quads.len(),
+            elem: 16,
+            write: &|ctx, buffers, per| write_chunks(ctx, buffers, quad_bytes, per * 16),
+        };
+        self.update_impl(
+            ctx,
+            &bvh.nodes,
+            2,
+            &tris,
+            Some(bytemuck::cast_slice(positions)),
+        )
+    }
+
+    /// An error unless the scene has the layout an update call is for.
+    fn refuse_layout(&self, wide: bool, indexed: bool) -> Result<()> {
+        let name = |w: bool, i: bool| match (w, i) {
+            (true, _) => "a 4-wide scene (update_wide)",
+            (_, true) => "an indexed scene (update_indexed)",
+            _ => "a 48-byte triangle scene (update, update_filled)",
+        };
+        if self.wide != wide || self.is_indexed() != indexed {
+            return Err(GpuError::InvalidConfig {
+                reason: format!(
+                    "this update is for {}, but the scene is {}",
+                    name(wide, indexed),
+                    name(self.wide, self.is_indexed())
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// [`update`](Self::update) without a leaf-ordered triangle array: triangle `k` of the
@@ -38,62 +137,98 @@ impl GpuScene {
         tri_count: usize,
         fill: &(dyn Fn(usize, &mut [GpuTriangle]) + Sync),
     ) -> Result<SceneUpdate> {
-        self.update_impl(ctx, bvh, tri_count, &|ctx, buffers, per| {
-            for (k, buf) in buffers.iter().enumerate() {
-                let first = k * per;
-                if first >= tri_count {
-                    break;
+        self.refuse_layout(false, false)?;
+        let tris = Tris {
+            count: tri_count,
+            elem: size_of::<GpuTriangle>(),
+            write: &|ctx, buffers, per| {
+                for (k, buf) in buffers.iter().enumerate() {
+                    let first = k * per;
+                    if first >= tri_count {
+                        break;
+                    }
+                    write_triangles_filled(
+                        &ctx.queue,
+                        buf,
+                        first,
+                        per.min(tri_count - first),
+                        fill,
+                    );
                 }
-                write_triangles_filled(&ctx.queue, buf, first, per.min(tri_count - first), fill);
-            }
-        })
+            },
+        };
+        self.update_impl(ctx, &bvh.nodes, 2, &tris, None)
     }
 
-    /// The body of [`update`](Self::update): `write_tris(ctx, buffers, chunk_elems)` writes
-    /// the `n_tris` leaf-ordered triangles into `buffers` (chunks of `chunk_elems` each).
+    /// The body of every update: `nodes` is a binary tree (`width` 2) or a wide one, `tris`
+    /// writes the leaf-ordered triangle records, `vertices` the indexed layout's positions.
     fn update_impl(
         &mut self,
         ctx: &GpuContext,
-        bvh: &Bvh,
-        n_tris: usize,
-        write_tris: &(dyn Fn(&GpuContext, &[wgpu::Buffer], usize) + Sync),
+        nodes: &[BvhNode],
+        width: usize,
+        tris: &Tris<'_>,
+        vertices: Option<&[u8]>,
     ) -> Result<SceneUpdate> {
-        if self.wide {
-            return Err(GpuError::InvalidConfig {
-                reason: "a wide (4-ary) GPU scene is static; upload animated scenes with \
-                         GpuScene::new"
-                    .into(),
-            });
-        }
-        if self.vertices.is_some() {
-            return Err(GpuError::InvalidConfig {
-                reason: "an indexed (compact) GPU scene is static; upload animated scenes \
-                         with GpuScene::new (48-byte triangles)"
-                    .into(),
-            });
-        }
+        let n_tris = tris.count;
         // A refit keeps the topology the last update checked: skip the structure walk then.
         // The new topology is recorded only once the update succeeded.
-        let unchanged = self.checked_topology.1 == n_tris
-            && same_topology(&bvh.nodes, &self.checked_topology.0);
-        let depth = if unchanged {
-            self.depth
+        let unchanged =
+            self.checked_topology.1 == n_tris && same_topology(nodes, &self.checked_topology.0);
+        // Ordered binary traversal pushes at most one node per level below the root.
+        let (depth, pushes) = if unchanged {
+            (self.depth, 0)
+        } else if width == 2 {
+            let (d, _) = checked_tree(nodes, 2, n_tris)?;
+            (d, d.saturating_sub(1))
         } else {
-            checked_depth(bvh, n_tris)?
+            checked_tree(nodes, width, n_tris)?
         };
         let capacity = *STACK_SIZES.last().unwrap_or(&0);
-        let Some(&needed) = STACK_SIZES.iter().find(|&&s| s >= depth) else {
-            return Err(GpuError::BvhTooDeep { depth, capacity });
+        let Some(&needed) = STACK_SIZES.iter().find(|&&s| s >= pushes.max(depth)) else {
+            return Err(GpuError::BvhTooDeep {
+                depth: pushes.max(depth),
+                capacity,
+            });
         };
-        let node_count = u32::try_from(bvh.nodes.len()).map_err(|_| GpuError::InvalidConfig {
+        let vertex_bytes = match vertices {
+            Some(v) if v.len() as u64 > self.chunk_limit => {
+                return Err(GpuError::SceneTooLarge {
+                    adapter: ctx.info.name.clone(),
+                    what: "vertex positions (one binding in the indexed layout)",
+                    bytes: v.len() as u64,
+                    limit: "max_storage_buffer_binding_size",
+                    limit_bytes: self.chunk_limit,
+                    max_bindings: 1,
+                });
+            }
+            v => v,
+        };
+        let node_count = u32::try_from(nodes.len()).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 nodes".into(),
         })?;
         let tri_count = u32::try_from(n_tris).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 triangles".into(),
         })?;
-        let node_bytes: &[u8] = bytemuck::cast_slice(&bvh.nodes);
-        let fits = bvh.nodes.len() <= self.node_capacity && n_tris <= self.tri_capacity;
-        let kind = if fits {
+        let node_bytes: &[u8] = bytemuck::cast_slice(nodes);
+        // The positions fit their buffer, or it is recreated (and with it the bind group).
+        let mut new_vertices = None;
+        if let (Some(v), Some(buf)) = (vertex_bytes, &self.vertices) {
+            if v.len() as u64 <= buf.size() {
+                ctx.scoped("scene update", || write_buffer_par(&ctx.queue, buf, v))?;
+            } else {
+                new_vertices = Some(ctx.scoped("scene reallocation", || {
+                    ctx.device
+                        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                            label: Some("raypack vertices"),
+                            contents: v,
+                            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                        })
+                })?);
+            }
+        }
+        let fits = nodes.len() <= self.node_capacity && n_tris <= self.tri_capacity;
+        let kind = if fits && new_vertices.is_none() {
             ctx.scoped("scene update", || {
                 write_chunks(
                     ctx,
@@ -101,22 +236,45 @@ impl GpuScene {
                     node_bytes,
                     self.node_chunk_len as usize * size_of::<BvhNode>(),
                 );
-                write_tris(ctx, &self.tri_buffers, self.tri_chunk_len as usize);
+                (tris.write)(ctx, &self.tri_buffers, self.tri_chunk_len as usize);
             })?;
             SceneUpdate::InPlace
+        } else if fits {
+            self.vertices = new_vertices;
+            let (layout, bind_group) = scene_bind_group(
+                ctx,
+                &self.node_buffers,
+                &self.tri_buffers,
+                self.vertices.as_ref(),
+            )?;
+            ctx.scoped("scene update", || {
+                write_chunks(
+                    ctx,
+                    &self.node_buffers,
+                    node_bytes,
+                    self.node_chunk_len as usize * size_of::<BvhNode>(),
+                );
+                (tris.write)(ctx, &self.tri_buffers, self.tri_chunk_len as usize);
+            })?;
+            self.layout = layout;
+            self.bind_group = bind_group;
+            SceneUpdate::Recreated
         } else {
             // Grow: capacity with headroom, falling back to the exact size at the limit.
             let grow = |n: usize| n + n / 8;
-            let node_cap = grow(bvh.nodes.len()).max(self.node_capacity);
+            if new_vertices.is_some() {
+                self.vertices = new_vertices;
+            }
+            let node_cap = grow(nodes.len()).max(self.node_capacity);
             let tri_cap = grow(n_tris).max(self.tri_capacity);
             let node_el = size_of::<BvhNode>();
-            let tri_el = size_of::<GpuTriangle>();
+            let tri_el = tris.elem;
             let (node_cap, node_chunk_len) =
                 match plan_chunks(ctx, self.chunk_limit, "BVH nodes", node_el, node_cap) {
                     Ok(per) => (node_cap, per),
                     Err(_) => (
-                        bvh.nodes.len(),
-                        plan_chunks(ctx, self.chunk_limit, "BVH nodes", node_el, bvh.nodes.len())?,
+                        nodes.len(),
+                        plan_chunks(ctx, self.chunk_limit, "BVH nodes", node_el, nodes.len())?,
                     ),
                 };
             let (tri_cap, tri_chunk_len) =
@@ -131,7 +289,7 @@ impl GpuScene {
                 let n = alloc_chunks(ctx, "raypack nodes", node_el, node_chunk_len, node_cap);
                 let t = alloc_chunks(ctx, "raypack triangles", tri_el, tri_chunk_len, tri_cap);
                 write_chunks(ctx, &n, node_bytes, node_chunk_len * node_el);
-                write_tris(ctx, &t, tri_chunk_len);
+                (tris.write)(ctx, &t, tri_chunk_len);
                 (n, t)
             })?;
             let (layout, bind_group) =
@@ -154,7 +312,9 @@ impl GpuScene {
             self.tri_capacity = tri_cap.max(1);
             SceneUpdate::Recreated
         };
-        self.stack_need = self.stack_need.max(traverse_stack(depth.saturating_sub(1)));
+        if !unchanged {
+            self.stack_need = self.stack_need.max(traverse_stack(pushes));
+        }
         if needed > self.stack_size {
             log::info!(
                 "GPU scene: tree depth {depth} needs a {needed}-entry stack (was {})",
@@ -169,9 +329,17 @@ impl GpuScene {
             let topo = &mut self.checked_topology;
             topo.0.clear();
             topo.0
-                .extend(bvh.nodes.iter().map(|n| [n.left_or_first, n.count]));
+                .extend(nodes.iter().map(|n| [n.left_or_first, n.count]));
             topo.1 = n_tris;
         }
         Ok(kind)
     }
+}
+
+/// The leaf-ordered triangle records an update writes: `count` of `elem` bytes each, written
+/// by `write(ctx, buffers, elements per chunk)`.
+struct Tris<'a> {
+    count: usize,
+    elem: usize,
+    write: &'a (dyn Fn(&GpuContext, &[wgpu::Buffer], usize) + Sync),
 }

@@ -140,7 +140,7 @@ fn indexed_layout_gives_bit_identical_hits_in_fewer_bytes() {
             assert!(bpt <= 64.0, "bunny indexed: {bpt:.1} B/tri");
         }
     }
-    // Indexed scenes are static.
+    // An indexed scene refuses the 48-byte update (it has update_indexed).
     let s = &scenes()[0];
     let (positions, indices) = indexed(&s.tris);
     let mut compact =
