@@ -1,0 +1,360 @@
+//! `Accel`: the same answers on the CPU and the GPU in every layout, before and after a refit
+//! and a rebuild; the WGSL module inside a caller's kernel gives the batch API's hits bit for
+//! bit; kernel errors reach `finish()` or the next query, never lost.
+
+use glam::Vec3;
+use raypack_bvh::compare::compare_hits;
+use raypack_bvh::{Bvh, Hit, Ray};
+use raypack_gpu::{
+    Accel, AccelDesc, AccelModule, Geometry, GpuContext, GpuError, Layout, SceneOptions,
+    TraceOptions,
+};
+use raypack_testkit::{Rng, bounds, camera_rays, random_rays, soup};
+use wgpu::util::DeviceExt as _;
+
+const LAYOUTS: [Layout; 3] = [Layout::Triangles, Layout::Indexed, Layout::Wide];
+
+/// A soup as an indexed mesh (each triangle's three vertices in a row).
+fn mesh(n: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let tris = soup(n, 1.0, &mut Rng::new(seed));
+    let positions = tris.iter().flatten().map(|v| v.to_array()).collect();
+    let indices = (0..n as u32)
+        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+        .collect();
+    (positions, indices)
+}
+
+fn tris_of(p: &[[f32; 3]], i: &[[u32; 3]]) -> Vec<[Vec3; 3]> {
+    i.iter()
+        .map(|t| t.map(|k| Vec3::from_array(p[k as usize])))
+        .collect()
+}
+
+fn rays_for(positions: &[[f32; 3]], seed: u64) -> Vec<Ray> {
+    let tris: Vec<[Vec3; 3]> = positions
+        .chunks_exact(3)
+        .map(|p| [0, 1, 2].map(|k| Vec3::from_array(p[k])))
+        .collect();
+    let b = bounds(&tris);
+    let mut rays = camera_rays(b, 16, 16);
+    rays.extend(random_rays(b, 256, &mut Rng::new(seed)));
+    rays
+}
+
+fn geometry<'a>(p: &'a [[f32; 3]], i: &'a [[u32; 3]]) -> Geometry<'a> {
+    Geometry::Indexed {
+        positions: p,
+        indices: i,
+    }
+}
+
+/// GPU and CPU answers agree (`compare_hits`: same triangle or a tie) and occlusion matches.
+fn assert_agree(gpu: &Accel, cpu: &Accel, tris: &[[Vec3; 3]], rays: &[Ray], what: &str) {
+    let g = gpu.intersect(rays).expect("gpu intersect");
+    let c = cpu.intersect(rays).expect("cpu intersect");
+    let cmp = compare_hits(rays, &g, &c, tris);
+    assert!(cmp.ok(), "{what}: {cmp:?}");
+    assert!(
+        g.iter().filter(|h| h.is_hit()).count() > rays.len() / 10,
+        "{what}"
+    );
+    let go = gpu.occluded(rays).expect("gpu occluded");
+    let co = cpu.occluded(rays).expect("cpu occluded");
+    let differ = go.iter().zip(&co).filter(|(a, b)| a != b).count();
+    assert!(
+        differ <= rays.len() / 200,
+        "{what}: {differ} occlusions differ"
+    );
+}
+
+#[test]
+fn every_layout_agrees_with_the_cpu_through_refit_and_rebuild() {
+    let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
+        return;
+    };
+    let (mut p, i) = mesh(400, 5);
+    let rays = rays_for(&p, 6);
+    for layout in LAYOUTS {
+        let desc = AccelDesc {
+            layout,
+            ..AccelDesc::default()
+        };
+        let mut gpu = Accel::new(ctx, geometry(&p, &i), &desc).expect("gpu accel");
+        let mut cpu = Accel::new_cpu(geometry(&p, &i), &desc).expect("cpu accel");
+        assert_agree(&gpu, &cpu, &tris_of(&p, &i), &rays, &format!("{layout:?}"));
+        // Every vertex moves: a refit keeps the topology, the boxes follow.
+        let moved: Vec<[f32; 3]> = p
+            .iter()
+            .enumerate()
+            .map(|(k, v)| [v[0] + 0.02 * (k % 7) as f32, v[1] * 0.9, v[2]])
+            .collect();
+        gpu.refit(&moved).expect("gpu refit");
+        cpu.refit(&moved).expect("cpu refit");
+        let t = tris_of(&moved, &i);
+        assert_agree(&gpu, &cpu, &t, &rays, &format!("{layout:?} refitted"));
+        gpu.rebuild().expect("gpu rebuild");
+        cpu.rebuild().expect("cpu rebuild");
+        assert_agree(&gpu, &cpu, &t, &rays, &format!("{layout:?} rebuilt"));
+        p.clone_from(&moved);
+        // Flat triangles take the same path.
+        let flat: Vec<[[f32; 3]; 3]> = i.iter().map(|t| t.map(|k| p[k as usize])).collect();
+        let f = Accel::new(ctx, Geometry::Triangles(&flat), &desc).expect("flat accel");
+        assert_agree(&f, &cpu, &t, &rays, &format!("{layout:?} flat"));
+    }
+}
+
+/// Runs a caller's kernel that calls `rp_intersect` and `rp_occluded` for every ray.
+fn user_kernel(
+    ctx: &GpuContext,
+    accel: &Accel,
+    module: &AccelModule,
+    rays: &[Ray],
+) -> (Vec<Hit>, Vec<bool>) {
+    let device = ctx.device();
+    let src = format!(
+        "{}\n{}",
+        "@group(0) @binding(0) var<storage, read> rays_in: array<RpRay>;
+@group(0) @binding(1) var<storage, read_write> hits_out: array<RpHit>;
+@group(0) @binding(2) var<storage, read_write> occ_out: array<u32>;
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= arrayLength(&rays_in) { return; }
+    hits_out[i] = rp_intersect(rays_in[i]);
+    occ_out[i] = select(0u, 1u, rp_occluded(rays_in[i]));
+}",
+        module.source()
+    );
+    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("user kernel"),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let own = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: None,
+        entries: &[storage(0, true), storage(1, false), storage(2, false)],
+    });
+    let mut groups: Vec<Option<&wgpu::BindGroupLayout>> = vec![None; module.group() as usize + 1];
+    groups[0] = Some(&own);
+    groups[module.group() as usize] = Some(module.bind_group_layout());
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: None,
+        bind_group_layouts: &groups,
+        immediate_size: 0,
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("user kernel"),
+        layout: Some(&layout),
+        module: &shader,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let n = rays.len() as u64;
+    let ray_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(rays),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let out = |size| {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        })
+    };
+    let (hits, occ) = (out(n * 16), out(n * 4));
+    let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &own,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: ray_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: hits.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: occ.as_entire_binding(),
+            },
+        ],
+    });
+    let accel_bg = accel.bind_group(module).expect("accel bind group");
+    let mut enc = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bg, &[]);
+        pass.set_bind_group(module.group(), &accel_bg, &[]);
+        pass.dispatch_workgroups(n.div_ceil(64) as u32, 1, 1);
+    }
+    ctx.queue().submit([enc.finish()]);
+    let h: Vec<Hit> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(&hits, n * 16).expect("read"));
+    let o: Vec<u32> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(&occ, n * 4).expect("read"));
+    (h, o.into_iter().map(|b| b == 1).collect())
+}
+
+fn bits(hits: &[Hit]) -> Vec<[u32; 4]> {
+    hits.iter()
+        .map(|h| [h.t.to_bits(), h.prim, h.u.to_bits(), h.v.to_bits()])
+        .collect()
+}
+
+#[test]
+fn the_wgsl_module_in_a_callers_kernel_gives_the_batch_hits_bit_for_bit() {
+    let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
+        return;
+    };
+    let (p, i) = mesh(500, 7);
+    let rays = rays_for(&p, 8);
+    let cases = [
+        (Layout::Triangles, TraceOptions::standard(), None),
+        (Layout::Indexed, TraceOptions::watertight(), None),
+        (Layout::Wide, TraceOptions::robust(), None),
+        // Arrays split over several bindings (the chunk loaders).
+        (Layout::Triangles, TraceOptions::standard(), Some(6144)),
+        (Layout::Wide, TraceOptions::standard(), Some(6144)),
+    ];
+    for (layout, options, chunk) in cases {
+        let desc = AccelDesc {
+            layout,
+            options,
+            scene: SceneOptions {
+                max_chunk_bytes: chunk,
+                ..SceneOptions::default()
+            },
+            ..AccelDesc::default()
+        };
+        let accel = Accel::new(ctx, geometry(&p, &i), &desc).expect("accel");
+        let module = accel.wgsl_module().expect("module");
+        let what = format!("{layout:?} {options:?} chunk {chunk:?}");
+        let (hits, occ) = user_kernel(ctx, &accel, &module, &rays);
+        accel.finish().expect("no kernel error");
+        assert_eq!(
+            bits(&hits),
+            bits(&accel.intersect(&rays).expect("batch")),
+            "{what}"
+        );
+        assert_eq!(occ, accel.occluded(&rays).expect("batch"), "{what}");
+        assert!(hits.iter().any(Hit::is_hit), "{what}");
+    }
+}
+
+#[test]
+fn a_module_goes_stale_when_a_rebuild_deepens_the_tree() {
+    let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
+        return;
+    };
+    let (p, i) = mesh(256, 9);
+    let mut accel = Accel::new(ctx, geometry(&p, &i), &AccelDesc::default()).expect("accel");
+    let module = accel.wgsl_module().expect("module");
+    // Triangles at distances 2^-k along x: every split peels one off, a deep chain.
+    let chain: Vec<[f32; 3]> = p
+        .chunks_exact(3)
+        .enumerate()
+        .flat_map(|(t, v)| {
+            let x = 0.5f32.powi((t % 120) as i32);
+            v.iter()
+                .map(move |q| [x * (1.0 + 1e-3 * q[0]), x * q[1], x * q[2]])
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    accel.refit(&chain).expect("refit");
+    assert!(module.is_current(&accel), "a refit keeps the module");
+    accel.rebuild().expect("rebuild");
+    assert!(
+        !module.is_current(&accel),
+        "the deeper tree needs a larger stack"
+    );
+    assert!(matches!(
+        accel.bind_group(&module),
+        Err(GpuError::InvalidConfig { .. })
+    ));
+    let fresh = accel.wgsl_module().expect("module");
+    let rays = rays_for(&chain, 10);
+    let (hits, _) = user_kernel(ctx, &accel, &fresh, &rays);
+    accel.finish().expect("no kernel error");
+    assert_eq!(bits(&hits), bits(&accel.intersect(&rays).expect("batch")));
+}
+
+/// A tree with a cycle (node 1's children are the root's), uploaded unchecked.
+fn cyclic(p: &[[f32; 3]], i: &[[u32; 3]], ctx: &GpuContext) -> Accel {
+    let good = Accel::new_cpu(geometry(p, i), &AccelDesc::default()).expect("accel");
+    let mut bvh: Bvh = good.bvh().clone();
+    let root = bvh.nodes[0];
+    assert!(!root.is_leaf());
+    let c = root.left_or_first as usize;
+    bvh.nodes[c].count = 0;
+    bvh.nodes[c].left_or_first = root.left_or_first;
+    let desc = AccelDesc {
+        scene: SceneOptions {
+            skip_structure_check: true,
+            ..SceneOptions::default()
+        },
+        ..AccelDesc::default()
+    };
+    Accel::with_bvh(Some(ctx), geometry(p, i), bvh, &desc).expect("unchecked upload")
+}
+
+#[test]
+fn kernel_errors_reach_finish_or_the_next_query() {
+    let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
+        return;
+    };
+    let (p, i) = mesh(64, 11);
+    let rays = rays_for(&p, 12);
+    let accel = cyclic(&p, &i, ctx);
+    let device = ctx.device();
+    let ray_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&rays),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let hit_buf = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: rays.len() as u64 * 16,
+        usage: wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
+    let record = || {
+        let mut enc = device.create_command_encoder(&Default::default());
+        accel
+            .intersect_into(&ray_buf, &hit_buf, rays.len() as u32, &mut enc)
+            .expect("record");
+        ctx.queue().submit([enc.finish()]);
+    };
+    // finish() reports it, once.
+    record();
+    assert!(matches!(accel.finish(), Err(GpuError::IterationCap { .. })));
+    accel.finish().expect("the status was cleared");
+    // Without finish(), the next blocking query reports it.
+    record();
+    assert!(accel.intersect(&rays[..1]).is_err());
+    // A user kernel's error reaches finish() too.
+    let module = accel.wgsl_module().expect("module");
+    let _ = user_kernel(ctx, &accel, &module, &rays);
+    assert!(matches!(accel.finish(), Err(GpuError::IterationCap { .. })));
+    // The blocking queries check every batch themselves.
+    assert!(matches!(
+        accel.occluded(&rays),
+        Err(GpuError::IterationCap { .. })
+    ));
+    // And a CPU accel has no GPU buffers to record on.
+    let cpu = Accel::new_cpu(geometry(&p, &i), &AccelDesc::default()).expect("cpu");
+    let mut enc = device.create_command_encoder(&Default::default());
+    assert!(cpu.intersect_into(&ray_buf, &hit_buf, 1, &mut enc).is_err());
+    cpu.finish().expect("nothing to check on the CPU");
+}
