@@ -2,12 +2,15 @@
 //! the PNG tone mapping (`--exposure`, `--tonemap`), with the defaults that depend on the
 //! device, and the progress bar of a path-traced render.
 
-use anyhow::Result;
+use std::path::PathBuf;
+
+use anyhow::{Context as _, Result};
 use clap::{Args, ValueEnum};
 use glam::Vec3;
 use raypack::gpu::GpuContext;
 use raypack::path::PathOptions;
 use raypack::path::tonemap::{Curve, ToneMap};
+use raypack::scene::Environment;
 use raypack::{GpuRenderer, Image, Prepared, RenderOptions, Shading};
 
 use crate::common;
@@ -34,9 +37,11 @@ pub struct PathArgs {
     /// Path tracing: the sampler's seed (the same seed gives the same image).
     #[arg(long, default_value_t = 0)]
     pub seed: u32,
-    /// Path tracing: constant environment radiance R,G,B (linear).
-    #[arg(long, value_parser = common::parse_vec3, default_value = "0,0,0", allow_hyphen_values = true)]
-    pub env: Vec3,
+    /// Path tracing: the environment, a constant radiance R,G,B (linear) or an
+    /// equirectangular map FILE.hdr or FILE.exr (top row up, centre column along -Z),
+    /// importance-sampled as a light.
+    #[arg(long, value_parser = parse_env, default_value = "0,0,0", allow_hyphen_values = true)]
+    pub env: EnvArg,
     /// PNG: exposure in stops, applied before the tone curve.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub exposure: f32,
@@ -45,13 +50,31 @@ pub struct PathArgs {
     pub tonemap: Option<CurveArg>,
 }
 
+/// `--env`: three numbers, or an image file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvArg {
+    Constant(Vec3),
+    Map(PathBuf),
+}
+
+/// Three comma-separated numbers are a constant radiance; anything else names a map file.
+fn parse_env(s: &str) -> Result<EnvArg, String> {
+    let numeric = s
+        .split(',')
+        .all(|t| t.trim().parse::<f32>().is_ok() || t.trim().is_empty());
+    if s.contains(',') || numeric {
+        return common::parse_vec3(s).map(EnvArg::Constant);
+    }
+    Ok(EnvArg::Map(PathBuf::from(s)))
+}
+
 impl Default for PathArgs {
     fn default() -> Self {
         Self {
             spp: None,
             max_bounces: PathOptions::default().max_bounces,
             seed: 0,
-            env: Vec3::ZERO,
+            env: EnvArg::Constant(Vec3::ZERO),
             exposure: 0.0,
             tonemap: None,
         }
@@ -97,8 +120,30 @@ impl PathArgs {
             spp: self.spp.unwrap_or(default_spp),
             max_bounces: self.max_bounces,
             seed: self.seed,
-            env: self.env,
+            env: match self.env {
+                EnvArg::Constant(c) => c,
+                EnvArg::Map(_) => Vec3::ZERO,
+            },
         };
+    }
+
+    /// The environment map `--env FILE` names, read (a clear error when it cannot be).
+    pub fn environment(&self) -> Result<Option<(Environment, PathBuf)>> {
+        match &self.env {
+            EnvArg::Constant(_) => Ok(None),
+            EnvArg::Map(path) => {
+                let env = Environment::load(path).with_context(|| {
+                    format!("--env {}: cannot read the environment map", path.display())
+                })?;
+                log::info!(
+                    "{}: {}x{} environment map",
+                    path.display(),
+                    env.width,
+                    env.height
+                );
+                Ok(Some((env, path.clone())))
+            }
+        }
     }
 }
 

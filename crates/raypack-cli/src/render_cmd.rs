@@ -221,7 +221,14 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
     // Refuse an output that would replace an input before doing any work.
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     raypack::output::Format::from_path(&args.output)?;
-    let scene = common::load_scene(spec)?;
+    let mut scene = common::load_scene(spec)?;
+    if let Some((env, file)) = args.path.environment()? {
+        if !path {
+            log::warn!("--env applies to --shading path only; ignored");
+        }
+        scene.environment = Some(env);
+        scene.source.push(file);
+    }
     raypack::output::check_not_input(&args.output, &scene.source)?;
     let prepared = Prepared::new(scene, &BuildConfig::balanced());
     let t0 = Instant::now();
