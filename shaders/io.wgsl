@@ -21,6 +21,7 @@ fn report_iterations(n: u32) {
 
 // Closest-hit kernels write the hit; any-hit kernels set the ray's bit in the occlusion bitset.
 fn store_result(index: u32, hit: Hit) {
+    /*stat store(index)*/
     if ANY_HIT {
         if hit.prim != INVALID_PRIM {
             atomicOr(&out_bits[index >> 5u], 1u << (index & 31u));

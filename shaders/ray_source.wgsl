@@ -39,6 +39,7 @@ fn fetch_camera_ray(group: u32, lid: u32) -> RaySlot {
 }
 
 fn fetch_ray(group: u32, lid: u32) -> RaySlot {
+    /*stat reset*/
     if CAMERA_RAYS {
         return fetch_camera_ray(group, lid);
     }

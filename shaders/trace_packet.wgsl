@@ -88,6 +88,7 @@ fn trace_packet(ids: LaneIds) {
             case ENTER_CONTINUE: {}
             default: {
                 let n = load_node(cur.x);
+                /*stat boxes(select(0u, 1u, !done))*/
                 in_node = ray_box(box_pre, n.min, n.max, ray.tmin, best.t) != f32_inf();
             }
         }
@@ -95,11 +96,13 @@ fn trace_packet(ids: LaneIds) {
 
         if cur.y == 0u {
             // Inner node: every active ray tests both children.
+            /*stat node*/
             let l = load_node(cur.z);
             let r = load_node(cur.z + 1u);
             var tl = f32_inf();
             var tr = f32_inf();
             if in_node {
+                /*stat boxes(2u)*/
                 tl = ray_box(box_pre, l.min, l.max, ray.tmin, best.t);
                 tr = ray_box(box_pre, r.min, r.max, ray.tmin, best.t);
             }
@@ -135,6 +138,7 @@ fn trace_packet(ids: LaneIds) {
             }
         } else {
             // Leaf: skip it unless some ray is active.
+            /*stat node*/
             let red = packet_reduce(ids, in_node, false, 0);
             let n = min(cur.y, WG_SIZE);
             if red.x != 0 {
@@ -146,6 +150,7 @@ fn trace_packet(ids: LaneIds) {
                 if in_node {
                     for (var k = 0u; k < n; k += 1u) {
                         let tri = sh_tris[k];
+                        /*stat tri*/
                         let h = ray_tri(ray, tri_pre, tri, best.t);
                         if h.x != f32_inf() {
                             best = Hit(h.x, tri_prim(tri), h.y, h.z);

@@ -19,6 +19,7 @@ fn trace_ray_plain(ray: Ray) -> Hit {
     var sp = 0u;
     var node_index = 0u;
     let root = load_node(0u);
+    /*stat boxes(1u)*/
     var alive = ray_box(box_pre, root.min, root.max, ray.tmin, best.t) != f32_inf();
     var iterations = 0u;
     while alive {
@@ -29,10 +30,12 @@ fn trace_ray_plain(ray: Ray) -> Hit {
             break;
         }
         let node = load_node(node_index);
+        /*stat node*/
         var descend = false;
         if node.count == 0u {
             // Inner node: test both children, go to the nearer, push the farther.
             let li = node.left_or_first;
+            /*stat boxes(2u)*/
             let l = load_node(li);
             let r = load_node(li + 1u);
             let tl = ray_box(box_pre, l.min, l.max, ray.tmin, best.t);
@@ -48,6 +51,7 @@ fn trace_ray_plain(ray: Ray) -> Hit {
                 stack_node[sp] = select(li, li + 1u, left_first);
                 stack_t[sp] = select(tl, tr, left_first);
                 sp += 1u;
+                /*stat depth(sp)*/
                 node_index = select(li + 1u, li, left_first);
                 descend = true;
             } else if hit_l {
@@ -61,6 +65,7 @@ fn trace_ray_plain(ray: Ray) -> Hit {
             // Leaf: test its triangles against the closest hit so far.
             for (var k = 0u; k < node.count; k += 1u) {
                 let tri = load_tri(node.left_or_first + k);
+                /*stat tri*/
                 let h = ray_tri(ray, tri_pre, tri, best.t);
                 if h.x != f32_inf() {
                     best = Hit(h.x, tri_prim(tri), h.y, h.z);

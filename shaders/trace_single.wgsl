@@ -17,6 +17,7 @@ fn trace_ray(ray: Ray) -> Hit {
     }
     let pre = ray_pre(ray);
     let root = load_node(0u);
+    /*stat boxes(1u)*/
     if child_box(pre, root, ray.tmin, ray.tmax) == f32_inf() {
         return miss_hit();
     }

@@ -32,6 +32,7 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
     stack_init(&stack);
     let root = load_node(0u);
     var cur = vec2<u32>(root.left_or_first, root.count);
+    /*stat boxes(select(0u, 1u, takes_part))*/
     var lane_on = takes_part && child_box(pre, root, ray.tmin, best.t) != f32_inf();
     var done = !takes_part;
     var packet = subgroupAny(lane_on);
@@ -60,11 +61,13 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
         }
         var pop = false;
         if cur.y == 0u {
+            /*stat node*/
             let l = load_node(cur.x);
             let r = load_node(cur.x + 1u);
             var tl = f32_inf();
             var tr = f32_inf();
             if lane_on {
+                /*stat boxes(2u)*/
                 tl = child_box(pre, l, ray.tmin, best.t);
                 tr = child_box(pre, r, ray.tmin, best.t);
             }
@@ -99,6 +102,7 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
                 pop = true;
             }
         } else {
+            /*stat node*/
             if lane_on {
                 if intersect_leaf(ray, pre, cur, &best) && ANY_HIT {
                     done = true;

@@ -42,6 +42,7 @@ fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: 
             return;
         }
         if cur.y == 0u {
+            /*stat node*/ /*stat boxes(4u)*/
             let base = cur.x;
             let n0 = load_node(base);
             let n1 = load_node(base + 1u);
@@ -91,6 +92,7 @@ fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: 
             }
             cur = vec2<u32>(near.left_or_first, near.count);
         } else {
+            /*stat node*/
             if intersect_leaf(ray, pre, cur, best) && ANY_HIT {
                 return;
             }

@@ -61,6 +61,7 @@ fn stack_push(s: ptr<function, RayStack>, node: u32, t: f32) {
     (*s).node[(*s).sp] = node;
     (*s).t[(*s).sp] = t;
     (*s).sp += 1u;
+    /*stat depth((*s).sp)*/
 }
 
 // Per-ray values of the box and triangle tests.
@@ -88,6 +89,7 @@ fn intersect_leaf(ray: Ray, pre: RayPre, cur: vec2<u32>, best: ptr<function, Hit
     var found = false;
     for (var k = 0u; k < cur.y; k += 1u) {
         let tri = load_tri(cur.x + k);
+        /*stat tri*/
         let h = ray_tri(ray, pre.tri, tri, (*best).t);
         if h.x != f32_inf() {
             *best = Hit(h.x, tri_prim(tri), h.y, h.z);
@@ -133,6 +135,7 @@ fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in
         var pop = false;
         if cur.y == 0u {
             // Inner node: test both children, go to the nearer, push the farther.
+            /*stat node*/ /*stat boxes(2u)*/
             let l = load_node(cur.x);
             let r = load_node(cur.x + 1u);
             let tl = child_box(pre, l, ray.tmin, (*best).t);
@@ -157,6 +160,7 @@ fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in
             }
         }
         if !pop && cur.y != 0u {
+            /*stat node*/
             if intersect_leaf(ray, pre, cur, best) && ANY_HIT {
                 return;
             }

@@ -45,6 +45,9 @@ pub const IZE_FAR_SCALE: f32 = {
     1.0 + 2.0 * ((3.0 * e) / (1.0 - 3.0 * e))
 };
 
+/// Bind group of the counting variants' per-ray counters (`ray_stats`, binding 0).
+pub const STATS_GROUP: u32 = 2;
+
 /// Largest workgroup (packet) size the workgroup-memory reduction supports.
 pub const MAX_WG_SIZE: u32 = 1024;
 
@@ -62,6 +65,8 @@ struct Segment {
 pub struct Composed {
     pub source: String,
     segments: Vec<Segment>,
+    /// Expand the `/*stat …*/` markers of pushed modules into counters.
+    stats: bool,
 }
 
 impl Composed {
@@ -77,7 +82,11 @@ impl Composed {
 
     fn push(&mut self, file: &'static str, text: &str) {
         let first_line = self.source.lines().count() as u32 + 1;
-        let mut text = text.to_string();
+        let mut text = if self.stats {
+            expand_stats(text)
+        } else {
+            text.to_string()
+        };
         if !text.ends_with('\n') {
             text.push('\n');
         }
@@ -235,6 +244,41 @@ fn scene_bindings(v: &ShaderVariant) -> String {
     s
 }
 
+/// The counting variant's text of a module: each `/*stat NAME*/` or `/*stat NAME(EXPR)*/`
+/// marker becomes one statement on the same line (so `locate` stays exact): `reset`, `node`,
+/// `boxes(n)`, `tri`, `depth(sp)` (the stack's high-water mark) and `store(index)`. The
+/// counters are `rp_stat` = (nodes, boxes, triangles, stack depth), as
+/// `raypack_bvh::RayStats`.
+fn expand_stats(text: &str) -> String {
+    const OPEN: &str = "/*stat ";
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(at) = rest.find(OPEN) {
+        out.push_str(&rest[..at]);
+        let body = &rest[at + OPEN.len()..];
+        let end = body.find("*/").unwrap_or(body.len());
+        let marker = body[..end].trim();
+        let (name, arg) = match marker.split_once('(') {
+            Some((n, a)) => (n, a.strip_suffix(')').unwrap_or(a)),
+            None => (marker, ""),
+        };
+        let stmt = match name {
+            "reset" => "rp_stat = vec4<u32>(0u);".to_string(),
+            "node" => "rp_stat.x += 1u;".to_string(),
+            "boxes" => format!("rp_stat.y += {arg};"),
+            "tri" => "rp_stat.z += 1u;".to_string(),
+            "depth" => format!("rp_stat.w = max(rp_stat.w, {arg});"),
+            "store" => format!("ray_stats[{arg}] = rp_stat;"),
+            // An unknown marker fails naga validation in build.rs, with its file and line.
+            other => format!("unknown_stat_marker_{other}();"),
+        };
+        out.push_str(&stmt);
+        rest = &body[(end + 2).min(body.len())..];
+    }
+    out.push_str(rest);
+    out
+}
+
 /// The workgroup-memory tree reduction's steps, on one line so `locate` stays exact: strides
 /// are the powers of two below `WG_SIZE`, largest first, each guarded by the override.
 fn reduce_steps() -> String {
@@ -256,8 +300,19 @@ pub fn compose(v: &ShaderVariant) -> Composed {
     let mut c = Composed {
         source: String::new(),
         segments: Vec::new(),
+        stats: v.stats,
     };
     c.push("<generated constants>", &prelude_constants(v));
+    if v.stats {
+        c.push(
+            "<generated counters>",
+            &format!(
+                "var<private> rp_stat: vec4<u32>;\n\
+                 @group({STATS_GROUP}) @binding(0) var<storage, read_write> ray_stats: \
+                 array<vec4<u32>>;\n"
+            ),
+        );
+    }
     c.push(OVERRIDES.0, OVERRIDES.1);
     let reduce = match v.reduction {
         ShaderReduction::Workgroup => (

@@ -62,12 +62,11 @@ pub use accel_module::{AccelModule, DEFAULT_GROUP, ModuleOptions, PARAMS_BINDING
 pub use config::{Kernel, Query, Reduction, TraceConfig};
 pub use context::{AdapterInfoReport, ContextOptions, GpuContext};
 pub use params::{CameraParams, TraceParams};
-pub use reduce::{LaneVote, run_packet_reduce};
 pub use requirements::{
     DeviceRequirements, OPTIONAL_FEATURES, REQUIRED_FEATURES, REQUIRED_LIMITS, RequiredLimit,
 };
 pub use scene::{GpuScene, SceneOptions, SceneUpdate, write_buffer_par};
-pub use tracer::{TimedRun, TimedWork, TimingSource, Tracer, WARMUP_MIN};
+pub use tracer::{CountedAnswers, TimedRun, TimedWork, TimingSource, Tracer, WARMUP_MIN};
 
 pub use raypack_bvh::traverse::{TraceOptions, TriangleTest};
 

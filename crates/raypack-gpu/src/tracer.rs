@@ -3,6 +3,7 @@
 //! runs: `timing.rs`.
 
 mod pipeline;
+mod stats;
 mod timing;
 
 use std::collections::HashMap;
@@ -11,6 +12,7 @@ use std::sync::{Arc, Mutex};
 use raypack_bvh::{Hit, Ray};
 use wgpu::util::DeviceExt as _;
 
+pub use stats::CountedAnswers;
 pub use timing::{TimedRun, TimedWork, TimingSource, WARMUP_MIN};
 
 use crate::compose::{
@@ -28,6 +30,8 @@ pub struct Tracer {
     ctx: GpuContext,
     config: TraceConfig,
     group0: wgpu::BindGroupLayout,
+    /// Group 2 of the counting variants: the per-ray counters.
+    stats_layout: wgpu::BindGroupLayout,
     status: wgpu::Buffer,
     /// Stand-ins for the bindings a variant does not use (each binding needs a buffer, and a
     /// buffer may not be bound read-only and read-write in one dispatch).
@@ -173,6 +177,10 @@ impl Tracer {
                 storage_entry(GROUP0_BINDINGS[5], false),
             ],
         });
+        let stats_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("raypack ray counters"),
+            entries: &[storage_entry(0, false)],
+        });
         let status = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("raypack status"),
             size: u64::from(STATUS_WORDS) * 4,
@@ -204,6 +212,7 @@ impl Tracer {
             ctx: ctx.clone(),
             config,
             group0,
+            stats_layout,
             status,
             dummy_rays,
             dummy_hits,
@@ -233,11 +242,27 @@ impl Tracer {
         encoder: &mut wgpu::CommandEncoder,
         timestamps: Option<&wgpu::QuerySet>,
     ) -> Result<()> {
+        self.encode_with(scene, query, source, out, encoder, timestamps, None)
+    }
+
+    /// [`Tracer::encode`], with the counting variant writing each ray's counters to `stats`
+    /// when given.
+    #[expect(clippy::too_many_arguments, reason = "one dispatch's every input")]
+    fn encode_with(
+        &self,
+        scene: &GpuScene,
+        query: Query,
+        source: &Source<'_>,
+        out: &wgpu::Buffer,
+        encoder: &mut wgpu::CommandEncoder,
+        timestamps: Option<&wgpu::QuerySet>,
+        stats: Option<&wgpu::Buffer>,
+    ) -> Result<()> {
         let (rays_buf, ray_count, camera) = match source {
             Source::Rays { buffer, count } => (*buffer, *count, None),
             Source::Camera(c) => (&self.dummy_rays, 0, Some(*c)),
         };
-        let pipeline = self.pipeline(scene, camera.is_some(), query)?;
+        let pipeline = self.pipeline(scene, camera.is_some(), query, stats.is_some())?;
         let wg = self.config.workgroup_size;
         let groups = match camera {
             None => u64::from(ray_count).div_ceil(u64::from(wg)),
@@ -326,6 +351,19 @@ impl Tracer {
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bg, &[]);
             pass.set_bind_group(1, &scene.bind_group, &[]);
+            let stats_group = stats.map(|buf| {
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("raypack ray counters"),
+                    layout: &self.stats_layout,
+                    entries: &[wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: buf.as_entire_binding(),
+                    }],
+                })
+            });
+            if let Some(bg) = &stats_group {
+                pass.set_bind_group(compose::STATS_GROUP, bg, &[]);
+            }
             if gx > 0 {
                 pass.dispatch_workgroups(gx, gy, 1);
             }

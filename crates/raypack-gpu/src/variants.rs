@@ -123,6 +123,14 @@ impl ShaderKernel {
         }
     }
 
+    /// Whether a counting variant exists (every trace kernel).
+    pub fn counts(self) -> &'static [bool] {
+        match self {
+            ShaderKernel::ReduceTest => &[false],
+            _ => &[false, true],
+        }
+    }
+
     /// The triangle layouts a variant may read: the indexed layout is static and binary only.
     pub fn triangle_layouts(self) -> &'static [bool] {
         match self {
@@ -145,6 +153,10 @@ pub struct ShaderVariant {
     /// Triangles as `(i0, i1, i2, prim)` over shared positions (`GpuScene::new_indexed`)
     /// instead of 48-byte vertex triples; `load_tri` gathers the vertices.
     pub indexed_triangles: bool,
+    /// The counting variant: the `/*stat …*/` markers of the kernels become counters written
+    /// per ray to group 2 (`raypack bench --stats`); without it they stay comments, so the
+    /// timed kernels' text is unchanged.
+    pub stats: bool,
 }
 
 /// What of an uploaded scene decides its kernels' variant.
@@ -185,7 +197,13 @@ impl ShaderVariant {
             stack_size,
             chunk_bindings: scene.chunk_bindings,
             indexed_triangles: scene.indexed,
+            stats: false,
         }
+    }
+
+    /// The same variant with the work counters on or off.
+    pub fn with_stats(self, stats: bool) -> ShaderVariant {
+        ShaderVariant { stats, ..self }
     }
 
     /// The entry point's name.
@@ -201,7 +219,7 @@ impl ShaderVariant {
     /// A short human-readable name, for labels and error messages.
     pub fn label(&self) -> String {
         format!(
-            "{}[{:?},stack={},bindings×{}{}]",
+            "{}[{:?},stack={},bindings×{}{}{}]",
             self.entry_point(),
             self.reduction,
             self.stack_size,
@@ -210,7 +228,8 @@ impl ShaderVariant {
                 " indexed"
             } else {
                 ""
-            }
+            },
+            if self.stats { " counting" } else { "" }
         )
     }
 }
@@ -223,13 +242,16 @@ pub fn all_variants() -> Vec<ShaderVariant> {
             for stack_size in kernel.stack_sizes() {
                 for chunk_bindings in kernel.chunk_bindings() {
                     for &indexed_triangles in kernel.triangle_layouts() {
-                        out.push(ShaderVariant {
-                            kernel,
-                            reduction,
-                            stack_size,
-                            chunk_bindings,
-                            indexed_triangles,
-                        });
+                        for &stats in kernel.counts() {
+                            out.push(ShaderVariant {
+                                kernel,
+                                reduction,
+                                stack_size,
+                                chunk_bindings,
+                                indexed_triangles,
+                                stats,
+                            });
+                        }
                     }
                 }
             }
@@ -269,13 +291,16 @@ mod tests {
                             }
                             for reduction in [ShaderReduction::Workgroup, ShaderReduction::Subgroup]
                             {
-                                let v = ShaderVariant::for_scene(kernel, reduction, &shape);
-                                assert!(
-                                    validated.contains(&v),
-                                    "{} (for {shape:?}) is not validated by build.rs",
-                                    v.label()
-                                );
-                                checked += 1;
+                                for stats in [false, true] {
+                                    let v = ShaderVariant::for_scene(kernel, reduction, &shape)
+                                        .with_stats(stats);
+                                    assert!(
+                                        validated.contains(&v),
+                                        "{} (for {shape:?}) is not validated by build.rs",
+                                        v.label()
+                                    );
+                                    checked += 1;
+                                }
                             }
                         }
                     }

@@ -17,6 +17,7 @@ fn module() -> Module {
         stack_size: compose::STACK_SIZES[0],
         chunk_bindings: 1,
         indexed_triangles: false,
+        stats: false,
     };
     let src = compose::compose(&v).source;
     naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)))
@@ -145,6 +146,7 @@ fn composed_errors_map_back_to_files() {
         stack_size: 64,
         chunk_bindings: 3,
         indexed_triangles: false,
+        stats: false,
     };
     let c = compose::compose(&v);
     let line = c

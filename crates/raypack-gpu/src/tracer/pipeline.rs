@@ -43,12 +43,14 @@ impl Tracer {
         ShaderVariant::for_scene(kernel, reduction, &scene.shape())
     }
 
-    /// The cached pipeline of a variant, compiling it on first use.
+    /// The cached pipeline of a variant (its counting variant with `stats`), compiling it on
+    /// first use.
     pub(super) fn pipeline(
         &self,
         scene: &GpuScene,
         camera: bool,
         query: Query,
+        stats: bool,
     ) -> Result<Arc<wgpu::ComputePipeline>> {
         let wide_kernel = self.config.kernel == Kernel::Wide;
         if wide_kernel != scene.is_wide() {
@@ -63,7 +65,7 @@ impl Tracer {
                 },
             });
         }
-        let variant = self.variant(scene);
+        let variant = self.variant(scene).with_stats(stats);
         let key = PipelineKey {
             variant,
             query,
@@ -105,8 +107,9 @@ impl Tracer {
         // Our own SPIR-V comes with its overrides resolved.
         let (module, constants) = if uninit {
             let scene_bindings = scene.binding_numbers();
-            let layouts: [&[u32]; 2] = [&GROUP0_BINDINGS, &scene_bindings];
-            (self.own_module(&variant, &constants, &layouts)?, Vec::new())
+            let layouts: [&[u32]; 3] = [&GROUP0_BINDINGS, &scene_bindings, &[0]];
+            let groups = if stats { 3 } else { 2 };
+            (self.own_module(&variant, &constants, &layouts[..groups])?, Vec::new())
         } else {
             (self.module(&variant)?, constants)
         };
@@ -114,7 +117,11 @@ impl Tracer {
         let pipeline = self.ctx.scoped("pipeline creation", || {
             let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("raypack trace"),
-                bind_group_layouts: &[Some(&self.group0), Some(&scene.layout)],
+                bind_group_layouts: &[
+                    Some(&self.group0),
+                    Some(&scene.layout),
+                    Some(&self.stats_layout),
+                ][..if stats { 3 } else { 2 }],
                 immediate_size: 0,
             });
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {

@@ -13,4 +13,6 @@ mod agreement;
 mod compare;
 mod layouts;
 mod limits;
+mod reduce;
 mod scenes;
+mod stats;
