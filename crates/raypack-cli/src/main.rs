@@ -12,6 +12,8 @@ mod shard;
 mod tile;
 mod tradeoff_cmd;
 mod verify_cmd;
+#[cfg(feature = "view")]
+mod view;
 
 use clap::{Parser, Subcommand};
 
@@ -51,6 +53,10 @@ enum Command {
     Tradeoff(tradeoff_cmd::TradeoffArgs),
     /// Join the bands of `render --tile I/N` into one PNG or EXR.
     Merge(merge_cmd::MergeArgs),
+    /// The scene in a window, path-traced progressively; --offscreen times the same loop.
+    #[cfg(feature = "view")]
+    #[command(after_long_help = view::after_help())]
+    View(view::ViewArgs),
 }
 
 fn main() {
@@ -66,6 +72,8 @@ fn main() {
         Some(Command::Animate(a)) => animate_cmd::run(&a),
         Some(Command::Tradeoff(a)) => tradeoff_cmd::run(&a),
         Some(Command::Merge(a)) => merge_cmd::run(&a),
+        #[cfg(feature = "view")]
+        Some(Command::View(a)) => view::run(&a),
     };
     match result {
         Ok(code) => std::process::exit(code),
