@@ -50,6 +50,7 @@ pub mod compose;
 mod config;
 mod context;
 mod params;
+#[cfg(test)]
 mod reduce;
 mod requirements;
 mod scene;

@@ -4,14 +4,13 @@
 
 use glam::Vec3;
 use raypack_bvh::{Bvh, BvhNode, GpuTriangle, Ray};
-use raypack_gpu::{
-    GpuError, GpuScene, LaneVote, Reduction, SceneOptions, TraceConfig, Tracer, run_packet_reduce,
-};
+use raypack_gpu::{GpuError, GpuScene, Reduction, SceneOptions, TraceConfig, Tracer};
 
 use raypack_testkit::Rng;
 use raypack_testkit::gpu::gpu;
 
 use crate::compare::configs;
+use crate::reduce::{LaneVote, run_packet_reduce};
 use crate::scenes::scenes;
 
 fn expected(lanes: &[LaneVote]) -> [[i32; 3]; 2] {
