@@ -44,8 +44,11 @@
 //! Benthin & Wald, *Watertight Ray/Triangle Intersection* (JCGT 2013). The slab test lives in
 //! `ray_box.rs`, the triangle tests in `ray_tri.rs` (the names of their WGSL twins).
 
+mod filter;
 mod ray_box;
 mod ray_tri;
+
+pub use filter::{HitFilter, intersect_filtered};
 
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
@@ -325,6 +328,11 @@ impl TraceQuery for Counted {
 trait TriSource: Sync {
     /// The triangle in leaf slot `slot` and its original primitive index.
     fn get(&self, slot: usize) -> Option<([Vec3A; 3], u32)>;
+    /// Whether a hit of primitive `prim` at barycentrics (`u`, `v`) counts ([`HitFilter`]).
+    #[inline(always)]
+    fn accept(&self, _prim: u32, _u: f32, _v: f32) -> bool {
+        true
+    }
 }
 
 /// Original-order triangles reached through `prim_indices`.
@@ -414,7 +422,9 @@ fn trace<Q: TraceQuery + ?Sized, S: TriSource>(
                 if Q::COUNT {
                     stats.tris_tested += 1;
                 }
-                if let Some((t, u, v)) = ray_tri(&r, &tri, t_closest) {
+                if let Some((t, u, v)) = ray_tri(&r, &tri, t_closest)
+                    && src.accept(prim, u, v)
+                {
                     t_closest = t;
                     best = Hit { t, prim, u, v };
                     if Q::ANY_HIT {

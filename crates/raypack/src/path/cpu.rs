@@ -6,10 +6,11 @@
 
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-use raypack_bvh::traverse::{AnyHit, intersect};
+use raypack_bvh::traverse::{AnyHit, intersect, intersect_filtered};
 use raypack_bvh::{Hit, Ray};
 use raypack_gpu::CameraParams;
 
+use super::alpha::AlphaMask;
 use super::bsdf::Bsdf;
 use super::lights::{LIGHT_TRIANGLE, LightTable, light_pdf, material_of};
 use super::material::{NO_TEXTURE, PathMaterial, eval, uv_at};
@@ -263,6 +264,7 @@ pub fn render_rows(
     let path = &opts.path;
     let table = LightTable::new(p);
     let info = table.info();
+    let mask = AlphaMask::new(p);
     let mut sums = vec![PathPixel::default(); n as usize];
     let mut states = Vec::new();
     for pass in passes(u64::from(n), path.spp) {
@@ -274,7 +276,7 @@ pub fn render_rows(
             .enumerate()
             .for_each(|(c, out)| {
                 let first = (c * CPU_CHUNK) as u32;
-                trace_lanes(p, &table, &cam, &params, opts, first, out);
+                trace_lanes(p, &table, mask.as_ref(), &cam, &params, opts, first, out);
             });
         sums.par_iter_mut()
             .enumerate()
@@ -285,12 +287,17 @@ pub fn render_rows(
 }
 
 /// Traces lanes `first..first + out.len()` of a pass to their end, bounce by bounce as the
-/// GPU does (closest hits, `path_shade`, shadow rays), and stores their final states in
+/// GPU does (closest hits, `path_shade`, shadow rays; through the holes of `mask`), and stores their final states in
 /// `out`. A lane leaves the working set once it has ended and its last shadow ray is
 /// resolved.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the scene's tables and the pass's constants, passed explicitly"
+)]
 fn trace_lanes(
     p: &Prepared,
     table: &LightTable,
+    mask: Option<&AlphaMask>,
     cam: &CameraParams,
     params: &PathParams,
     opts: &RenderOptions,
@@ -316,7 +323,12 @@ fn trace_lanes(
         }
         rays.clear();
         rays.extend(work.iter().map(|w| w.ray));
-        let hits = intersect(&p.bvh, &p.tris, &rays, &opts.trace);
+        let hits = match mask {
+            Some(m) => intersect_filtered(&p.bvh, &p.tris, &rays, &opts.trace, &|prim, u, v| {
+                m.passes(p, prim, u, v)
+            }),
+            None => intersect(&p.bvh, &p.tris, &rays, &opts.trace),
+        };
         for (w, hit) in work.iter_mut().zip(&hits) {
             let (next, shadow) =
                 path_shade(p, table, params, w.id, &mut w.st, &w.ray, hit, w.blocked);
@@ -326,7 +338,13 @@ fn trace_lanes(
         if bounce < params.max_bounces {
             rays.clear();
             rays.extend(work.iter().map(|w| w.shadow));
-            let verdict = intersect(&p.bvh, &p.tris, &rays, &AnyHit(opts.trace));
+            let any = AnyHit(opts.trace);
+            let verdict = match mask {
+                Some(m) => intersect_filtered(&p.bvh, &p.tris, &rays, &any, &|prim, u, v| {
+                    m.passes(p, prim, u, v)
+                }),
+                None => intersect(&p.bvh, &p.tris, &rays, &any),
+            };
             for (w, blocked) in work.iter_mut().zip(verdict) {
                 w.blocked = blocked;
             }

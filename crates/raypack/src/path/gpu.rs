@@ -12,6 +12,7 @@ use std::sync::{Mutex, PoisonError};
 use raypack_gpu::{GpuContext, GpuError, GpuScene, Tracer};
 use wgpu::util::DeviceExt as _;
 
+use super::alpha::AlphaMask;
 use super::compose::{ENTRY_POINTS, PATH_WG_SIZE, PathVariant, compose_variant_mapped};
 use super::lights::{LightInfo, LightTable, PathLight};
 use super::material::{pack_textures, triangle_uvs};
@@ -85,6 +86,16 @@ impl PathKernels {
     /// Uploads `p`'s shading tables and compiles the stages.
     pub fn new(ctx: &GpuContext, p: &Prepared) -> Result<Self, Error> {
         let device = ctx.device();
+        if AlphaMask::new(p).is_some() {
+            return Err(GpuError::InvalidConfig {
+                reason: format!(
+                    "{}: alpha-masked materials are path-traced on the CPU only (--backend cpu): \
+                     the GPU traversal kernels have no any-hit filter yet",
+                    p.scene.name
+                ),
+            }
+            .into());
+        }
         let table = LightTable::new(p);
         let variant = PathVariant {
             smooth: p.scene.normals.is_some(),

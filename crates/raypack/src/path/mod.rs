@@ -22,6 +22,7 @@
 //! image depends on the seed and the sample count only, and the first `n` samples of a longer
 //! render are exactly an `n`-sample render (progressive refinement).
 
+pub mod alpha;
 pub mod bsdf;
 pub mod compose;
 pub mod cpu;
