@@ -44,6 +44,12 @@ pub use gpu_render::GpuRenderer;
 pub use output::Image;
 pub use render::{Prepared, RenderOptions, Shading, render_cpu};
 
+/// The README's library example (`doc/library.md`, which `tests/readme_library.rs` finds in
+/// the README word for word), run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../doc/library.md")]
+pub struct ReadmeLibrary;
+
 use std::path::PathBuf;
 
 /// Everything that can go wrong in raypack's embeddable API.
