@@ -1,0 +1,258 @@
+//! Alpha masks and the shared scenes' textures, path-traced on the CPU:
+//!
+//! - an alpha-masked quad (a checkerboard of holes) over a floor: its shadow has the holes
+//!   (about half the shadow is lit, at the floor's unshadowed radiance), and the camera sees
+//!   the floor through them; the same quad made opaque casts a solid shadow and hides the
+//!   floor, so the test fails a traversal without the filter in either query;
+//! - the GPU path tracer refuses a masked scene with a message rather than ignoring the mask;
+//! - CesiumMilkTruck (PNG), CesiumMan (JPEG) and Fox (PNG inside the GLB) render with their
+//!   textures: one sample per pixel shows more base colours than the same scene without its
+//!   textures, which shows no more than one per material.
+
+use glam::{Vec2, Vec3};
+use raypack::bvh::build::BuildConfig;
+use raypack::gpu::{Kernel, TraceOptions};
+use raypack::path::PathOptions;
+use raypack::scene::{AlphaMode, Light, LightKind, Material, Scene, Texture, TextureRef, Wrap};
+use raypack::{CameraOverrides, GpuRenderer, Image, Prepared, RenderOptions, Shading};
+
+fn options(
+    size: u32,
+    spp: u32,
+    max_bounces: u32,
+    env: f32,
+    camera: CameraOverrides,
+) -> RenderOptions {
+    RenderOptions {
+        width: size,
+        height: size,
+        shading: Shading::Path,
+        path: PathOptions {
+            spp,
+            max_bounces,
+            seed: 3,
+            env: Vec3::splat(env),
+        },
+        camera,
+        ..Default::default()
+    }
+}
+
+fn looking_down(eye: Vec3, fov_deg: f32) -> CameraOverrides {
+    CameraOverrides {
+        eye: Some(eye),
+        look_at: Some(Vec3::new(eye.x, 0.0, eye.z)),
+        up: Some(Vec3::Z),
+        fov_deg: Some(fov_deg),
+        fill: false,
+    }
+}
+
+/// Direction of travel of the light: down and towards −x, so the quad's shadow falls 2.5
+/// units to its −x side.
+const LIGHT_TRAVEL: Vec3 = Vec3::new(-2.5, -1.0, 0.0);
+
+/// A grey floor y = 0 and a red quad at y = 1 over x in [2, 4], z in [−1, 1], whose alpha is a
+/// 4 × 4 checkerboard (MASK at 0.5, or opaque), under a directional light of irradiance 1.
+fn masked_quad(masked: bool) -> Prepared {
+    let floor = [
+        [-20.0, 0.0, -20.0],
+        [-20.0, 0.0, 20.0],
+        [20.0, 0.0, 20.0],
+        [20.0, 0.0, -20.0],
+    ];
+    let quad = [
+        [2.0, 1.0, -1.0],
+        [2.0, 1.0, 1.0],
+        [4.0, 1.0, 1.0],
+        [4.0, 1.0, -1.0],
+    ];
+    let positions: Vec<Vec3> = floor
+        .iter()
+        .chain(&quad)
+        .map(|&v| Vec3::from_array(v))
+        .collect();
+    let uvs = [[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]];
+    let uvs: Vec<Vec2> = uvs
+        .iter()
+        .chain(&uvs)
+        .map(|&v| Vec2::from_array(v))
+        .collect();
+    let texels = (0..16)
+        .map(|i| {
+            let a = if (i % 4 + i / 4) % 2 == 0 { 255 } else { 0 };
+            [255, 255, 255, a]
+        })
+        .collect();
+    let cutout = Material {
+        name: "cut-out".into(),
+        base_color: Vec3::new(0.8, 0.1, 0.1),
+        alpha_mode: if masked {
+            AlphaMode::Mask(0.5)
+        } else {
+            AlphaMode::Opaque
+        },
+        base_color_texture: Some(TextureRef {
+            texture: 0,
+            wrap: [Wrap::ClampToEdge; 2],
+        }),
+        ..Material::default()
+    };
+    let floor_material = Material {
+        name: "floor".into(),
+        base_color: Vec3::splat(0.5),
+        ..Material::default()
+    };
+    let scene = Scene {
+        name: "masked quad".into(),
+        positions,
+        indices: vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]],
+        uvs: Some(uvs),
+        material_ids: Some(vec![0, 0, 1, 1]),
+        materials: vec![floor_material, cutout],
+        textures: vec![Texture::from_texels("checker", 4, 4, texels)],
+        lights: vec![Light {
+            kind: LightKind::Directional,
+            position: Vec3::ZERO,
+            direction: LIGHT_TRAVEL.normalize(),
+            color: Vec3::ONE,
+            inner_cone: 0.0,
+            outer_cone: 0.0,
+            stand_in: false,
+        }],
+        ..Scene::default()
+    };
+    Prepared::new(scene, &BuildConfig::balanced())
+}
+
+fn grey(c: &[f32; 3]) -> f32 {
+    (c[0] + c[1] + c[2]) / 3.0
+}
+
+/// The fraction of `img`'s pixels whose grey value exceeds half of `lit`, and their mean.
+fn lit_fraction(img: &Image, lit: f32) -> (f64, f64) {
+    let v: Vec<f32> = img
+        .color
+        .iter()
+        .map(grey)
+        .filter(|&g| g > 0.5 * lit)
+        .collect();
+    let mean = v.iter().map(|&g| f64::from(g)).sum::<f64>() / v.len().max(1) as f64;
+    (v.len() as f64 / img.color.len() as f64, mean)
+}
+
+#[test]
+fn an_alpha_masked_quad_casts_a_shadow_with_holes_and_is_seen_through() {
+    // The floor's unshadowed radiance: ρ/π · E · cos θ.
+    let lit = 0.5 / std::f32::consts::PI * (-LIGHT_TRAVEL.normalize().y);
+    // The camera under the quad's height sees only the floor where the shadow falls.
+    let shadow_view = options(32, 16, 1, 0.0, looking_down(Vec3::new(0.5, 0.9, 0.0), 90.0));
+    let masked = masked_quad(true);
+    let (frac, mean) = lit_fraction(
+        &raypack::render_cpu(&masked, &shadow_view).expect("render"),
+        lit,
+    );
+    assert!(
+        (0.3..0.7).contains(&frac),
+        "{:.0} % of the masked quad's shadow is lit; its holes are half of it",
+        100.0 * frac
+    );
+    assert!(
+        (mean - f64::from(lit)).abs() < 0.1 * f64::from(lit),
+        "lit at {mean}, not {lit}"
+    );
+    let opaque = masked_quad(false);
+    let (frac, _) = lit_fraction(
+        &raypack::render_cpu(&opaque, &shadow_view).expect("render"),
+        lit,
+    );
+    assert!(
+        frac < 0.05,
+        "{:.0} % of the opaque quad's shadow is lit",
+        100.0 * frac
+    );
+
+    // From above the quad: the floor shows through the holes (closest hits filtered too).
+    let top_view = options(24, 4, 0, 0.0, looking_down(Vec3::new(3.0, 3.0, 0.0), 30.0));
+    let red = |p: &Prepared| {
+        let img = raypack::render_cpu(p, &top_view).expect("render");
+        img.albedo.iter().filter(|a| a[0] > 0.7).count() as f64 / img.albedo.len() as f64
+    };
+    let (through, solid) = (red(&masked), red(&opaque));
+    assert!(
+        (0.3..0.7).contains(&through),
+        "{:.0} % of the view is the quad",
+        100.0 * through
+    );
+    assert!(
+        solid > 0.95,
+        "the opaque quad covers {:.0} %",
+        100.0 * solid
+    );
+}
+
+#[test]
+fn the_gpu_path_tracer_refuses_masked_scenes() {
+    let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
+        return;
+    };
+    let p = masked_quad(true);
+    let o = options(8, 1, 1, 0.0, looking_down(Vec3::new(0.5, 0.9, 0.0), 90.0));
+    let err = GpuRenderer::new(ctx, &p, Kernel::Single, TraceOptions::default())
+        .and_then(|r| r.render(&p, &o))
+        .expect_err("a masked scene must not render with its mask ignored");
+    assert!(err.to_string().contains("alpha"), "{err}");
+    // An opaque one renders.
+    let q = masked_quad(false);
+    GpuRenderer::new(ctx, &q, Kernel::Single, TraceOptions::default())
+        .and_then(|r| r.render(&q, &o))
+        .expect("an opaque textured scene renders on the GPU");
+}
+
+/// Distinct base colours (quantised to 1/64) of the pixels that hit something.
+fn base_colours(p: &Prepared) -> usize {
+    let o = options(48, 1, 0, 1.0, CameraOverrides::default());
+    let img = raypack::render_cpu(p, &o).expect("render");
+    let mut seen: Vec<[u8; 3]> = img
+        .albedo
+        .iter()
+        .zip(&img.depth)
+        .filter(|(_, d)| d.is_finite())
+        .map(|(a, _)| a.map(|c| (c * 64.0).round().clamp(0.0, 255.0) as u8))
+        .collect();
+    seen.sort_unstable();
+    seen.dedup();
+    seen.len()
+}
+
+#[test]
+fn shared_scenes_render_with_their_png_and_jpeg_textures() {
+    // Fox's texture is a palette of a few flat colours.
+    for (rel, more) in [
+        ("cesium_milk_truck/CesiumMilkTruck.gltf", 20),
+        ("cesium_man/CesiumMan.gltf", 20),
+        ("fox/Fox.glb", 2),
+    ] {
+        let file = raypack_testkit::shared_scene(rel);
+        let scene = raypack::scene::load(&file.to_string_lossy()).expect("loads");
+        assert!(
+            !scene.textures.is_empty() && scene.materials.iter().any(Material::is_textured),
+            "{rel}: no textures read"
+        );
+        let materials = scene.materials.len();
+        let mut plain = scene.clone();
+        for m in &mut plain.materials {
+            m.base_color_texture = None;
+        }
+        let textured = base_colours(&Prepared::new(scene, &BuildConfig::balanced()));
+        let untextured = base_colours(&Prepared::new(plain, &BuildConfig::balanced()));
+        assert!(
+            untextured <= materials,
+            "{rel}: {untextured} colours from {materials} materials"
+        );
+        assert!(
+            textured > untextured + more,
+            "{rel}: {textured} base colours with textures, {untextured} without"
+        );
+    }
+}
