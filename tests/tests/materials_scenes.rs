@@ -4,7 +4,8 @@
 //!   (about half the shadow is lit, at the floor's unshadowed radiance), and the camera sees
 //!   the floor through them; the same quad made opaque casts a solid shadow and hides the
 //!   floor, so the test fails a traversal without the filter in either query;
-//! - the GPU path tracer refuses a masked scene with a message rather than ignoring the mask;
+//! - the GPU (the masked variant of the single kernel) traces the same holes, pixel for pixel;
+//!   a kernel without the filter refuses a masked scene rather than ignore its mask;
 //! - CesiumMilkTruck (PNG), CesiumMan (JPEG) and Fox (PNG inside the GLB) render with their
 //!   textures: one sample per pixel shows more base colours than the same scene without its
 //!   textures, which shows no more than one per material.
@@ -192,21 +193,38 @@ fn an_alpha_masked_quad_casts_a_shadow_with_holes_and_is_seen_through() {
 }
 
 #[test]
-fn the_gpu_path_tracer_refuses_masked_scenes() {
+fn the_gpu_traces_alpha_masks_as_the_cpu_does() {
     let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
         return;
     };
     let p = masked_quad(true);
-    let o = options(8, 1, 1, 0.0, looking_down(Vec3::new(0.5, 0.9, 0.0), 90.0));
-    let err = GpuRenderer::new(ctx, &p, Kernel::Single, TraceOptions::default())
+    let lit = 0.5 / std::f32::consts::PI * (-LIGHT_TRAVEL.normalize().y);
+    let o = options(32, 16, 1, 0.0, looking_down(Vec3::new(0.5, 0.9, 0.0), 90.0));
+    let r = GpuRenderer::new(ctx, &p, Kernel::Single, TraceOptions::default()).expect("renderer");
+    let g = r.render(&p, &o).expect("GPU render of a masked scene");
+    let c = raypack::render_cpu(&p, &o).expect("CPU render");
+    let (gf, cf) = (lit_fraction(&g, lit).0, lit_fraction(&c, lit).0);
+    assert!(
+        (0.3..0.7).contains(&gf),
+        "GPU: {:.0} % of the shadow is lit",
+        100.0 * gf
+    );
+    // Pixel for pixel, lit or dark alike (the hole edges may round differently).
+    let differ = g
+        .color
+        .iter()
+        .zip(&c.color)
+        .filter(|(a, b)| (grey(a) > 0.5 * lit) != (grey(b) > 0.5 * lit))
+        .count();
+    assert!(
+        differ <= g.color.len() / 50,
+        "{differ} pixels differ; lit {gf} vs {cf}"
+    );
+    // Kernels without the filter refuse a masked scene rather than ignore its mask.
+    let err = GpuRenderer::new(ctx, &p, Kernel::Plain, TraceOptions::default())
         .and_then(|r| r.render(&p, &o))
-        .expect_err("a masked scene must not render with its mask ignored");
+        .expect_err("the plain kernel has no alpha filter");
     assert!(err.to_string().contains("alpha"), "{err}");
-    // An opaque one renders.
-    let q = masked_quad(false);
-    GpuRenderer::new(ctx, &q, Kernel::Single, TraceOptions::default())
-        .and_then(|r| r.render(&q, &o))
-        .expect("an opaque textured scene renders on the GPU");
 }
 
 /// Distinct base colours (quantised to 1/64) of the pixels that hit something.

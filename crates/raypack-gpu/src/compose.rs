@@ -48,6 +48,15 @@ pub const IZE_FAR_SCALE: f32 = {
 /// Bind group of the counting variants' per-ray counters (`ray_stats`, binding 0).
 pub const STATS_GROUP: u32 = 2;
 
+/// Bind group of the masked variants' alpha data (`shaders/traverse_alpha.wgsl`: per-triangle
+/// records at binding 0, packed textures at 1); a variant is never both masked and counting.
+pub const ALPHA_GROUP: u32 = 2;
+
+/// The leaf test's hit condition in `shaders/traverse.wgsl`, which the masked variant extends
+/// with the alpha test (the same line, so `locate` stays exact).
+const HIT_TEST: &str = "if h.x != f32_inf() {";
+const MASKED_HIT_TEST: &str = "if h.x != f32_inf() && alpha_pass(tri_prim(tri), h.y, h.z) {";
+
 /// Largest workgroup (packet) size the workgroup-memory reduction supports.
 pub const MAX_WG_SIZE: u32 = 1024;
 
@@ -124,9 +133,10 @@ const TRACE_SUBGROUP: (&str, &str) = shader!("trace_subgroup.wgsl");
 const TRACE_PACKET: (&str, &str) = shader!("trace_packet.wgsl");
 const TRACE_WIDE: (&str, &str) = shader!("trace_wide.wgsl");
 const REDUCE_TEST: (&str, &str) = shader!("reduce_test.wgsl");
+const TRAVERSE_ALPHA: (&str, &str) = shader!("traverse_alpha.wgsl");
 
 /// Every WGSL file composition reads (for `build.rs`'s `rerun-if-changed`).
-pub const SHADER_FILES: [&str; 15] = [
+pub const SHADER_FILES: [&str; 16] = [
     TYPES.0,
     OVERRIDES.0,
     RAY_BOX.0,
@@ -142,6 +152,7 @@ pub const SHADER_FILES: [&str; 15] = [
     TRACE_PACKET.0,
     TRACE_WIDE.0,
     REDUCE_TEST.0,
+    TRAVERSE_ALPHA.0,
 ];
 
 /// The generated constants every variant starts with.
@@ -332,7 +343,18 @@ pub fn compose(v: &ShaderVariant) -> Composed {
     c.push(RAY_BOX.0, RAY_BOX.1);
     c.push(RAY_TRI.0, RAY_TRI.1);
     c.push(RAY_SOURCE.0, RAY_SOURCE.1);
-    if v.kernel.on_traverse() {
+    if v.kernel.on_traverse() && v.alpha_mask {
+        // A traverse.wgsl whose hit test changed shape fails validation here, not silently.
+        let masked = match TRAVERSE.1.matches(HIT_TEST).count() {
+            1 => TRAVERSE.1.replace(HIT_TEST, MASKED_HIT_TEST),
+            _ => format!(
+                "{}\nalpha hit test not found in traverse.wgsl\n",
+                TRAVERSE.1
+            ),
+        };
+        c.push(TRAVERSE.0, &masked);
+        c.push(TRAVERSE_ALPHA.0, TRAVERSE_ALPHA.1);
+    } else if v.kernel.on_traverse() {
         c.push(TRAVERSE.0, TRAVERSE.1);
     }
     match v.kernel {

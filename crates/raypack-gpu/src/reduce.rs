@@ -12,5 +12,6 @@ pub(crate) fn reduce_variant(reduction: ShaderReduction) -> ShaderVariant {
         chunk_bindings: 0,
         indexed_triangles: false,
         stats: false,
+        alpha_mask: false,
     }
 }

@@ -66,6 +66,16 @@ pub struct GpuScene {
     /// The node array is a [`WideBvh`] (4 slots per inner node, `trace_wide`) instead of a
     /// binary tree ([`GpuScene::update_wide`] updates it).
     pub(crate) wide: bool,
+    /// The alpha mask of [`GpuScene::set_alpha_mask`]: its layout and bind group (group 2 of
+    /// the masked kernel variant).
+    pub(crate) alpha: Option<AlphaGroup>,
+}
+
+/// The buffers and bind group of an alpha mask.
+#[derive(Debug)]
+pub(crate) struct AlphaGroup {
+    pub(crate) layout: wgpu::BindGroupLayout,
+    pub(crate) bind_group: wgpu::BindGroup,
 }
 
 /// The triangles an upload takes: 48-byte vertex triples, or leaf-ordered index quads over
@@ -279,7 +289,81 @@ impl GpuScene {
             checked_topology: (Vec::new(), 0),
             vertices,
             wide,
+            alpha: None,
         })
+    }
+
+    /// Makes every traversal of this scene pass its triangle hits through an alpha test
+    /// (`shaders/traverse_alpha.wgsl`), so rays go through the holes of masked surfaces:
+    /// `records` has two `[f32; 4]` per triangle in the original order (UVs, the threshold the
+    /// texture's alpha must reach, ≤ 0 for never cut, and the texture slot's bits, `u32::MAX`
+    /// for none), `texels` the packed textures. Only the `single` kernel traces masked scenes.
+    pub fn set_alpha_mask(
+        &mut self,
+        ctx: &GpuContext,
+        records: &[[f32; 4]],
+        texels: &[u32],
+    ) -> Result<()> {
+        if records.len() != 2 * self.tri_count as usize {
+            return Err(GpuError::InvalidConfig {
+                reason: format!(
+                    "{} alpha records for {} triangles (two each)",
+                    records.len(),
+                    self.tri_count
+                ),
+            });
+        }
+        let buffer = |label: &str, bytes: &[u8]| {
+            ctx.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    // A zero-length storage binding is invalid.
+                    contents: if bytes.is_empty() { &[0u8; 16] } else { bytes },
+                    usage: wgpu::BufferUsages::STORAGE,
+                })
+        };
+        let entry = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let group = ctx.scoped("alpha mask upload", || {
+            let tris = buffer("raypack alpha records", bytemuck::cast_slice(records));
+            let tex = buffer("raypack alpha textures", bytemuck::cast_slice(texels));
+            let layout = ctx
+                .device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some("raypack alpha mask"),
+                    entries: &[entry(0), entry(1)],
+                });
+            let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("raypack alpha mask"),
+                layout: &layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: tris.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: tex.as_entire_binding(),
+                    },
+                ],
+            });
+            AlphaGroup { layout, bind_group }
+        })?;
+        self.alpha = Some(group);
+        Ok(())
+    }
+
+    /// True after [`GpuScene::set_alpha_mask`].
+    pub fn has_alpha_mask(&self) -> bool {
+        self.alpha.is_some()
     }
 
     /// Nodes and triangles the current buffers hold without being recreated by
@@ -351,6 +435,7 @@ impl GpuScene {
             stack_size: self.stack_size,
             chunk_bindings: self.chunk_bindings(),
             indexed: self.is_indexed(),
+            alpha_mask: self.alpha.is_some(),
         }
     }
 

@@ -363,6 +363,8 @@ impl Tracer {
             });
             if let Some(bg) = &stats_group {
                 pass.set_bind_group(compose::STATS_GROUP, bg, &[]);
+            } else if let Some(a) = &scene.alpha {
+                pass.set_bind_group(compose::ALPHA_GROUP, &a.bind_group, &[]);
             }
             if gx > 0 {
                 pass.dispatch_workgroups(gx, gy, 1);

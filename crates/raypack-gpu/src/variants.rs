@@ -123,6 +123,15 @@ impl ShaderKernel {
         }
     }
 
+    /// Whether a masked variant exists: `trace_single` (the default kernel, the path tracer's)
+    /// takes alpha-masked scenes; the other kernels refuse them.
+    pub fn masks(self) -> &'static [bool] {
+        match self {
+            ShaderKernel::TraceSingle => &[false, true],
+            _ => &[false],
+        }
+    }
+
     /// Whether a counting variant exists (every trace kernel).
     pub fn counts(self) -> &'static [bool] {
         match self {
@@ -157,6 +166,10 @@ pub struct ShaderVariant {
     /// per ray to group 2 (`raypack bench --stats`); without it they stay comments, so the
     /// timed kernels' text is unchanged.
     pub stats: bool,
+    /// The masked variant: every triangle hit passes `shaders/traverse_alpha.wgsl`'s alpha
+    /// test (group 2) before it counts, in closest- and any-hit queries; only scenes with
+    /// alpha-masked materials get it (`GpuScene::set_alpha_mask`), never with `stats`.
+    pub alpha_mask: bool,
 }
 
 /// What of an uploaded scene decides its kernels' variant.
@@ -170,6 +183,8 @@ pub struct SceneShape {
     /// `max(node chunks, triangle chunks)`.
     pub chunk_bindings: u32,
     pub indexed: bool,
+    /// The scene has an alpha mask (`GpuScene::set_alpha_mask`).
+    pub alpha_mask: bool,
 }
 
 impl ShaderVariant {
@@ -198,6 +213,7 @@ impl ShaderVariant {
             chunk_bindings: scene.chunk_bindings,
             indexed_triangles: scene.indexed,
             stats: false,
+            alpha_mask: scene.alpha_mask,
         }
     }
 
@@ -219,7 +235,7 @@ impl ShaderVariant {
     /// A short human-readable name, for labels and error messages.
     pub fn label(&self) -> String {
         format!(
-            "{}[{:?},stack={},bindings×{}{}{}]",
+            "{}[{:?},stack={},bindings×{}{}{}{}]",
             self.entry_point(),
             self.reduction,
             self.stack_size,
@@ -229,7 +245,8 @@ impl ShaderVariant {
             } else {
                 ""
             },
-            if self.stats { " counting" } else { "" }
+            if self.stats { " counting" } else { "" },
+            if self.alpha_mask { " masked" } else { "" }
         )
     }
 }
@@ -243,14 +260,20 @@ pub fn all_variants() -> Vec<ShaderVariant> {
                 for chunk_bindings in kernel.chunk_bindings() {
                     for &indexed_triangles in kernel.triangle_layouts() {
                         for &stats in kernel.counts() {
-                            out.push(ShaderVariant {
-                                kernel,
-                                reduction,
-                                stack_size,
-                                chunk_bindings,
-                                indexed_triangles,
-                                stats,
-                            });
+                            for &alpha_mask in kernel.masks() {
+                                if stats && alpha_mask {
+                                    continue;
+                                }
+                                out.push(ShaderVariant {
+                                    kernel,
+                                    reduction,
+                                    stack_size,
+                                    chunk_bindings,
+                                    indexed_triangles,
+                                    stats,
+                                    alpha_mask,
+                                });
+                            }
                         }
                     }
                 }
@@ -271,17 +294,20 @@ mod tests {
         assert_eq!(validated.len(), all_variants().len(), "duplicates");
         // Every shape an upload can produce: any push count up to the largest stack (binary
         // trees push depth − 1, wide trees up to 3 a level; deeper trees are refused), every
-        // fixed stack step, every binding count, both layouts.
+        // fixed stack step, every binding count, both layouts, with and without a mask.
         let mut checked = 0;
         for pushes in 0..=STACK_SIZES[2] {
             for stack_size in STACK_SIZES {
                 for chunk_bindings in 1..=MAX_CHUNKS {
-                    for indexed in [false, true] {
+                    for (indexed, alpha_mask) in
+                        [(false, false), (true, false), (false, true), (true, true)]
+                    {
                         let shape = SceneShape {
                             traverse_stack: traverse_stack(pushes),
                             stack_size,
                             chunk_bindings,
                             indexed,
+                            alpha_mask,
                         };
                         for kernel in ShaderKernel::ALL {
                             if kernel == ShaderKernel::ReduceTest
@@ -292,6 +318,10 @@ mod tests {
                             for reduction in [ShaderReduction::Workgroup, ShaderReduction::Subgroup]
                             {
                                 for stats in [false, true] {
+                                    // The tracer refuses these (Tracer::pipeline).
+                                    if alpha_mask && (stats || !kernel.masks().contains(&true)) {
+                                        continue;
+                                    }
                                     let v = ShaderVariant::for_scene(kernel, reduction, &shape)
                                         .with_stats(stats);
                                     assert!(

@@ -18,6 +18,7 @@ fn module() -> Module {
         chunk_bindings: 1,
         indexed_triangles: false,
         stats: false,
+        alpha_mask: false,
     };
     let src = compose::compose(&v).source;
     naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)))
@@ -147,6 +148,7 @@ fn composed_errors_map_back_to_files() {
         chunk_bindings: 3,
         indexed_triangles: false,
         stats: false,
+        alpha_mask: false,
     };
     let c = compose::compose(&v);
     let line = c

@@ -73,12 +73,13 @@ impl GpuRenderer {
     pub fn with_config(ctx: &GpuContext, p: &Prepared, config: TraceConfig) -> Result<Self, Error> {
         let gpu_tris = p.bvh.gpu_triangles(&p.tris);
         // The 4-wide kernel reads the collapsed tree (static scenes: updates refuse it).
-        let scene = if config.kernel == Kernel::Wide {
+        let mut scene = if config.kernel == Kernel::Wide {
             let wide = raypack_bvh::WideBvh::from_binary(&p.bvh);
             GpuScene::new_wide(ctx, &wide, &gpu_tris, &raypack_gpu::SceneOptions::default())?
         } else {
             GpuScene::new(ctx, &p.bvh, &gpu_tris)?
         };
+        crate::path::alpha::upload(ctx, p, &mut scene)?;
         let tracer = Tracer::new(ctx, config)?;
         let device = ctx.device();
         let smooth = p.scene.normals.is_some();

@@ -66,6 +66,16 @@ impl Tracer {
             });
         }
         let variant = self.variant(scene).with_stats(stats);
+        if variant.alpha_mask && (stats || !variant.kernel.masks().contains(&true)) {
+            return Err(GpuError::InvalidConfig {
+                reason: format!(
+                    "an alpha-masked scene is traced by the single kernel only, without \
+                     counters (not {:?}{})",
+                    self.config.kernel,
+                    if stats { ", counting" } else { "" }
+                ),
+            });
+        }
         let key = PipelineKey {
             variant,
             query,
@@ -107,9 +117,13 @@ impl Tracer {
         // Our own SPIR-V comes with its overrides resolved.
         let (module, constants) = if uninit {
             let scene_bindings = scene.binding_numbers();
-            let layouts: [&[u32]; 3] = [&GROUP0_BINDINGS, &scene_bindings, &[0]];
-            let groups = if stats { 3 } else { 2 };
-            (self.own_module(&variant, &constants, &layouts[..groups])?, Vec::new())
+            let third: &[u32] = if variant.alpha_mask { &[0, 1] } else { &[0] };
+            let layouts: [&[u32]; 3] = [&GROUP0_BINDINGS, &scene_bindings, third];
+            let groups = if stats || variant.alpha_mask { 3 } else { 2 };
+            (
+                self.own_module(&variant, &constants, &layouts[..groups])?,
+                Vec::new(),
+            )
         } else {
             (self.module(&variant)?, constants)
         };
@@ -120,8 +134,11 @@ impl Tracer {
                 bind_group_layouts: &[
                     Some(&self.group0),
                     Some(&scene.layout),
-                    Some(&self.stats_layout),
-                ][..if stats { 3 } else { 2 }],
+                    Some(match &scene.alpha {
+                        Some(a) if variant.alpha_mask => &a.layout,
+                        _ => &self.stats_layout,
+                    }),
+                ][..if stats || variant.alpha_mask { 3 } else { 2 }],
                 immediate_size: 0,
             });
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {

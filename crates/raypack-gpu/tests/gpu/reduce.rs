@@ -44,6 +44,7 @@ pub fn run_packet_reduce(
         chunk_bindings: 0,
         indexed_triangles: false,
         stats: false,
+        alpha_mask: false,
     };
     let input: Vec<[i32; 4]> = lanes
         .iter()

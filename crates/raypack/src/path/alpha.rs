@@ -8,6 +8,10 @@
 use glam::Vec2;
 use raypack_scene::{AlphaMode, Material, TextureRef};
 
+use raypack_gpu::{GpuContext, GpuError, GpuScene};
+
+use super::material::pack_textures;
+use crate::Error;
 use crate::render::Prepared;
 
 /// Per triangle (scene order): its UVs, the cutoff the texture's alpha must reach (the
@@ -108,4 +112,28 @@ impl AlphaMask {
         };
         a >= threshold
     }
+}
+
+/// Gives `scene` (the GPU copy of `p`) `p`'s alpha mask, when it has one: the traversal then
+/// runs the masked kernel variant, whose filter is [`AlphaMask::passes`]'s twin.
+pub fn upload(ctx: &GpuContext, p: &Prepared, scene: &mut GpuScene) -> Result<(), Error> {
+    let Some(mask) = AlphaMask::new(p) else {
+        return Ok(());
+    };
+    let max = u64::from(ctx.device().limits().max_storage_buffer_binding_size);
+    let texels = pack_textures(&mask.slots, &p.scene.textures, max).ok_or_else(|| {
+        GpuError::InvalidConfig {
+            reason: format!(
+                "the alpha-mask textures do not fit '{}'s {max}-byte binding",
+                ctx.name()
+            ),
+        }
+    })?;
+    let records: Vec<[f32; 4]> = mask
+        .records
+        .iter()
+        .flat_map(|r| [[r[0], r[1], r[2], r[3]], [r[4], r[5], r[6], r[7]]])
+        .collect();
+    scene.set_alpha_mask(ctx, &records, &texels)?;
+    Ok(())
 }

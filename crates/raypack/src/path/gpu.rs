@@ -46,6 +46,8 @@ pub struct PathKernels {
     /// The environment map's tables.
     env: Option<wgpu::Buffer>,
     lights_info: LightInfo,
+    /// The scene has an alpha mask, which the traversal's scene must carry too.
+    masked: bool,
     frame: Mutex<Option<PathFrame>>,
 }
 
@@ -86,16 +88,6 @@ impl PathKernels {
     /// Uploads `p`'s shading tables and compiles the stages.
     pub fn new(ctx: &GpuContext, p: &Prepared) -> Result<Self, Error> {
         let device = ctx.device();
-        if AlphaMask::new(p).is_some() {
-            return Err(GpuError::InvalidConfig {
-                reason: format!(
-                    "{}: alpha-masked materials are path-traced on the CPU only (--backend cpu): \
-                     the GPU traversal kernels have no any-hit filter yet",
-                    p.scene.name
-                ),
-            }
-            .into());
-        }
         let table = LightTable::new(p);
         let variant = PathVariant {
             smooth: p.scene.normals.is_some(),
@@ -196,6 +188,7 @@ impl PathKernels {
             textures,
             env,
             lights_info,
+            masked: AlphaMask::new(p).is_some(),
             frame: Mutex::new(None),
         })
     }
@@ -292,6 +285,16 @@ impl PathKernels {
         only: Option<(u32, u32)>,
     ) -> Result<(), Error> {
         let (camera, n) = frame_camera(p, opts, rows)?;
+        if self.masked && !scene.has_alpha_mask() {
+            return Err(GpuError::InvalidConfig {
+                reason: format!(
+                    "{} has alpha-masked materials, but its GPU scene has no alpha mask \
+                     (raypack::path::alpha::upload)",
+                    p.scene.name
+                ),
+            }
+            .into());
+        }
         let path = &opts.path;
         let device = ctx.device();
         let queue = ctx.queue();
