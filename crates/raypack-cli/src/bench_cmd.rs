@@ -23,6 +23,7 @@ use raypack::{CameraOverrides, PinholeCamera, Prepared};
 use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 use serde::Serialize;
 
+use crate::bench_stats;
 use crate::bvh_cmd::today;
 use crate::common::{self, DEFAULT_SCENE};
 use crate::render_cmd::Precision;
@@ -88,6 +89,11 @@ pub struct BenchArgs {
     /// traversal rows; `--frames` renders from its own upload.
     #[arg(long, value_name = "N")]
     pub max_chunk_bytes: Option<u64>,
+    /// Also run each kernel's counting variant and report per ray the mean and max node
+    /// visits, box tests, triangle tests and stack depth (untimed), with the CPU reference's
+    /// counts for the same rays (`single` counts as the CPU does)
+    #[arg(long)]
+    pub stats: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -123,6 +129,14 @@ pub struct BenchResult {
     pub mismatch_rate: f64,
     /// The rate within the precision's tolerance (`BenchReport::max_mismatch_rate`).
     pub pass: bool,
+    /// `--stats`: this kernel's per-ray work, and the CPU reference's on the same rays.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub work: Option<bench_stats::RayWork>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu_work: Option<bench_stats::RayWork>,
+    /// `--stats`: rays whose GPU counts differ from the CPU reference's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub work_differs: Option<usize>,
 }
 
 #[derive(Serialize, Debug)]
@@ -382,6 +396,14 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                     .collect()
             }
         };
+        let in_set = if ray_type == "primary" {
+            &primary_cpu
+        } else {
+            rays
+        };
+        let cpu_counts = args
+            .stats
+            .then(|| bench_stats::cpu_counts(&p.bvh, &p.tris, in_set, &opts, *query));
         for (name, tracer) in &kernels {
             bar.set_message(format!("{name} / {ray_type}"));
             let work = match (ray_type.as_str(), &dump_rays) {
@@ -422,7 +444,16 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 mismatches_vs_cpu: mismatches,
                 mismatch_rate,
                 pass: mismatch_rate <= max_rate,
+                work: None,
+                cpu_work: None,
+                work_differs: None,
             });
+            if let (Some(cpu), Some(r)) = (&cpu_counts, results.last_mut()) {
+                let (work, differ) = bench_stats::count(tracer, on, in_rays, *query, cpu)?;
+                r.work = Some(work);
+                r.cpu_work = Some(bench_stats::RayWork::of(cpu));
+                r.work_differs = Some(differ);
+            }
             bar.inc(1);
         }
     }
@@ -528,6 +559,10 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 r.sum_t,
                 r.mismatches_vs_cpu
             );
+            if let (Some(w), Some(c)) = (&r.work, &r.cpu_work) {
+                println!("    gpu  {}", bench_stats::line(w));
+                println!("    cpu  {}", bench_stats::line(c));
+            }
         }
         for f in &report.frames {
             println!(
