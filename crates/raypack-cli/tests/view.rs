@@ -33,7 +33,7 @@ fn under_xvfb(dir: &Path, args: &[&str]) -> Output {
     let _guard = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let o = Command::new("xvfb-run")
+    Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 640x480x24", bin()])
         .args(args)
         .current_dir(dir)
@@ -41,8 +41,7 @@ fn under_xvfb(dir: &Path, args: &[&str]) -> Output {
         .output()
         .unwrap_or_else(|e| {
             panic!("cannot run xvfb-run ({e}); install Xvfb (Debian: xvfb), as tests/run.sh does")
-        });
-    o
+        })
 }
 
 fn run(dir: &Path, args: &[&str]) -> Output {

@@ -193,6 +193,19 @@ impl Meter {
     }
 }
 
+/// A rate in millions, to a tenth above 10 and to three places below 1 (a CPU driver traces
+/// thousands of rays a second, not millions).
+pub fn millions(m: f64) -> String {
+    let digits = if m >= 10.0 {
+        1
+    } else if m >= 1.0 {
+        2
+    } else {
+        3
+    };
+    format!("{m:.digits$}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,6 +8,7 @@ use anyhow::Result;
 use raypack::gpu::{ContextOptions, GpuContext};
 
 use super::ViewArgs;
+use super::accum::millions;
 use super::present::{self, Readback};
 use super::state::{Viewer, prepare};
 
@@ -54,7 +55,7 @@ pub fn run(args: &ViewArgs) -> Result<i32> {
     let median = crate::common::median(times);
     println!(
         "{}: {tris} triangles, {}x{} offscreen on {}, {}: {frames} frames in {:.2} s, \
-         median {median:.2} ms ({:.1} FPS), {:.1} FPS overall, {:.1} Mrays/s (camera rays), {} spp at the end",
+         median {median:.2} ms ({:.1} FPS), {:.1} FPS overall, {} Mrays/s (camera rays), {} spp at the end",
         viewer.tracer.prepared().scene.name,
         size.0,
         size.1,
@@ -63,7 +64,7 @@ pub fn run(args: &ViewArgs) -> Result<i32> {
         total,
         1e3 / median,
         frames as f64 / total,
-        rays as f64 / total / 1e6,
+        millions(rays as f64 / total / 1e6),
         viewer.acc.spp(),
     );
     println!("{}", viewer.render_command(size));

@@ -11,7 +11,7 @@ use raypack::path::tonemap::ToneMap;
 use raypack::{Prepared, Shading};
 
 use super::ViewArgs;
-use super::accum::{Accumulator, FrameKey, Meter, Settings, Work};
+use super::accum::{Accumulator, FrameKey, Meter, Settings, Work, millions};
 use super::camera::Controller;
 use super::keys::Action;
 use super::present::Presenter;
@@ -239,8 +239,9 @@ impl Viewer {
             "1 spp".into()
         };
         format!(
-            "raypack view: {} | {fps:.1} FPS, {mrays:.1} Mrays/s, {spp} | {}",
+            "raypack view: {} | {fps:.1} FPS, {} Mrays/s, {spp} | {}",
             self.tracer.prepared().scene.name,
+            millions(mrays),
             self.settings.describe()
         )
     }

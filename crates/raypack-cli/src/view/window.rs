@@ -258,7 +258,8 @@ impl Running {
             self.viewer.camera.turn(yaw * dt, pitch * dt);
         }
         let size = self.size();
-        let rays = self.viewer.advance(size)?;
+        // The surface texture first: a frame that cannot be shown traces nothing either, so
+        // that N presented frames hold N samples.
         let texture = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t)
             | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
@@ -271,6 +272,7 @@ impl Running {
             }
             wgpu::CurrentSurfaceTexture::Validation => bail!("the surface texture is invalid"),
         };
+        let rays = self.viewer.advance(size)?;
         let last = args.frames.is_some_and(|n| self.frames + 1 >= n);
         let shot = self.shot_wanted || (last && args.screenshot.is_some());
         let ctx = self.viewer.tracer.context().clone();
@@ -314,7 +316,10 @@ impl Running {
             self.viewer.save(&r, &path)?;
         }
         self.frames += 1;
-        self.viewer.meter.frame(Instant::now(), rays);
+        if rays > 0 {
+            // Frames that only show the finished image again say nothing of the rate.
+            self.viewer.meter.frame(Instant::now(), rays);
+        }
         if now.duration_since(self.titled) >= TITLE_EVERY || self.viewer.acc.idle() {
             self.titled = now;
             self.window.set_title(&self.viewer.title());
