@@ -8,6 +8,10 @@ cd "$(dirname "$0")/.."
 need=()
 ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || need+=(mesa-vulkan-drivers)
 command -v Xvfb >/dev/null 2>&1 || need+=(xvfb)
+# What xvfb-run and the window tests' X11 client (winit, which loads these at run time) need.
+for pkg in xauth libxkbcommon-x11-0 libx11-xcb1 libxcursor1 libxi6 libxrandr2; do
+    dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
+done
 if [ ${#need[@]} -gt 0 ]; then
     echo "installing ${need[*]}..."
     export DEBIAN_FRONTEND=noninteractive
