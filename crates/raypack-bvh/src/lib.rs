@@ -27,6 +27,7 @@ pub mod reference64;
 pub mod refit;
 pub mod robust;
 pub mod sah;
+pub mod tlas;
 pub mod traverse;
 pub mod validate;
 pub mod wide;

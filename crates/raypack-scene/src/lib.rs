@@ -327,6 +327,7 @@ pub mod environment;
 pub use anim::AnimatedScene;
 pub mod generate;
 pub mod gltf_file;
+pub mod gltf_instances;
 pub mod gltf_load;
 pub mod gltf_material;
 pub mod gltf_mesh;

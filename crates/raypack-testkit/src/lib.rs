@@ -6,6 +6,7 @@
 pub mod extremes;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod instances;
 pub mod mesh;
 pub mod obvhs_input;
 pub mod rays;

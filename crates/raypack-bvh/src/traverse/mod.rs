@@ -45,10 +45,12 @@
 //! `ray_box.rs`, the triangle tests in `ray_tri.rs` (the names of their WGSL twins).
 
 mod filter;
+mod instanced;
 mod ray_box;
 mod ray_tri;
 
 pub use filter::{HitFilter, intersect_filtered};
+pub use instanced::{intersect_instances, occluded_instances};
 
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
