@@ -50,34 +50,19 @@ pub fn cornell() -> Scene {
     const GREEN: u32 = 2;
     const LIGHT: u32 = 3;
     let emission = Vec3::new(17.0, 12.0, 4.0);
+    // Lambertian, emitting on the front side only (Material::default()).
+    let lambert = |name: &str, base_color| Material {
+        name: name.into(),
+        base_color,
+        ..Material::default()
+    };
     let materials = vec![
+        lambert("white", Vec3::new(0.73, 0.73, 0.73)),
+        lambert("red", Vec3::new(0.65, 0.05, 0.05)),
+        lambert("green", Vec3::new(0.12, 0.45, 0.15)),
         Material {
-            name: "white".into(),
-            base_color: Vec3::new(0.73, 0.73, 0.73),
-            emission: Vec3::ZERO,
-            double_sided: false,
-            ..Material::default()
-        },
-        Material {
-            name: "red".into(),
-            base_color: Vec3::new(0.65, 0.05, 0.05),
-            emission: Vec3::ZERO,
-            double_sided: false,
-            ..Material::default()
-        },
-        Material {
-            name: "green".into(),
-            base_color: Vec3::new(0.12, 0.45, 0.15),
-            emission: Vec3::ZERO,
-            double_sided: false,
-            ..Material::default()
-        },
-        Material {
-            name: "light".into(),
-            base_color: Vec3::splat(0.78),
             emission,
-            double_sided: false,
-            ..Material::default()
+            ..lambert("light", Vec3::splat(0.78))
         },
     ];
     // Quads in millimetres, corners in order (Cornell's listing).
