@@ -132,11 +132,12 @@ const TRACE_SINGLE: (&str, &str) = shader!("trace_single.wgsl");
 const TRACE_SUBGROUP: (&str, &str) = shader!("trace_subgroup.wgsl");
 const TRACE_PACKET: (&str, &str) = shader!("trace_packet.wgsl");
 const TRACE_WIDE: (&str, &str) = shader!("trace_wide.wgsl");
+const TRACE_INSTANCED: (&str, &str) = shader!("trace_instanced.wgsl");
 const REDUCE_TEST: (&str, &str) = shader!("reduce_test.wgsl");
 const TRAVERSE_ALPHA: (&str, &str) = shader!("traverse_alpha.wgsl");
 
 /// Every WGSL file composition reads (for `build.rs`'s `rerun-if-changed`).
-pub const SHADER_FILES: [&str; 16] = [
+pub const SHADER_FILES: [&str; 17] = [
     TYPES.0,
     OVERRIDES.0,
     RAY_BOX.0,
@@ -151,6 +152,7 @@ pub const SHADER_FILES: [&str; 16] = [
     TRACE_SUBGROUP.0,
     TRACE_PACKET.0,
     TRACE_WIDE.0,
+    TRACE_INSTANCED.0,
     REDUCE_TEST.0,
     TRAVERSE_ALPHA.0,
 ];
@@ -375,6 +377,7 @@ pub fn compose(v: &ShaderVariant) -> Composed {
                 .replace("fn trace_single(", "fn trace_wide(");
             c.push(TRACE_SINGLE.0, &single);
         }
+        ShaderKernel::TraceInstanced => c.push(TRACE_INSTANCED.0, TRACE_INSTANCED.1),
         ShaderKernel::ReduceTest => {}
     }
     c

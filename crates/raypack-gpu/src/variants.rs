@@ -45,6 +45,9 @@ pub enum ShaderKernel {
     /// `shaders/trace_wide.wgsl` (+ `traverse.wgsl`), entry `trace_wide`: one ray per
     /// invocation over a 4-wide BVH (`raypack_bvh::WideBvh`).
     TraceWide,
+    /// `shaders/trace_instanced.wgsl` (+ `traverse.wgsl`), entry `trace_instanced`: one ray
+    /// per invocation through a two-level structure (`raypack_gpu::InstancedAccel`).
+    TraceInstanced,
     /// `shaders/reduce_test.wgsl`, entry `reduce_test`: the packet reductions alone.
     ReduceTest,
 }
@@ -60,12 +63,13 @@ pub enum ShaderReduction {
 
 impl ShaderKernel {
     /// Every kernel.
-    pub const ALL: [ShaderKernel; 6] = [
+    pub const ALL: [ShaderKernel; 7] = [
         ShaderKernel::TracePlain,
         ShaderKernel::TraceSingle,
         ShaderKernel::TraceSubgroup,
         ShaderKernel::TracePacket,
         ShaderKernel::TraceWide,
+        ShaderKernel::TraceInstanced,
         ShaderKernel::ReduceTest,
     ];
 
@@ -77,6 +81,7 @@ impl ShaderKernel {
             ShaderKernel::TraceSubgroup => "trace_subgroup",
             ShaderKernel::TracePacket => "trace_packet",
             ShaderKernel::TraceWide => "trace_wide",
+            ShaderKernel::TraceInstanced => "trace_instanced",
             ShaderKernel::ReduceTest => "reduce_test",
         }
     }
@@ -86,7 +91,10 @@ impl ShaderKernel {
     pub fn on_traverse(self) -> bool {
         matches!(
             self,
-            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup | ShaderKernel::TraceWide
+            ShaderKernel::TraceSingle
+                | ShaderKernel::TraceSubgroup
+                | ShaderKernel::TraceWide
+                | ShaderKernel::TraceInstanced
         )
     }
 
@@ -143,7 +151,9 @@ impl ShaderKernel {
     /// The triangle layouts a variant may read: the indexed layout is static and binary only.
     pub fn triangle_layouts(self) -> &'static [bool] {
         match self {
-            ShaderKernel::TraceWide | ShaderKernel::ReduceTest => &[false],
+            ShaderKernel::TraceWide | ShaderKernel::TraceInstanced | ShaderKernel::ReduceTest => {
+                &[false]
+            }
             _ => &[false, true],
         }
     }
@@ -311,7 +321,7 @@ mod tests {
                         };
                         for kernel in ShaderKernel::ALL {
                             if kernel == ShaderKernel::ReduceTest
-                                || (indexed && kernel == ShaderKernel::TraceWide)
+                                || !kernel.triangle_layouts().contains(&indexed)
                             {
                                 continue;
                             }
