@@ -41,6 +41,10 @@ pub fn after_help() -> String {
 }
 
 #[derive(Args, Debug, Clone)]
+#[command(mut_arg("spp", |a| a.help(
+    "Path tracing: the cap on the samples per pixel accumulated while the camera stands \
+     still [default: 256, as `render` on a GPU]"
+)))]
 pub struct ViewArgs {
     /// The scene (see `raypack --help`); default: the built-in Cornell box.
     pub scene: Option<String>,
@@ -60,8 +64,6 @@ pub struct ViewArgs {
     /// Precision to start with (T switches).
     #[arg(long, value_enum, default_value_t = Precision::Standard)]
     pub precision: Precision,
-    /// Path tracing: --spp is the cap, the samples per pixel accumulated while the camera
-    /// stands still [default: 256, as `render` on a GPU].
     #[command(flatten)]
     pub path: crate::path_args::PathArgs,
     /// Ambient-occlusion rays per pixel (with --shading ao).
