@@ -8,9 +8,8 @@ use raypack_bvh::build::{BuildConfig, build_triangles};
 use raypack_bvh::tlas::{Blas, InstancedBvh, Transform3x4, compare_flattened};
 use raypack_bvh::traverse::{self, TraceOptions, intersect_instances, occluded_instances};
 use raypack_bvh::{Aabb, Ray};
-use raypack_scene::gltf_instances::{InstancedScene, load_instanced};
-use raypack_testkit::instances::{from_scene, scattered, secondary_rays};
-use raypack_testkit::{Rng, camera_rays, icosphere, shared_scene};
+use raypack_testkit::instances::{from_scene, scattered, secondary_rays, shared_instanced};
+use raypack_testkit::{Rng, camera_rays, icosphere};
 
 /// Checks `scene` against its flattening for primary, shadow and diffuse rays; `flat_of`
 /// maps a two-level hit to the flattened triangle, `flat` are the flattened triangles.
@@ -158,18 +157,9 @@ fn transforms_invert_and_bound_their_boxes() {
     assert!(InstancedBvh::new(vec![Blas::new(icosphere(0), &cfg)], vec![none], &cfg).is_err());
 }
 
-/// A shared glTF scene as instances and flattened by the static loader.
-fn shared(rel: &str) -> (InstancedScene, Vec<[Vec3; 3]>) {
-    let path = shared_scene(rel);
-    let inst = load_instanced(&path).expect("loads as instances");
-    let flat = raypack_scene::gltf_load::load(&path).expect("loads flat");
-    assert_eq!(inst.placed_triangles(), flat.triangle_count(), "{rel}");
-    (inst, flat.triangles())
-}
-
 #[test]
 fn two_cylinder_engine_equals_its_flattening() {
-    let (s, flat) = shared("2cylinder_engine/2CylinderEngine.glb");
+    let (s, flat) = shared_instanced("2cylinder_engine/2CylinderEngine.glb");
     assert!(s.reuses_meshes());
     assert!(s.unique_triangles() < s.placed_triangles());
     println!(
@@ -186,7 +176,7 @@ fn two_cylinder_engine_equals_its_flattening() {
 
 #[test]
 fn milk_truck_wheels_are_one_mesh_placed_twice() {
-    let (s, flat) = shared("cesium_milk_truck/CesiumMilkTruck.gltf");
+    let (s, flat) = shared_instanced("cesium_milk_truck/CesiumMilkTruck.gltf");
     let placed = s.instances.iter().filter(|i| i.node.is_some()).count();
     assert_eq!(placed, 2, "{:?}", s.instances);
     let scene = from_scene(&s, &BuildConfig::default());

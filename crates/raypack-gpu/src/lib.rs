@@ -49,6 +49,8 @@ mod accel_wgsl;
 pub mod compose;
 mod config;
 mod context;
+mod instanced;
+mod instanced_dispatch;
 mod params;
 #[cfg(test)]
 mod reduce;
@@ -62,6 +64,7 @@ pub use accel::{Accel, AccelDesc, Geometry, Layout, occlusion_words};
 pub use accel_module::{AccelModule, DEFAULT_GROUP, ModuleOptions, PARAMS_BINDING, STATUS_BINDING};
 pub use config::{Kernel, Query, Reduction, TraceConfig};
 pub use context::{AdapterInfoReport, ContextOptions, GpuContext};
+pub use instanced::{GpuInstance, InstancedAccel, InstancedDesc};
 pub use params::{CameraParams, TraceParams};
 pub use requirements::{
     DeviceRequirements, OPTIONAL_FEATURES, REQUIRED_FEATURES, REQUIRED_LIMITS, RequiredLimit,

@@ -94,3 +94,13 @@ pub fn secondary_rays(
     }
     (shadow, diffuse)
 }
+
+/// A shared glTF scene (`rel` under the shared scenes) as instances, and its triangles as
+/// the static loader flattens them; panics when either load fails or their counts differ.
+pub fn shared_instanced(rel: &str) -> (InstancedScene, Vec<[Vec3; 3]>) {
+    let path = crate::shared_scene(rel);
+    let inst = raypack_scene::gltf_instances::load_instanced(&path).expect("loads as instances");
+    let flat = raypack_scene::gltf_load::load(&path).expect("loads flat");
+    assert_eq!(inst.placed_triangles(), flat.triangle_count(), "{rel}");
+    (inst, flat.triangles())
+}

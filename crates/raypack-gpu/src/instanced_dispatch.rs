@@ -1,0 +1,448 @@
+//! The GPU side of an [`InstancedAccel`](crate::InstancedAccel): the upload of the two-level
+//! arrays, the top-level-only update, the `trace_instanced` pipelines (wgpu's WGSL path, or
+//! raypack's own SPIR-V with the stacks left uninitialised, as the tracer's) and their
+//! dispatch: the tracer's group 0 plus binding 6, the instance of each closest hit.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use raypack_bvh::tlas::{InstanceHit, InstancedBvh};
+use raypack_bvh::traverse::TriangleTest;
+use raypack_bvh::{Bvh, BvhNode, Hit, Ray};
+use wgpu::util::DeviceExt as _;
+
+use crate::compose::{self, STACK_SIZES, ShaderKernel, ShaderReduction, ShaderVariant};
+use crate::instanced::{InstancedDesc, gpu_arrays, join, stack_need, top_capacity, top_region};
+use crate::{
+    GpuContext, GpuError, GpuScene, Query, Result, SceneOptions, TraceConfig, TraceParams, Tracer,
+};
+
+/// Group 0 of `trace_instanced`: the tracer's six bindings and the instance ids.
+const GROUP0: [u32; 7] = [0, 1, 2, 3, 4, 5, 6];
+
+#[derive(Debug)]
+pub(crate) struct InstancedGpu {
+    pub(crate) ctx: GpuContext,
+    pub(crate) scene: GpuScene,
+    /// The status buffer and its reader (`Tracer::check_status`).
+    pub(crate) tracer: Tracer,
+    group0: wgpu::BindGroupLayout,
+    dummy: wgpu::Buffer,
+    dummy_uniform: wgpu::Buffer,
+    roots: Vec<u32>,
+    config: TraceConfig,
+    pipelines: Mutex<HashMap<(ShaderVariant, Query), Arc<wgpu::ComputePipeline>>>,
+    pending: AtomicBool,
+}
+
+fn entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+impl InstancedGpu {
+    pub(crate) fn upload(ctx: &GpuContext, s: &InstancedBvh, desc: &InstancedDesc) -> Result<Self> {
+        let need = stack_need(s)?;
+        let (nodes, tris, roots) = gpu_arrays(s);
+        let arrays = Bvh {
+            nodes,
+            prim_indices: Vec::new(),
+        };
+        // Each level's tree was built here (every index in range, no cycle); the stack the
+        // two levels need is set below instead of the single-level check's.
+        let opts = SceneOptions {
+            skip_structure_check: true,
+            ..desc.scene
+        };
+        let mut scene = GpuScene::with_options(ctx, &arrays, &tris, &opts)?;
+        scene.stack_need = need;
+        scene.stack_size = STACK_SIZES
+            .iter()
+            .copied()
+            .find(|&k| k >= need)
+            .unwrap_or(STACK_SIZES[2]);
+        scene.depth = need;
+        let config = TraceConfig {
+            options: desc.options,
+            ..TraceConfig::default()
+        };
+        let tracer = Tracer::new(ctx, config)?;
+        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
+        let uniform = wgpu::BufferBindingType::Uniform;
+        let device = &ctx.device;
+        let group0 = ctx.scoped("instanced layout", || {
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("raypack instanced dispatch"),
+                entries: &[
+                    entry(0, uniform),
+                    entry(1, uniform),
+                    entry(2, storage(true)),
+                    entry(3, storage(false)),
+                    entry(4, storage(false)),
+                    entry(5, storage(false)),
+                    entry(6, storage(false)),
+                ],
+            })
+        })?;
+        let dummy = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raypack instanced unused"),
+            size: 64,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+        let dummy_uniform = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raypack instanced camera"),
+            size: size_of::<crate::CameraParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM,
+            mapped_at_creation: false,
+        });
+        Ok(Self {
+            ctx: ctx.clone(),
+            scene,
+            tracer,
+            group0,
+            dummy,
+            dummy_uniform,
+            roots,
+            config,
+            pipelines: Mutex::new(HashMap::new()),
+            pending: false.into(),
+        })
+    }
+
+    /// Uploads the top level and the instance records of `s` (the meshes stay as they are).
+    pub(crate) fn update_top(&mut self, s: &InstancedBvh) -> Result<()> {
+        let need = stack_need(s)?;
+        if need > self.scene.stack_need {
+            self.scene.stack_need = need;
+            self.scene.depth = need;
+        }
+        let mut region = vec![
+            <BvhNode as bytemuck::Zeroable>::zeroed();
+            top_capacity(s.instances().len()) + 2 * s.instances().len()
+        ];
+        top_region(s, &self.roots, &mut region);
+        let per = self.scene.node_chunk_len.max(1) as usize;
+        for (c, buf) in self.scene.node_buffers.iter().enumerate() {
+            let lo = c * per;
+            if lo >= region.len() {
+                break;
+            }
+            let hi = region.len().min(lo + per);
+            self.ctx
+                .queue
+                .write_buffer(buf, 0, bytemuck::cast_slice(&region[lo..hi]));
+        }
+        Ok(())
+    }
+
+    pub(crate) fn mark_pending(&self) {
+        self.pending.store(true, Ordering::Relaxed);
+    }
+
+    pub(crate) fn take_pending(&self) -> bool {
+        self.pending.swap(false, Ordering::Relaxed)
+    }
+
+    pub(crate) fn check(&self) -> Result<()> {
+        self.tracer.check_status(&self.scene).map(|_| ())
+    }
+
+    pub(crate) fn finish(&self) -> Result<()> {
+        self.take_pending();
+        self.check()
+    }
+
+    fn variant(&self) -> ShaderVariant {
+        ShaderVariant::for_scene(
+            ShaderKernel::TraceInstanced,
+            ShaderReduction::Workgroup,
+            &self.scene.shape(),
+        )
+    }
+
+    fn pipeline(&self, query: Query) -> Result<Arc<wgpu::ComputePipeline>> {
+        let variant = self.variant();
+        let mut cache = self.pipelines.lock().map_err(|_| GpuError::Wgpu {
+            during: "pipeline cache",
+            message: "a thread panicked while holding the cache".into(),
+        })?;
+        if let Some(p) = cache.get(&(variant, query)) {
+            return Ok(p.clone());
+        }
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let opts = self.config.options;
+        let chunks = self.scene.chunks();
+        let constants = vec![
+            ("WG_SIZE", f64::from(self.config.workgroup_size)),
+            ("TILE_W", f64::from(self.config.tile_width)),
+            ("CAMERA_RAYS", 0.0),
+            ("ANY_HIT", flag(query == Query::Any)),
+            ("WATERTIGHT", flag(opts.test == TriangleTest::Watertight)),
+            ("CONSERVATIVE", flag(opts.conservative_slabs)),
+            ("NODE_CHUNKS", f64::from(chunks.0)),
+            ("TRI_CHUNKS", f64::from(chunks.1)),
+        ];
+        let composed = compose::compose(&variant);
+        let label = variant.label();
+        let entry_point = variant.entry_point();
+        let device = &self.ctx.device;
+        let (module, constants) = if self.config.uninit_stack && self.ctx.has_passthrough() {
+            let scene_bindings = self.scene.binding_numbers();
+            let layouts: [&[u32]; 2] = [&GROUP0, &scene_bindings];
+            let spirv_opts = crate::spirv::SpirvOptions {
+                bounds_checks: self.config.bounds_checks,
+                uninit_arrays: true,
+            };
+            let (words, _) = crate::spirv::compile(
+                &composed.source,
+                entry_point,
+                &constants,
+                &layouts,
+                spirv_opts,
+            )
+            .map_err(|message| GpuError::Wgpu {
+                during: "SPIR-V generation",
+                message,
+            })?;
+            let desc = wgpu::ShaderModuleDescriptorPassthrough {
+                label: Some(&label),
+                entry_points: std::borrow::Cow::Owned(vec![wgpu::PassthroughShaderEntryPoint {
+                    name: entry_point.into(),
+                    workgroup_size: (self.config.workgroup_size, 1, 1),
+                }]),
+                spirv: Some(std::borrow::Cow::Owned(words)),
+                ..Default::default()
+            };
+            let module = self.ctx.scoped("shader module creation", || {
+                // SAFETY: naga's own output for a module naga validated, with wgpu's runtime
+                // checks as configured; only the stacks' initializers are removed, and the
+                // stacks are written before they are read (traverse.wgsl's RayStack).
+                unsafe { device.create_shader_module_passthrough(desc) }
+            })?;
+            (module, Vec::new())
+        } else {
+            let module = self.ctx.scoped("shader module creation", || {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(&label),
+                    source: wgpu::ShaderSource::Wgsl(composed.source.clone().into()),
+                })
+            })?;
+            (module, constants)
+        };
+        let pipeline = self.ctx.scoped("pipeline creation", || {
+            let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("raypack instanced"),
+                bind_group_layouts: &[Some(&self.group0), Some(&self.scene.layout)],
+                immediate_size: 0,
+            });
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(&label),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some(entry_point),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    zero_initialize_workgroup_memory: true,
+                },
+                cache: None,
+            })
+        })?;
+        let pipeline = Arc::new(pipeline);
+        cache.insert((variant, query), pipeline.clone());
+        Ok(pipeline)
+    }
+
+    /// Records one dispatch over `count` rays.
+    fn encode(
+        &self,
+        query: Query,
+        rays: &wgpu::Buffer,
+        out: &wgpu::Buffer,
+        instances: Option<&wgpu::Buffer>,
+        count: u32,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<()> {
+        let pipeline = self.pipeline(query)?;
+        let s = &self.scene;
+        let params = TraceParams {
+            ray_count: count,
+            node_count: s.node_count,
+            iteration_cap: s.iteration_cap(),
+            node_chunk_len: s.node_chunk_len,
+            tri_chunk_len: s.tri_chunk_len,
+            tri_count: s.tri_count,
+            pad0: 0,
+            pad1: 0,
+        };
+        let groups = u64::from(count).div_ceil(u64::from(self.config.workgroup_size));
+        let limits = self.ctx.device.limits();
+        let (gx, gy) = crate::tracer::grid(groups, limits.max_compute_workgroups_per_dimension)?;
+        let device = &self.ctx.device;
+        self.ctx.scoped("instanced dispatch", || {
+            let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("raypack instanced params"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+            let (hits, bits) = match query {
+                Query::Closest => (out, &self.dummy),
+                Query::Any => (&self.dummy, out),
+            };
+            let buffers = [
+                &params_buf,
+                &self.dummy_uniform,
+                rays,
+                hits,
+                bits,
+                self.tracer.status_buffer(),
+                instances.unwrap_or(&self.dummy),
+            ];
+            let entries: Vec<wgpu::BindGroupEntry<'_>> = GROUP0
+                .iter()
+                .zip(buffers)
+                .map(|(&binding, b)| wgpu::BindGroupEntry {
+                    binding,
+                    resource: b.as_entire_binding(),
+                })
+                .collect();
+            let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("raypack instanced dispatch"),
+                layout: &self.group0,
+                entries: &entries,
+            });
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("raypack trace_instanced"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bg, &[]);
+            pass.set_bind_group(1, &s.bind_group, &[]);
+            if gx > 0 {
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+        })?;
+        self.mark_pending();
+        Ok(())
+    }
+
+    fn check_buffer(what: &'static str, b: &wgpu::Buffer, need: u64) -> Result<()> {
+        if !b.usage().contains(wgpu::BufferUsages::STORAGE) || b.size() < need.max(1) {
+            return Err(GpuError::BadBuffer {
+                what,
+                reason: format!(
+                    "{} bytes with {:?}; need {need} with STORAGE",
+                    b.size(),
+                    b.usage()
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    pub(crate) fn encode_closest(
+        &self,
+        rays: &wgpu::Buffer,
+        hits: &wgpu::Buffer,
+        instances: &wgpu::Buffer,
+        count: u32,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<()> {
+        let n = u64::from(count);
+        Self::check_buffer("rays", rays, n * 32)?;
+        Self::check_buffer("hits", hits, n * 16)?;
+        Self::check_buffer("instances", instances, n * 4)?;
+        self.encode(Query::Closest, rays, hits, Some(instances), count, encoder)
+    }
+
+    pub(crate) fn encode_any(
+        &self,
+        rays: &wgpu::Buffer,
+        bits: &wgpu::Buffer,
+        count: u32,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<()> {
+        let words = u64::from(count).div_ceil(32) * 4;
+        Self::check_buffer("rays", rays, u64::from(count) * 32)?;
+        Self::check_buffer("bits", bits, words)?;
+        encoder.clear_buffer(bits, 0, Some(words.next_multiple_of(4)));
+        self.encode(Query::Any, rays, bits, None, count, encoder)
+    }
+
+    fn buffer(&self, label: &'static str, bytes: u64, contents: Option<&[u8]>) -> wgpu::Buffer {
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        match contents {
+            Some(c) => self
+                .ctx
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents: c,
+                    usage,
+                }),
+            None => self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.max(16).next_multiple_of(16),
+                usage,
+                mapped_at_creation: false,
+            }),
+        }
+    }
+
+    /// Rays per dispatch of the blocking queries (a multiple of 32).
+    fn batch(&self) -> usize {
+        let l = self.ctx.device.limits();
+        let by_binding = l.max_storage_buffer_binding_size.min(l.max_buffer_size) / 32;
+        (by_binding.min(1 << 24) / 32 * 32).max(32) as usize
+    }
+
+    pub(crate) fn intersect(&self, rays: &[Ray]) -> Result<Vec<InstanceHit>> {
+        self.take_pending();
+        let mut out = Vec::with_capacity(rays.len());
+        for chunk in rays.chunks(self.batch()) {
+            let n = chunk.len() as u64;
+            let rb = self.buffer("raypack rays", 0, Some(bytemuck::cast_slice(chunk)));
+            let hb = self.buffer("raypack hits", n * 16, None);
+            let ib = self.buffer("raypack instances", n * 4, None);
+            let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+            self.encode_closest(&rb, &hb, &ib, n as u32, &mut enc)?;
+            self.ctx.submit(enc.finish())?;
+            let hits: Vec<Hit> = bytemuck::pod_collect_to_vec(&self.ctx.read_buffer(&hb, n * 16)?);
+            let inst: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ctx.read_buffer(&ib, n * 4)?);
+            self.finish()?;
+            out.extend(join(hits, &inst));
+        }
+        Ok(out)
+    }
+
+    pub(crate) fn occluded(&self, rays: &[Ray]) -> Result<Vec<u32>> {
+        self.take_pending();
+        let mut out = Vec::with_capacity(rays.len().div_ceil(32));
+        for chunk in rays.chunks(self.batch()) {
+            let n = chunk.len() as u64;
+            let words = n.div_ceil(32) * 4;
+            let rb = self.buffer("raypack rays", 0, Some(bytemuck::cast_slice(chunk)));
+            let bb = self.buffer("raypack bits", words, None);
+            let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+            self.encode_any(&rb, &bb, n as u32, &mut enc)?;
+            self.ctx.submit(enc.finish())?;
+            let data = self.ctx.read_buffer(&bb, words.next_multiple_of(4))?;
+            self.finish()?;
+            out.extend(bytemuck::pod_collect_to_vec::<u8, u32>(
+                &data[..words as usize],
+            ));
+        }
+        Ok(out)
+    }
+}
