@@ -6,6 +6,7 @@
 //!   floor, so the test fails a traversal without the filter in either query;
 //! - the GPU (the masked variant of the single kernel) traces the same holes, pixel for pixel;
 //!   a kernel without the filter refuses a masked scene rather than ignore its mask;
+//! - an OBJ's `map_Kd` (a PNG written here) shows the right way up (OBJ's v grows upwards);
 //! - CesiumMilkTruck (PNG), CesiumMan (JPEG) and Fox (PNG inside the GLB) render with their
 //!   textures: one sample per pixel shows more base colours than the same scene without its
 //!   textures, which shows no more than one per material.
@@ -271,6 +272,54 @@ fn shared_scenes_render_with_their_png_and_jpeg_textures() {
         assert!(
             textured > untextured + more,
             "{rel}: {textured} base colours with textures, {untextured} without"
+        );
+    }
+}
+
+#[test]
+fn an_obj_map_kd_texture_shows_the_right_way_up() {
+    let dir = raypack_testkit::TempDir::new("materials-obj");
+    // 2 × 2: red, green over blue, white (row 0 is the image's top).
+    let png = image::RgbaImage::from_raw(
+        2,
+        2,
+        [
+            [255, 0, 0, 255],
+            [0, 255, 0, 255],
+            [0, 0, 255, 255],
+            [255; 4],
+        ]
+        .concat(),
+    )
+    .expect("size");
+    png.save(dir.path().join("grid.png")).expect("write png");
+    dir.write("quad.mtl", "newmtl grid\nKd 1 1 1\nmap_Kd grid.png\n");
+    let obj = dir.write(
+        "quad.obj",
+        "mtllib quad.mtl\nv -1 1 0\nv -1 -1 0\nv 1 -1 0\nv 1 1 0\n\
+         vt 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nusemtl grid\nf 1/1 2/2 3/3 4/4\n",
+    );
+    let scene = raypack::scene::load(&obj.to_string_lossy()).expect("loads");
+    assert_eq!(scene.textures.len(), 1, "map_Kd not read");
+    let p = Prepared::new(scene, &BuildConfig::balanced());
+    let cam = CameraOverrides {
+        eye: Some(Vec3::new(0.0, 0.0, 1.0)),
+        look_at: Some(Vec3::ZERO),
+        up: Some(Vec3::Y),
+        fov_deg: Some(90.0),
+        fill: false,
+    };
+    let img = raypack::render_cpu(&p, &options(16, 1, 0, 0.0, cam)).expect("render");
+    // Near the texel centres (pixels 4 and 11 of 16; OBJ textures repeat, so the edges
+    // blend with the opposite side): red, green over blue.
+    let at = |x: usize, y: usize| img.albedo[y * 16 + x];
+    // Each corner's texel dominates its quarter (within the bilinear blend and the jitter).
+    for (x, y, c, what) in [(4, 4, 0, "red"), (11, 4, 1, "green"), (4, 11, 2, "blue")] {
+        let a = at(x, y);
+        let others = (0..3).filter(|&k| k != c).map(|k| a[k]).fold(0.0, f32::max);
+        assert!(
+            a[c] > 0.8 && others < 0.2,
+            "pixel ({x}, {y}) is {a:?}, not {what}"
         );
     }
 }
