@@ -46,15 +46,63 @@ pub fn run(args: &InfoArgs) -> Result<i32> {
             "CPU bytes   {} positions+indices, {} attributes",
             pos, attrs
         );
-        gpu_bytes(s);
+        let flat = gpu_bytes(s);
+        instance_bytes(spec, flat)?;
     }
     Ok(0)
+}
+
+/// For a glTF scene that places a mesh more than once: its two-level layout
+/// (`raypack_gpu::InstancedAccel`: top level, 64-byte instance records, each mesh once)
+/// against the flattened one's BVH + triangles.
+fn instance_bytes(spec: &str, flat: usize) -> Result<()> {
+    use raypack::bvh::tlas::{Blas, Instance, InstancedBvh, Transform3x4};
+    let path = std::path::Path::new(spec);
+    let gltf = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
+    if !gltf {
+        return Ok(());
+    }
+    let s = raypack::scene::gltf_instances::load_instanced(path)?;
+    if !s.reuses_meshes() {
+        println!("instances   none (no mesh is placed twice)");
+        return Ok(());
+    }
+    let cfg = raypack::bvh::build::BuildConfig::balanced();
+    let meshes = s
+        .meshes
+        .iter()
+        .map(|m| Blas::new(m.tris.clone(), &cfg))
+        .collect();
+    let instances = s
+        .instances
+        .iter()
+        .map(|i| Instance {
+            transform: Transform3x4::from_mat4(&i.world),
+            mesh: i.mesh,
+        })
+        .collect();
+    let two = InstancedBvh::new(meshes, instances, &cfg)?;
+    println!(
+        "instances   {} meshes, {} instances: {} of {} triangles stored",
+        s.meshes.len(),
+        s.instances.len(),
+        s.unique_triangles(),
+        s.placed_triangles()
+    );
+    println!(
+        "bytes       flattened {flat}, instanced {} ({:.1} % of flattened)",
+        two.bytes(),
+        100.0 * two.bytes() as f64 / flat.max(1) as f64
+    );
+    Ok(())
 }
 
 /// GPU bytes of the scene as `GpuScene` and `GpuRenderer` lay it out, split into the BVH, the
 /// triangles the kernels test, and the shading attributes — only those the scene has (no
 /// normal buffers without normals), since only what the scene requires is uploaded.
-fn gpu_bytes(scene: raypack::scene::Scene) {
+fn gpu_bytes(scene: raypack::scene::Scene) -> usize {
     use raypack::bvh::{BvhNode, GpuTriangle};
     use raypack::gpu_render::{GpuMaterial, ShadeTri};
     let pb = common::spinner("building the BVH (default builder)");
@@ -93,4 +141,5 @@ fn gpu_bytes(scene: raypack::scene::Scene) {
             ""
         }
     );
+    bvh + tris
 }
