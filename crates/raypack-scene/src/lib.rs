@@ -168,8 +168,9 @@ impl Scene {
 
     /// Rejects a scene that no consumer can use safely: no triangles ([`SceneError::Empty`]),
     /// a triangle indexing past the vertices, a NaN or infinite vertex, attribute arrays whose
-    /// length differs from the vertex count, material ids past `materials`, a camera that is
-    /// not finite, looks nowhere or has a field of view outside (0, π), a non-finite light, or
+    /// length differs from the vertex count, material ids past `materials`, a material naming
+    /// a texture past `textures`, a texture whose texel count is not its size, a camera that
+    /// is not finite, looks nowhere or has a field of view outside (0, π), a non-finite light, or
     /// a ray dump whose origin and direction counts differ or that holds a non-finite ray
     /// ([`SceneError::Malformed`], naming the source and the first bad vertex, triangle,
     /// camera, light or ray).
