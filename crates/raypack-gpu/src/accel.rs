@@ -218,7 +218,7 @@ impl Accel {
     /// `positions` has the layout of the geometry given, the indexed geometry's positions or,
     /// for flat triangles, their vertices three a triangle (vertex `k` of triangle `i` at
     /// `3 i + k`). The same handle stays valid in every layout; a user module stays current
-    /// unless the upload had to grow its buffers ([`AccelModule::is_current`]).
+    /// unless the upload had to grow its buffers ([`AccelModule::is_current`](crate::AccelModule::is_current)).
     pub fn refit(&mut self, positions: &[[f32; 3]]) -> Result<SceneUpdate> {
         self.set_positions(positions)?;
         self.bvh.refit_par(&self.tris);
@@ -227,7 +227,7 @@ impl Accel {
 
     /// Builds the tree afresh over the current positions with `desc.build` (after large
     /// motion, when a refit's boxes have grown loose). A deeper tree may need a larger stack:
-    /// regenerate the user module then ([`AccelModule::is_current`]).
+    /// regenerate the user module then ([`AccelModule::is_current`](crate::AccelModule::is_current)).
     pub fn rebuild(&mut self) -> Result<SceneUpdate> {
         self.bvh = build_triangles(&self.tris, &self.desc.build);
         self.sync()

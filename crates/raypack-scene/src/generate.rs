@@ -135,7 +135,7 @@ const SHORT_BLOCK_TOP: Vec3 = Vec3::new(0.1855, 0.165, 0.169);
 const OBJECT_SIZE: f32 = 0.12;
 
 /// The Cornell box ([`cornell`]) with `object` standing on the short block, in the box's
-/// white: scaled to [`OBJECT_SIZE`] across (proportions kept), centred on the block's top.
+/// white: scaled to `OBJECT_SIZE` across (proportions kept), centred on the block's top.
 /// The object keeps its vertex normals, and then the box's quads get their face normals;
 /// its texture coordinates and materials are dropped.
 pub fn cornell_with(object: &Scene) -> Scene {

@@ -7,7 +7,7 @@
 //! *Ray Tracing Deformable Scenes using Dynamic Bounding Volume Hierarchies* (ACM TOG 2007).
 //!
 //! Every frame is timed stage by stage ([`FrameTiming`]). Without a GPU the frames are
-//! rendered by [`render_cpu`](crate::render_cpu) and `upload_ms` is 0.
+//! rendered by [`render_cpu`] and `upload_ms` is 0.
 //!
 //! ```no_run
 //! use raypack::animate::{AnimateOptions, animate};

@@ -1,6 +1,6 @@
 //! Path tracing: unidirectional paths over glTF metallic-roughness surfaces ([`bsdf`]; plain
 //! Lambertian for materials without a specular lobe), textured ([`material`]), with
-//! next-event estimation to the scene's lights and environment map ([`env`]), combined with BSDF sampling by multiple importance sampling (Veach &
+//! next-event estimation to the scene's lights and environment map ([`env`](mod@env)), combined with BSDF sampling by multiple importance sampling (Veach &
 //! Guibas, "Optimally Combining Sampling Techniques for Monte Carlo Rendering", SIGGRAPH 1995:
 //! the power heuristic), and Russian roulette after [`RR_START`] bounces.
 //!
