@@ -34,7 +34,7 @@
 //! bound above, so `t` and the hit point carry that error on top of the triangle test's (a
 //! relative `t` error of about `4·2⁻²⁴·(|o'| + t·|d'|)/(t·|d'|)`), and a ray within that distance
 //! of a mesh edge may hit either neighbour. A flattened scene has the same kind of error, in
-//! its vertices: `M·v` rounded to f32; the two agree to the rule (same instance and
+//! its vertices: `M·v` rounded to f32; the two agree to the rule of [`compare_flattened`] (same instance and
 //! primitive except within 1e-6 relative of an edge, `t` within 1e-5), which the tests check.
 
 mod compare;
