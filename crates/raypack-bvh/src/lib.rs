@@ -23,6 +23,7 @@ pub use ray::{Hit, OFFSET_FLOAT_SCALE, OFFSET_INT_SCALE, OFFSET_ORIGIN, Ray, off
 
 pub mod build;
 pub mod compare;
+pub mod cwbvh;
 pub mod reference64;
 pub mod refit;
 pub mod robust;
@@ -37,4 +38,5 @@ pub use compare::{HitComparison, checksum_agrees, compare_hits};
 pub use sah::{LeafStats, quality_pct, sah_cost_of_nodes};
 pub use traverse::{RayStats, TraceOptions, TraceStats, TriangleTest};
 pub use validate::{BvhError, BvhStats, MAX_DEPTH, TRAVERSE_STACK_SIZE};
+pub use cwbvh::CwBvh;
 pub use wide::WideBvh;

@@ -44,12 +44,15 @@
 //! Benthin & Wald, *Watertight Ray/Triangle Intersection* (JCGT 2013). The slab test lives in
 //! `ray_box.rs`, the triangle tests in `ray_tri.rs` (the names of their WGSL twins).
 
+mod cwbvh;
 mod filter;
 mod instanced;
+pub mod layouts;
 mod ray_box;
 mod ray_tri;
 
 pub use filter::{HitFilter, intersect_filtered};
+pub use cwbvh::{intersect_cwbvh, intersect_cwbvh_per_ray};
 pub use instanced::{intersect_instances, occluded_instances};
 
 use glam::{Vec3, Vec3A};

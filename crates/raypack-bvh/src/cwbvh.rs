@@ -1,0 +1,434 @@
+//! A compressed 8-wide BVH (CWBVH) after Ylitie, Karras & Laine, *Efficient incoherent ray
+//! traversal on GPUs through compressed wide BVHs* (HPG 2017), collapsed from the binary tree.
+//!
+//! # Node (80 bytes, [`CwNode`]; WGSL reader: `shaders/trace_cwbvh.wgsl`)
+//! A node stores its up to eight children: a per-node origin `p` (the node box's minimum) and a
+//! power-of-two scale `2^(e − 127)` per axis (`e` a biased exponent byte), and per child 8-bit
+//! planes `qlo`, `qhi` with `p + q · 2^(e−127)` at least as large as the child's exact box
+//! (rounded outwards at build time, checked by [`CwBvh::validate`]). `q · 2^k` is exact in f32,
+//! so the decoded plane is one rounding of one addition on the CPU and on the GPU alike, fused
+//! or not. Inner children sit at `child_base + popcount(imask below the slot)`, the triangles
+//! of leaf children at `tri_base + offset` (at most three a leaf, 24 a node). `meta[slot]`:
+//! `0` for an unused slot; `0b001_11sss` (`56 + slot`) for an inner child; `unary(count) << 5 |
+//! offset` for a leaf. Children are placed in slots by octant at build time (slot `o` holds the
+//! child nearest for rays of octant `o`), so traversal needs no sort: a hit child's bit lands
+//! at `24 + (slot ^ octinv)` for inner children and at its triangles' offsets for leaves, and
+//! the highest bit is taken first.
+//!
+//! # Build
+//! The greedy collapse of [`crate::wide`] to eight children (the inner child of largest
+//! surface area opened first), binary leaves of more than three triangles split in halves of
+//! their leaf order; slot assignment by the paper's octant costs, greedily (smallest cost
+//! first). The SAH-optimal collapse of the paper is not implemented; [`CwBvh::sah_cost`] gives
+//! the greedy tree's cost. Refit: [`crate::Bvh`]'s refit followed by [`CwBvh::from_binary`]
+//! (requantising is the collapse itself; benches/NOTES.md has both timed).
+
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+
+use crate::{Aabb, Bvh, GpuTriangle};
+
+/// Children per node.
+pub const CW_WIDTH: usize = 8;
+/// Most triangles a leaf child holds (three unary bits of `meta`).
+pub const CW_MAX_LEAF: u32 = 3;
+/// Bias of the exponent bytes: the scale is `2^(e − 127)`, `f32::from_bits(e << 23)`.
+const EXP_BIAS: i32 = 127;
+/// Smallest and largest unbiased exponent used (so `255 · 2^k` is a finite normal f32).
+const EXP_MIN: i32 = -126;
+const EXP_MAX: i32 = 119;
+
+/// One CWBVH node: `repr(C)`, `Pod`, 80 bytes (5 × `vec4<u32>` in WGSL).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct CwNode {
+    /// Quantisation origin: the node box's minimum.
+    pub origin: [f32; 3],
+    /// Biased exponents of the per-axis scale.
+    pub exp: [u8; 3],
+    /// Bit `s` set: slot `s` is an inner child.
+    pub imask: u8,
+    /// Node index of the first inner child.
+    pub child_base: u32,
+    /// Index (into `prim_indices` / the triangle buffer) of the first leaf triangle.
+    pub tri_base: u32,
+    /// Per slot: unused (0), inner, or a leaf's unary count and offset (module docs).
+    pub meta: [u8; CW_WIDTH],
+    /// Quantised lower planes, per axis then slot.
+    pub qlo: [[u8; CW_WIDTH]; 3],
+    /// Quantised upper planes, per axis then slot.
+    pub qhi: [[u8; CW_WIDTH]; 3],
+}
+const _: () = assert!(size_of::<CwNode>() == 80);
+
+/// `meta` of an inner child in `slot`.
+const fn inner_meta(slot: usize) -> u8 {
+    (1 << 5) | (24 + slot as u8)
+}
+
+impl CwNode {
+    /// The scale of axis `a`: `2^(exp[a] − 127)`.
+    #[inline]
+    pub fn scale(&self, a: usize) -> f32 {
+        f32::from_bits(u32::from(self.exp[a]) << 23)
+    }
+
+    /// Plane `q` of axis `a` decoded as the kernels decode it (one rounding).
+    #[inline]
+    pub fn decode(&self, a: usize, q: u8) -> f32 {
+        self.origin[a] + f32::from(q) * self.scale(a)
+    }
+
+    /// The decoded (conservative) box of `slot`; inverted for an unused slot.
+    pub fn child_box(&self, slot: usize) -> Aabb {
+        let c = |a: usize, q: &[[u8; CW_WIDTH]; 3]| self.decode(a, q[a][slot]);
+        Aabb::new(
+            Vec3::new(c(0, &self.qlo), c(1, &self.qlo), c(2, &self.qlo)),
+            Vec3::new(c(0, &self.qhi), c(1, &self.qhi), c(2, &self.qhi)),
+        )
+    }
+
+    /// True when `slot` is an inner child.
+    #[inline]
+    pub fn is_inner(&self, slot: usize) -> bool {
+        self.meta[slot] & 0b1_1000 == 0b1_1000
+    }
+
+    /// `(offset, count)` of a leaf slot's triangles (count 0 for unused or inner slots).
+    #[inline]
+    pub fn leaf(&self, slot: usize) -> (u32, u32) {
+        let m = self.meta[slot];
+        if m == 0 || self.is_inner(slot) {
+            return (0, 0);
+        }
+        (u32::from(m & 31), (m >> 5).count_ones())
+    }
+
+    /// Node index of inner slot `slot`.
+    #[inline]
+    pub fn child_index(&self, slot: usize) -> u32 {
+        self.child_base + (u32::from(self.imask) & ((1u32 << slot) - 1)).count_ones()
+    }
+}
+
+/// A compressed wide BVH: nodes (root first), its own triangle order, the exact root box.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CwBvh {
+    pub nodes: Vec<CwNode>,
+    /// `prim_indices[k]`: the original index of the k-th triangle in this tree's order.
+    pub prim_indices: Vec<u32>,
+    /// The exact bounds of the scene (the binary root's box): the kernels' root test and
+    /// robust mode's scale.
+    pub bounds: Aabb,
+}
+
+/// A child of a node under construction: a binary node, or a run of leaf-ordered triangles.
+#[derive(Clone, Copy, Debug)]
+enum Item {
+    Node(u32),
+    Range { first: u32, count: u32 },
+}
+
+struct Builder<'a> {
+    bvh: &'a Bvh,
+    prim_boxes: &'a [Aabb],
+    /// `(first, count)` of each binary subtree's triangles (contiguous in leaf order).
+    ranges: Vec<(u32, u32)>,
+}
+
+impl Builder<'_> {
+    /// A binary leaf, or a subtree of at most [`CW_MAX_LEAF`] triangles, becomes its range of
+    /// triangles (one leaf child instead of a node of tiny leaves).
+    fn item(&self, node: u32) -> Item {
+        let (first, count) = self.ranges[node as usize];
+        if self.bvh.nodes[node as usize].is_leaf() || count <= CW_MAX_LEAF {
+            Item::Range { first, count }
+        } else {
+            Item::Node(node)
+        }
+    }
+
+    fn bounds(&self, it: Item) -> Aabb {
+        match it {
+            Item::Node(i) => self.bvh.nodes[i as usize].aabb(),
+            Item::Range { first, count } => (first..first + count)
+                .map(|k| self.prim_boxes[self.bvh.prim_indices[k as usize] as usize])
+                .filter(|b| b.min.is_finite() && b.max.is_finite())
+                .fold(Aabb::EMPTY, Aabb::union),
+        }
+    }
+
+    fn is_leaf(it: Item) -> bool {
+        matches!(it, Item::Range { count, .. } if count <= CW_MAX_LEAF)
+    }
+
+    /// The two halves of an item that is not a leaf child.
+    fn split(&self, it: Item) -> [Item; 2] {
+        match it {
+            Item::Node(i) => {
+                let f = self.bvh.nodes[i as usize].left_or_first;
+                [self.item(f), self.item(f + 1)]
+            }
+            Item::Range { first, count } => {
+                let h = count / 2;
+                [
+                    Item::Range { first, count: h },
+                    Item::Range {
+                        first: first + h,
+                        count: count - h,
+                    },
+                ]
+            }
+        }
+    }
+
+    /// The children of the node made from `it`: its halves, then repeatedly the non-leaf
+    /// child of largest area replaced by its halves, up to eight.
+    fn collapse(&self, it: Item) -> Vec<(Item, Aabb)> {
+        let mut kids: Vec<(Item, Aabb)> = if Self::is_leaf(it) {
+            vec![(it, self.bounds(it))]
+        } else {
+            self.split(it)
+                .into_iter()
+                .map(|c| (c, self.bounds(c)))
+                .collect()
+        };
+        while kids.len() < CW_WIDTH {
+            let widest = kids
+                .iter()
+                .enumerate()
+                .filter(|(_, (c, _))| !Self::is_leaf(*c))
+                .map(|(k, (_, b))| (k, b.half_area()))
+                .fold(None::<(usize, f32)>, |best, (k, a)| match best {
+                    Some((_, ba)) if ba >= a => best,
+                    _ => Some((k, a)),
+                });
+            let Some((k, _)) = widest else { break };
+            let halves = self.split(kids[k].0).map(|c| (c, self.bounds(c)));
+            kids.splice(k..=k, halves);
+        }
+        kids
+    }
+}
+
+/// Slot of each child: the paper's cost `dot(child centre − node centre, octant direction)`
+/// (slot `o` should hold the child a ray of octant `o` meets first), assigned greedily,
+/// smallest cost first.
+fn assign_slots(kids: &[(Item, Aabb)], node: &Aabb) -> Vec<usize> {
+    let c = node.center();
+    let mut pairs = Vec::with_capacity(kids.len() * CW_WIDTH);
+    for (k, (_, b)) in kids.iter().enumerate() {
+        let d = if b.is_empty() {
+            Vec3::ZERO
+        } else {
+            b.center() - c
+        };
+        for s in 0..CW_WIDTH {
+            let sign = |bit: usize| if s & bit != 0 { -1.0 } else { 1.0 };
+            let dir = Vec3::new(sign(4), sign(2), sign(1));
+            pairs.push((d.dot(dir), k, s));
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    let mut slot = vec![usize::MAX; kids.len()];
+    let mut used = [false; CW_WIDTH];
+    for (_, k, s) in pairs {
+        if slot[k] == usize::MAX && !used[s] {
+            slot[k] = s;
+            used[s] = true;
+        }
+    }
+    slot
+}
+
+/// The biased exponent of an axis spanning `[lo, hi]` from `lo`: the smallest with
+/// `lo + 255 · 2^k ≥ hi` as decoded.
+fn axis_exponent(lo: f32, hi: f32) -> u8 {
+    let ext = f64::from(hi) - f64::from(lo);
+    let mut k = if ext > 0.0 {
+        ((ext / 255.0).log2().ceil() as i32).clamp(EXP_MIN, EXP_MAX)
+    } else {
+        EXP_MIN
+    };
+    let decoded = |k: i32| lo + 255.0 * f32::from_bits(((k + EXP_BIAS) as u32) << 23);
+    while k > EXP_MIN && decoded(k - 1) >= hi {
+        k -= 1;
+    }
+    while k < EXP_MAX && decoded(k) < hi {
+        k += 1;
+    }
+    (k + EXP_BIAS) as u8
+}
+
+/// Quantises the children boxes of `node` (whose origin and exponents are set) outwards.
+fn quantise(node: &mut CwNode, slot: usize, b: &Aabb) {
+    for a in 0..3 {
+        if b.is_empty() {
+            node.qlo[a][slot] = 255;
+            node.qhi[a][slot] = 0;
+            continue;
+        }
+        let (lo, hi) = (b.min[a], b.max[a]);
+        let s = f64::from(node.scale(a));
+        let p = f64::from(node.origin[a]);
+        let mut ql = ((f64::from(lo) - p) / s).floor().clamp(0.0, 255.0) as u8;
+        while ql > 0 && node.decode(a, ql) > lo {
+            ql -= 1;
+        }
+        let mut qh = ((f64::from(hi) - p) / s).ceil().clamp(0.0, 255.0) as u8;
+        while qh < 255 && node.decode(a, qh) < hi {
+            qh += 1;
+        }
+        node.qlo[a][slot] = ql;
+        node.qhi[a][slot] = qh;
+    }
+}
+
+impl CwBvh {
+    /// Collapses `bvh` (a valid binary tree over `tris`, original order) into a CWBVH.
+    pub fn from_binary(bvh: &Bvh, tris: &[[Vec3; 3]]) -> Self {
+        let prim_boxes: Vec<Aabb> = tris.iter().map(|t| Aabb::from_points(t)).collect();
+        Self::from_binary_boxes(bvh, &prim_boxes)
+    }
+
+    /// [`CwBvh::from_binary`] from the primitives' boxes (original order).
+    pub fn from_binary_boxes(bvh: &Bvh, prim_boxes: &[Aabb]) -> Self {
+        if bvh.nodes.is_empty() {
+            return Self::default();
+        }
+        // Children follow their parents (Bvh::validate), so one reverse pass sums subtrees.
+        let mut ranges = vec![(0u32, 0u32); bvh.nodes.len()];
+        for (i, n) in bvh.nodes.iter().enumerate().rev() {
+            ranges[i] = if n.is_leaf() {
+                (n.left_or_first, n.count)
+            } else {
+                let (l, r) = (n.left_or_first as usize, n.left_or_first as usize + 1);
+                let first = ranges[l].0.min(ranges[r].0);
+                (first, ranges[l].1 + ranges[r].1)
+            };
+        }
+        let b = Builder {
+            bvh,
+            prim_boxes,
+            ranges,
+        };
+        let mut nodes = vec![CwNode::zeroed()];
+        let mut prims: Vec<u32> = Vec::with_capacity(bvh.prim_indices.len());
+        // Breadth first: a node's inner children are allocated together, in slot order.
+        let mut queue = std::collections::VecDeque::from([(b.item(0), 0usize)]);
+        while let Some((it, at)) = queue.pop_front() {
+            let kids = b.collapse(it);
+            let bounds = kids.iter().fold(Aabb::EMPTY, |u, (_, k)| u.union(*k));
+            let slots = assign_slots(&kids, &bounds);
+            let mut by_slot: [Option<usize>; CW_WIDTH] = [None; CW_WIDTH];
+            for (k, &s) in slots.iter().enumerate() {
+                by_slot[s] = Some(k);
+            }
+            let mut n = CwNode::zeroed();
+            if bounds.is_empty() {
+                n.exp = [EXP_BIAS as u8; 3];
+            } else {
+                n.origin = bounds.min.to_array();
+                for a in 0..3 {
+                    n.exp[a] = axis_exponent(bounds.min[a], bounds.max[a]);
+                }
+            }
+            n.child_base = nodes.len() as u32;
+            n.tri_base = prims.len() as u32;
+            for (s, k) in by_slot.iter().enumerate() {
+                let Some(k) = *k else {
+                    quantise(&mut n, s, &Aabb::EMPTY);
+                    continue;
+                };
+                let (child, cb) = kids[k];
+                quantise(&mut n, s, &cb);
+                match child {
+                    Item::Range { first, count } if count <= CW_MAX_LEAF => {
+                        let offset = prims.len() as u32 - n.tri_base;
+                        prims.extend_from_slice(
+                            &bvh.prim_indices[first as usize..(first + count) as usize],
+                        );
+                        n.meta[s] = (((1u32 << count) - 1) << 5 | offset) as u8;
+                    }
+                    _ => {
+                        n.imask |= 1 << s;
+                        n.meta[s] = inner_meta(s);
+                        queue.push_back((child, nodes.len()));
+                        nodes.push(CwNode::zeroed());
+                    }
+                }
+            }
+            if n.imask == 0 {
+                n.child_base = 0;
+            }
+            nodes[at] = n;
+        }
+        Self {
+            nodes,
+            prim_indices: prims,
+            bounds: bvh.bounds(),
+        }
+    }
+
+    /// Bytes of the node array (plus the one 80-byte header record the GPU reads the bounds
+    /// from) and the primitive index array.
+    pub fn bytes(&self) -> usize {
+        (self.nodes.len() + 1) * size_of::<CwNode>() + self.prim_indices.len() * 4
+    }
+
+    /// The triangles in this tree's order, ready for upload.
+    pub fn gpu_triangles(&self, tris: &[[Vec3; 3]]) -> Vec<GpuTriangle> {
+        self.prim_indices
+            .iter()
+            .map(|&p| GpuTriangle::new(&tris[p as usize], p))
+            .collect()
+    }
+
+    /// SAH cost with `C_node = C_tri = 1`, relative to the root box's area: each node costs
+    /// the area of its box, each triangle the area of its leaf's (decoded) box.
+    pub fn sah_cost(&self) -> f64 {
+        let Some(root) = self.nodes.first() else {
+            return 0.0;
+        };
+        let root_area = f64::from(self.bounds.half_area()).max(f64::MIN_POSITIVE);
+        let mut cost = f64::from(node_box(root).half_area());
+        for n in &self.nodes {
+            for s in 0..CW_WIDTH {
+                let a = f64::from(n.child_box(s).half_area());
+                if n.is_inner(s) {
+                    cost += a;
+                } else {
+                    cost += a * f64::from(n.leaf(s).1);
+                }
+            }
+        }
+        cost / root_area
+    }
+}
+
+/// The box a node's quantisation grid spans from its origin over all used slots.
+fn node_box(n: &CwNode) -> Aabb {
+    (0..CW_WIDTH)
+        .filter(|&s| n.meta[s] != 0)
+        .fold(Aabb::EMPTY, |u, s| u.union(n.child_box(s)))
+}
+
+#[path = "cwbvh_validate.rs"]
+mod validate;
+
+pub use validate::{CwBvhError, CwBvhStats};
+
+/// `b` quantised outwards to 8 bits on the grid of a node spanning `parent` (what a quantised
+/// node stores for a child), decoded: the box a quantised layout's traversal tests.
+pub fn quantised_box(parent: &Aabb, b: &Aabb) -> Aabb {
+    if parent.is_empty() || b.is_empty() {
+        return *b;
+    }
+    let mut n = CwNode::zeroed();
+    n.origin = parent.min.to_array();
+    for a in 0..3 {
+        n.exp[a] = axis_exponent(parent.min[a], parent.max[a]);
+    }
+    quantise(&mut n, 0, b);
+    n.child_box(0)
+}
