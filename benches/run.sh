@@ -7,7 +7,7 @@ set -euo pipefail
 
 usage() {
     cat <<'EOF'
-usage: benches/run.sh --suite peers|paper|scale|build|anim --bin PATH --out DIR --scenes DIR
+usage: benches/run.sh --suite peers|paper|scale|build|anim|instances --bin PATH --out DIR --scenes DIR
                       [--quick] [--warp] [--kernels LIST] [--inputs DIR [--inputs-only]] [--card NAME]
                       [--sizes N,N,...] [--docs FILE,FILE | --no-docs] [-- EXTRA BENCH ARGS...]
 
@@ -16,6 +16,9 @@ usage: benches/run.sh --suite peers|paper|scale|build|anim --bin PATH --out DIR 
              scale: framed bunny copies from 12.7M to 100M triangles (GPU memory, throughput)
              build: `raypack bvh --compare` on every scene and on 1M / 10M generated triangles
              anim:  refit vs rebuild vs auto over the animated scenes (`raypack animate`)
+             instances: flattened vs instanced, the same rays (`raypack bench --instanced`) on
+                    2CylinderEngine, CesiumMilkTruck and 1,000 bunnies (69M placed triangles),
+                    and the top level's per-frame update of the moving instances
   --bin      the raypack binary (e.g. target/release/raypack)
   --out      results folder; records go to DIR/<date>-<card>[-quick]/
   --scenes   the scene folder (stanford_bunny/, flight_helmet/, ...: see the README)
@@ -59,8 +62,8 @@ while [ $# -gt 0 ]; do
         *) usage >&2; die "unknown argument '$1'" ;;
     esac
 done
-case $SUITE in peers|paper|scale|build|anim) ;; "") usage >&2; die "--suite is required" ;;
-    *) die "unknown suite '$SUITE': use peers, paper, scale, build or anim" ;; esac
+case $SUITE in peers|paper|scale|build|anim|instances) ;; "") usage >&2; die "--suite is required" ;;
+    *) die "unknown suite '$SUITE': use peers, paper, scale, build, anim or instances" ;; esac
 [ -n "$BIN" ] || die "--bin is required (the raypack binary)"
 [ -x "$BIN" ] || die "--bin $BIN is not an executable file"
 [ -n "$RESULTS_DIR" ] || [ "$INPUTS_ONLY" = 1 ] || die "--out is required (the results folder)"
@@ -282,6 +285,23 @@ anim)
         --file "$SCRATCH/render.json" -- \
         "$BIN" animate "$SCENES/brain_stem/BrainStem.gltf" --compare-updates --update auto:0.2 \
         --backend cpu -o "$SCRATCH/frames" --json "$SCRATCH/render.json" "${RF[@]}"
+    ;;
+instances)
+    # One process per scene: both layouts built, uploaded and traced with the same rays.
+    if [ "$QUICK" = 1 ]; then SIZE=64; UF=5; T=(--warmup 1 --repeats 3); N=8
+    else SIZE=1024; UF=30; T=(); N=1000; fi
+    scenes=("2CylinderEngine|$SCENES/2cylinder_engine/2CylinderEngine.glb"
+            "CesiumMilkTruck|$SCENES/cesium_milk_truck/CesiumMilkTruck.gltf"
+            "bunny × $N|gen:instances:src=$BUNNY,n=$N")
+    order=0
+    for s in "${scenes[@]}"; do
+        IFS='|' read -r label spec <<<"$s"
+        order=$((order + 1))
+        record "instances-$(slug "$label")" --param "label=$label" --param "size=$SIZE" \
+            --param "order=$order" -- \
+            "$BIN" bench "$spec" --instanced --fill --size "$SIZE" --rays primary,shadow,diffuse \
+            --update-frames "$UF" --json "${T[@]}" "${EXTRA[@]}"
+    done
     ;;
 esac
 

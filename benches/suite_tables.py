@@ -397,8 +397,56 @@ def anim_view(recs, view, src):
     return text
 
 
+# ---------------------------------------------------------------------------------------------
+# instances
+
+
+def instances_view(recs, view):
+    rows = []
+    for r in recs:
+        label = r["params"].get("label", r["_file"])
+        if not ok(r):
+            rows.append([label, status_cell(r)])
+            continue
+        v = r["output"]
+        res = {(x["layout"], x["ray_type"]): x for x in v["results"]}
+        cells = []
+        for t in ("primary", "shadow", "diffuse"):
+            a, b = res.get(("flattened", t)), res.get(("instanced", t))
+            cell = f"{rate(a['mrays_per_s']) if a else '—'} / {rate(b['mrays_per_s']) if b else '—'}"
+            if view == "full" and a and b:
+                cell += f" ({a['mismatches_vs_cpu']} / {b['mismatches_vs_cpu']} bad, {b['edge_or_coincident']} edge)"
+            cells.append(cell)
+        kinds = {k["kind"]: k for k in v["update"]["kinds"]}
+        rf, rb = kinds.get("refit"), kinds.get("rebuild")
+        upd = f"{n2(rf['median_ms']) if rf else '—'} / {n2(rb['median_ms']) if rb else '—'}"
+        fl, ins = v["flattened"], v["instanced"]
+        row = [label, f"{n0(v['placed_triangles'])} / {n0(v['unique_triangles'])}", n0(v["instances"]),
+               f"{n1(fl['gpu_bytes'] / 1e6)} / {n1(ins['gpu_bytes'] / 1e6)}"] + cells + [upd]
+        if view == "full":
+            row += [f"{n0(fl['build_ms'])} / {n0(ins['build_ms'])}",
+                    f"{n2(rf['cpu_median_ms']) if rf else '—'} / {n2(rb['cpu_median_ms']) if rb else '—'}",
+                    f"{v['update']['check_mismatches']} of {n0(v['update']['check_rays'])}"]
+        rows.append(row)
+    header = ["scene", "triangles placed / stored", "instances", "GPU MB flattened / instanced",
+              "primary Mrays/s flat / inst", "shadow", "diffuse", "top-level update ms refit / rebuild"]
+    if view == "full":
+        header += ["build ms flat / inst", "update CPU ms refit / rebuild", "moved frames: rays differing"]
+    first = next((r["output"] for r in recs if ok(r)), {})
+    frames = first.get("update", {}).get("frames", "?")
+    note = (f"`raypack bench --instanced` at {recs[0]['params'].get('size', '?')}², framed to fill: "
+            "the same rays through the flattened scene (one tree over every placed triangle) and "
+            "through the two-level one (a tree per mesh, a top level over the instances), both with "
+            f"the `single` kernel ({first.get('timing', 'GPU timestamps')}, median of the bench's "
+            "repeats); shadow and diffuse rays start at the primary hits. Every answer is checked "
+            "against the flattened CPU reference. Top-level update = new transforms of every "
+            "instance (each turning about its own centre), the top level refitted or rebuilt and "
+            f"uploaded, waited for; median of {frames} frames.")
+    return note + "\n\n" + table(header, rows)
+
+
 VIEWS = {"peers": ("summary", "full"), "paper": ("summary", "full"), "scale": ("memory", "full"),
-         "build": ("summary", "full"), "anim": ("full",)}
+         "build": ("summary", "full"), "anim": ("full",), "instances": ("summary", "full")}
 
 
 
@@ -413,6 +461,8 @@ def view(suite, name, recs, src):
         body = scale_view(recs, name)
     elif suite == "build":
         body = build_view(recs, name)
+    elif suite == "instances":
+        body = instances_view(recs, name)
     else:
         body = anim_view(recs, name, src)
     return header_line(recs, src) + "\n\n" + body + "\n"

@@ -94,6 +94,15 @@ pub struct BenchArgs {
     /// counts for the same rays (`single` counts as the CPU does)
     #[arg(long)]
     pub stats: bool,
+    /// Trace the scene as instances (a .gltf/.glb, or gen:instances:src=SCENE,n=N) and as its
+    /// flattening: the same rays through both with the `single` kernel, bytes and Mrays/s of
+    /// each, and the per-frame top-level update of the instances moving (refit and rebuild,
+    /// upload included). --kernel, --frames, --indexed and --stats do not apply.
+    #[arg(long)]
+    pub instanced: bool,
+    /// With --instanced: frames of moving instances timed for each of refit and rebuild.
+    #[arg(long, default_value_t = 30, requires = "instanced")]
+    pub update_frames: u32,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -174,7 +183,7 @@ pub struct BenchReport {
     pub baseline: Option<Baseline>,
 }
 
-fn stats(hits: &[Hit]) -> (u64, f64) {
+pub(crate) fn stats(hits: &[Hit]) -> (u64, f64) {
     hits.iter()
         .filter(|h| h.is_hit())
         .fold((0, 0.0), |(n, s), h| (n + 1, s + f64::from(h.t)))
@@ -215,7 +224,7 @@ fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceCo
 /// `precision`. `standard`'s Möller–Trumbore test runs with fused multiply-adds on the GPU and
 /// differs on up to 11 rays per million on the PEERS inputs (benches/NOTES.md 2026-12-13);
 /// `watertight` and `robust` compute what the CPU computes and must match every ray.
-fn max_mismatch_rate(precision: Precision) -> f64 {
+pub(crate) fn max_mismatch_rate(precision: Precision) -> f64 {
     match precision {
         Precision::Standard => 2e-5,
         Precision::Watertight | Precision::Robust => 0.0,
@@ -223,7 +232,7 @@ fn max_mismatch_rate(precision: Precision) -> f64 {
 }
 
 /// The `--precision` value naming `precision`.
-fn precision_name(precision: Precision) -> &'static str {
+pub(crate) fn precision_name(precision: Precision) -> &'static str {
     match precision {
         Precision::Standard => "standard",
         Precision::Watertight => "watertight",
@@ -232,6 +241,9 @@ fn precision_name(precision: Precision) -> &'static str {
 }
 
 pub fn run(args: &BenchArgs) -> Result<i32> {
+    if args.instanced {
+        return crate::bench_instanced::run(args);
+    }
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     let scene = common::load_scene(spec)?;
     let p = Prepared::new(scene, &BuildConfig::balanced());

@@ -129,16 +129,16 @@ pub(crate) fn top_region(s: &InstancedBvh, roots: &[u32], out: &mut [BvhNode]) {
     }
 }
 
-/// Entries the kernel's stacks need (top level and meshes alike), checked against the
-/// largest stack the variants have.
-pub(crate) fn stack_need(s: &InstancedBvh) -> Result<u32> {
-    let deepest = s
-        .meshes
-        .iter()
-        .map(|m| depth(&m.bvh))
-        .chain([depth(&s.top)])
-        .max()
-        .unwrap_or(0);
+/// Levels of the deepest mesh tree of `s` (fixed: moving instances never changes it).
+pub(crate) fn mesh_depth(s: &InstancedBvh) -> u32 {
+    s.meshes.iter().map(|m| depth(&m.bvh)).max().unwrap_or(0)
+}
+
+/// Entries the kernel's stacks need (top level and meshes alike, the meshes' depth known:
+/// [`mesh_depth`]), checked against the largest stack the variants have; only the top level
+/// is walked.
+pub(crate) fn stack_need_with(s: &InstancedBvh, mesh_depth: u32) -> Result<u32> {
+    let deepest = mesh_depth.max(depth(&s.top));
     let capacity = STACK_SIZES[2];
     if deepest.saturating_sub(1) > capacity {
         return Err(GpuError::BvhTooDeep {

@@ -13,7 +13,9 @@ use raypack_bvh::{Bvh, BvhNode, Hit, Ray};
 use wgpu::util::DeviceExt as _;
 
 use crate::compose::{self, STACK_SIZES, ShaderKernel, ShaderReduction, ShaderVariant};
-use crate::instanced::{InstancedDesc, gpu_arrays, join, stack_need, top_capacity, top_region};
+use crate::instanced::{
+    InstancedDesc, gpu_arrays, join, mesh_depth, stack_need_with, top_capacity, top_region,
+};
 use crate::{
     GpuContext, GpuError, GpuScene, Query, Result, SceneOptions, TraceConfig, TraceParams, Tracer,
 };
@@ -31,6 +33,8 @@ pub(crate) struct InstancedGpu {
     dummy: wgpu::Buffer,
     dummy_uniform: wgpu::Buffer,
     roots: Vec<u32>,
+    /// Levels of the deepest mesh tree (the meshes never change after the upload).
+    mesh_depth: u32,
     config: TraceConfig,
     pipelines: Mutex<HashMap<(ShaderVariant, Query), Arc<wgpu::ComputePipeline>>>,
     pending: AtomicBool,
@@ -51,7 +55,8 @@ fn entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntr
 
 impl InstancedGpu {
     pub(crate) fn upload(ctx: &GpuContext, s: &InstancedBvh, desc: &InstancedDesc) -> Result<Self> {
-        let need = stack_need(s)?;
+        let mesh_depth = mesh_depth(s);
+        let need = stack_need_with(s, mesh_depth)?;
         let (nodes, tris, roots) = gpu_arrays(s);
         let arrays = Bvh {
             nodes,
@@ -113,6 +118,7 @@ impl InstancedGpu {
             dummy,
             dummy_uniform,
             roots,
+            mesh_depth,
             config,
             pipelines: Mutex::new(HashMap::new()),
             pending: false.into(),
@@ -121,7 +127,7 @@ impl InstancedGpu {
 
     /// Uploads the top level and the instance records of `s` (the meshes stay as they are).
     pub(crate) fn update_top(&mut self, s: &InstancedBvh) -> Result<()> {
-        let need = stack_need(s)?;
+        let need = stack_need_with(s, self.mesh_depth)?;
         if need > self.scene.stack_need {
             self.scene.stack_need = need;
             self.scene.depth = need;
@@ -262,8 +268,10 @@ impl InstancedGpu {
         Ok(pipeline)
     }
 
-    /// Records one dispatch over `count` rays.
-    fn encode(
+    /// Records one dispatch over `count` rays (with `timestamps` written at the pass's start
+    /// and end, when given).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn encode(
         &self,
         query: Query,
         rays: &wgpu::Buffer,
@@ -271,6 +279,7 @@ impl InstancedGpu {
         instances: Option<&wgpu::Buffer>,
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
+        timestamps: Option<&wgpu::QuerySet>,
     ) -> Result<()> {
         let pipeline = self.pipeline(query)?;
         let s = &self.scene;
@@ -322,7 +331,11 @@ impl InstancedGpu {
             });
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("raypack trace_instanced"),
-                timestamp_writes: None,
+                timestamp_writes: timestamps.map(|q| wgpu::ComputePassTimestampWrites {
+                    query_set: q,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
             });
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bg, &[]);
@@ -335,7 +348,7 @@ impl InstancedGpu {
         Ok(())
     }
 
-    fn check_buffer(what: &'static str, b: &wgpu::Buffer, need: u64) -> Result<()> {
+    pub(crate) fn check_buffer(what: &'static str, b: &wgpu::Buffer, need: u64) -> Result<()> {
         if !b.usage().contains(wgpu::BufferUsages::STORAGE) || b.size() < need.max(1) {
             return Err(GpuError::BadBuffer {
                 what,
@@ -361,7 +374,15 @@ impl InstancedGpu {
         Self::check_buffer("rays", rays, n * 32)?;
         Self::check_buffer("hits", hits, n * 16)?;
         Self::check_buffer("instances", instances, n * 4)?;
-        self.encode(Query::Closest, rays, hits, Some(instances), count, encoder)
+        self.encode(
+            Query::Closest,
+            rays,
+            hits,
+            Some(instances),
+            count,
+            encoder,
+            None,
+        )
     }
 
     pub(crate) fn encode_any(
@@ -375,10 +396,15 @@ impl InstancedGpu {
         Self::check_buffer("rays", rays, u64::from(count) * 32)?;
         Self::check_buffer("bits", bits, words)?;
         encoder.clear_buffer(bits, 0, Some(words.next_multiple_of(4)));
-        self.encode(Query::Any, rays, bits, None, count, encoder)
+        self.encode(Query::Any, rays, bits, None, count, encoder, None)
     }
 
-    fn buffer(&self, label: &'static str, bytes: u64, contents: Option<&[u8]>) -> wgpu::Buffer {
+    pub(crate) fn buffer(
+        &self,
+        label: &'static str,
+        bytes: u64,
+        contents: Option<&[u8]>,
+    ) -> wgpu::Buffer {
         let usage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_SRC
             | wgpu::BufferUsages::COPY_DST;
@@ -401,7 +427,7 @@ impl InstancedGpu {
     }
 
     /// Rays per dispatch of the blocking queries (a multiple of 32).
-    fn batch(&self) -> usize {
+    pub(crate) fn batch(&self) -> usize {
         let l = self.ctx.device.limits();
         let by_binding = l.max_storage_buffer_binding_size.min(l.max_buffer_size) / 32;
         (by_binding.min(1 << 24) / 32 * 32).max(32) as usize

@@ -51,6 +51,7 @@ mod config;
 mod context;
 mod instanced;
 mod instanced_dispatch;
+mod instanced_timed;
 mod params;
 #[cfg(test)]
 mod reduce;

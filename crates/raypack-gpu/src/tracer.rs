@@ -14,6 +14,7 @@ use wgpu::util::DeviceExt as _;
 
 pub use stats::CountedAnswers;
 pub use timing::{TimedRun, TimedWork, TimingSource, WARMUP_MIN};
+pub(crate) use timing::time_dispatch;
 
 use crate::compose::{
     self, STATUS_ERRORS, STATUS_ITERATION_CAP, STATUS_MAX_ITERATIONS, STATUS_STACK_OVERFLOW,

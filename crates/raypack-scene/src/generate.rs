@@ -449,38 +449,7 @@ pub fn copies(src: &Scene, n: usize, seed: u64) -> Result<Scene, SceneError> {
         return Err(too_big(&format!("copies of {}", src.name), total_vertices));
     }
 
-    // Cells: the first n of a random permutation of the g³ cells.
-    let mut g = (n as f64).cbrt().ceil() as u64;
-    while g.saturating_pow(3) < n as u64 {
-        g += 1;
-    }
-    while g > 1 && (g - 1).pow(3) >= n as u64 {
-        g -= 1;
-    }
-    let mut rng = SplitMix64::new(seed);
-    let mut cells: Vec<u64> = (0..g * g * g).collect();
-    for k in 0..n {
-        let j = k + rng.below(cells.len() as u64 - k as u64) as usize;
-        cells.swap(k, j);
-    }
-    // Per copy: rotation and offset, drawn in order k.
-    let placements: Vec<(DMat3, DVec3)> = (0..n)
-        .map(|k| {
-            let rotation = random_rotation(&mut rng);
-            let c = cells[k];
-            let cell = DVec3::new((c % g) as f64, ((c / g) % g) as f64, (c / (g * g)) as f64);
-            let jitter = DVec3::new(
-                rng.uniform(-COPIES_JITTER, COPIES_JITTER),
-                rng.uniform(-COPIES_JITTER, COPIES_JITTER),
-                rng.uniform(-COPIES_JITTER, COPIES_JITTER),
-            );
-            (
-                rotation,
-                (cell + 0.5) * COPIES_SPACING + jitter * COPIES_SPACING,
-            )
-        })
-        .collect();
-    drop(cells);
+    let placements = copy_placements(n, seed);
 
     let base: Vec<DVec3> = src
         .positions
@@ -538,6 +507,42 @@ pub fn copies(src: &Scene, n: usize, seed: u64) -> Result<Scene, SceneError> {
         materials: src.materials.clone(),
         ..Scene::default()
     })
+}
+
+/// The rotation and centre of each of `n` copies, drawn in order k from `seed` as [`copies`]
+/// describes (cells of a ⌈∛n⌉³ grid, uniform rotations, jittered centres).
+pub fn copy_placements(n: usize, seed: u64) -> Vec<(DMat3, DVec3)> {
+    // Cells: the first n of a random permutation of the g³ cells.
+    let mut g = (n as f64).cbrt().ceil() as u64;
+    while g.saturating_pow(3) < n as u64 {
+        g += 1;
+    }
+    while g > 1 && (g - 1).pow(3) >= n as u64 {
+        g -= 1;
+    }
+    let mut rng = SplitMix64::new(seed);
+    let mut cells: Vec<u64> = (0..g * g * g).collect();
+    for k in 0..n {
+        let j = k + rng.below(cells.len() as u64 - k as u64) as usize;
+        cells.swap(k, j);
+    }
+    // Per copy: rotation and offset, drawn in order k.
+    (0..n)
+        .map(|k| {
+            let rotation = random_rotation(&mut rng);
+            let c = cells[k];
+            let cell = DVec3::new((c % g) as f64, ((c / g) % g) as f64, (c / (g * g)) as f64);
+            let jitter = DVec3::new(
+                rng.uniform(-COPIES_JITTER, COPIES_JITTER),
+                rng.uniform(-COPIES_JITTER, COPIES_JITTER),
+                rng.uniform(-COPIES_JITTER, COPIES_JITTER),
+            );
+            (
+                rotation,
+                (cell + 0.5) * COPIES_SPACING + jitter * COPIES_SPACING,
+            )
+        })
+        .collect()
 }
 
 /// `v` concatenated `n` times, in parallel.

@@ -329,6 +329,7 @@ pub use anim::AnimatedScene;
 pub mod generate;
 pub mod gltf_file;
 pub mod gltf_instances;
+pub mod instances_gen;
 pub mod gltf_load;
 pub mod gltf_material;
 pub mod gltf_mesh;

@@ -28,6 +28,10 @@ SCENE is one of:
                                       tris=T picks the smallest N reaching T triangles.
                                       SCENE with commas goes in parentheses:
                                       src=(gen:sphere:subdiv=3,radius=2)
+    gen:instances:src=SCENE,n=N[,seed=0]
+                                      N placements of SCENE's mesh (copies' grid, each also
+                                      scaled by 0.5..1.5); bench --instanced keeps them as
+                                      instances, other commands flatten them
   e.g. gen:sphere:subdiv=7  gen:soup:n=1000000,seed=1  gen:copies:src=bunny.obj,tris=10000000";
 
 /// Loads a scene from a spec and checks it ([`Scene::check`]):
@@ -75,16 +79,17 @@ fn load_unchecked(spec: &str) -> Result<Scene, SceneError> {
 }
 
 /// The generator names error messages list ([`GEN_HELP`] describes each).
-const GENERATORS: &str = "generators: cornell, sphere, plane, grid, terrain, soup, copies";
+const GENERATORS: &str =
+    "generators: cornell, sphere, plane, grid, terrain, soup, copies, instances";
 
 /// `key=value` pairs of a gen spec, checked off as they are used so leftovers can be reported.
-struct Params<'a> {
+pub(crate) struct Params<'a> {
     spec: &'a str,
     pairs: Vec<(&'a str, &'a str, bool)>,
 }
 
 impl<'a> Params<'a> {
-    fn parse(spec: &'a str, text: &'a str) -> Result<Self, SceneError> {
+    pub(crate) fn parse(spec: &'a str, text: &'a str) -> Result<Self, SceneError> {
         let mut pairs: Vec<(&str, &str, bool)> = Vec::new();
         for item in split_top_level(text) {
             let item = item.trim();
@@ -103,7 +108,7 @@ impl<'a> Params<'a> {
         Ok(Self { spec, pairs })
     }
 
-    fn raw(&mut self, key: &str) -> Option<&'a str> {
+    pub(crate) fn raw(&mut self, key: &str) -> Option<&'a str> {
         self.pairs
             .iter_mut()
             .find(|(k, _, _)| *k == key)
@@ -113,7 +118,7 @@ impl<'a> Params<'a> {
             })
     }
 
-    fn get<T: std::str::FromStr>(
+    pub(crate) fn get<T: std::str::FromStr>(
         &mut self,
         key: &str,
         what: &str,
@@ -128,7 +133,7 @@ impl<'a> Params<'a> {
     }
 
     /// A positive integer key, or `default`.
-    fn count(&mut self, key: &str, default: u64) -> Result<u64, SceneError> {
+    pub(crate) fn count(&mut self, key: &str, default: u64) -> Result<u64, SceneError> {
         let v = self
             .get::<u64>(key, "a positive integer")?
             .unwrap_or(default);
@@ -143,14 +148,14 @@ impl<'a> Params<'a> {
         u32::try_from(v).map_err(|_| bad(self.spec, format!("{key}={v} is too large")))
     }
 
-    fn seed(&mut self) -> Result<u64, SceneError> {
+    pub(crate) fn seed(&mut self) -> Result<u64, SceneError> {
         Ok(self
             .get::<u64>("seed", "a non-negative integer")?
             .unwrap_or(0))
     }
 
     /// A finite float key, or `default`.
-    fn float(&mut self, key: &str, default: f32) -> Result<f32, SceneError> {
+    pub(crate) fn float(&mut self, key: &str, default: f32) -> Result<f32, SceneError> {
         let v = self.get::<f32>(key, "a number")?.unwrap_or(default);
         if !v.is_finite() {
             return Err(bad(self.spec, format!("{key}={v} is not finite")));
@@ -178,7 +183,7 @@ impl<'a> Params<'a> {
     }
 
     /// Fails on any key no generator parameter asked for.
-    fn finish(self, generator: &str, known: &str) -> Result<(), SceneError> {
+    pub(crate) fn finish(self, generator: &str, known: &str) -> Result<(), SceneError> {
         match self.pairs.iter().find(|(_, _, used)| !used) {
             Some((key, _, _)) => Err(bad(
                 self.spec,
@@ -189,7 +194,7 @@ impl<'a> Params<'a> {
     }
 }
 
-fn bad(spec: &str, reason: String) -> SceneError {
+pub(crate) fn bad(spec: &str, reason: String) -> SceneError {
     SceneError::BadSpec {
         spec: spec.to_owned(),
         reason,
@@ -197,7 +202,7 @@ fn bad(spec: &str, reason: String) -> SceneError {
 }
 
 /// Splits at commas outside parentheses.
-fn split_top_level(text: &str) -> Vec<&str> {
+pub(crate) fn split_top_level(text: &str) -> Vec<&str> {
     let mut out = Vec::new();
     let (mut depth, mut start) = (0i32, 0);
     for (i, c) in text.char_indices() {
@@ -307,6 +312,7 @@ fn generate_from_spec(spec: &str, rest: &str) -> Result<Scene, SceneError> {
             let n = usize::try_from(n).map_err(|_| bad(spec, format!("n={n} is too large")))?;
             generate::copies(&source, n, seed).map_err(|e| respec(e, spec))?
         }
+        "instances" => crate::instances_gen::from_params(spec, p)?.flatten(),
         "" => {
             return Err(bad(
                 spec,

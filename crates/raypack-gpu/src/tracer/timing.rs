@@ -6,7 +6,7 @@ use std::time::Instant;
 use raypack_bvh::{Hit, Ray};
 
 use super::{Source, Tracer};
-use crate::{CameraParams, GpuError, GpuScene, Query, Result};
+use crate::{CameraParams, GpuContext, GpuError, GpuScene, Query, Result};
 
 /// Where a timing came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -97,62 +97,13 @@ impl Tracer {
             Query::Any => n.div_ceil(32) * 4,
         };
         let out = self.output_buffer(bytes)?;
-        let device = &self.ctx.device;
-        let ts = self.ctx.has_timestamps();
-        let (query_set, resolve) = if ts {
-            let qs = device.create_query_set(&wgpu::QuerySetDescriptor {
-                label: Some("raypack timing"),
-                ty: wgpu::QueryType::Timestamp,
-                count: 2,
-            });
-            let rb = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("raypack timing resolve"),
-                size: 16,
-                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            (Some(qs), Some(rb))
-        } else {
-            (None, None)
-        };
-        let period_ns = f64::from(self.ctx.queue.get_timestamp_period());
-        let mut runs = Vec::with_capacity(repeats as usize);
-        // Warm up for at least `warmup` runs and WARMUP_MIN of wall time: a GPU idling between
-        // short dispatches sits at a low clock (seen: 375 MHz of 1,980 on the H100), and a
-        // sub-millisecond kernel timed right after a pause measures the clock ramp.
-        let warm_start = Instant::now();
-        let mut warm = 0u32;
-        while warm < warmup || (warm < MAX_WARMUP_RUNS && warm_start.elapsed() < WARMUP_MIN) {
-            let mut enc = device.create_command_encoder(&Default::default());
-            self.encode(scene, query, &source, &out, &mut enc, None)?;
-            self.ctx.submit(enc.finish())?;
-            self.ctx.wait()?;
-            warm += 1;
-        }
-        for i in warmup..warmup + repeats {
-            let mut enc = device.create_command_encoder(&Default::default());
-            if query == Query::Any {
-                enc.clear_buffer(&out, 0, None);
-            }
-            self.encode(scene, query, &source, &out, &mut enc, query_set.as_ref())?;
-            if let (Some(qs), Some(rb)) = (&query_set, &resolve) {
-                enc.resolve_query_set(qs, 0..2, rb, 0);
-            }
-            let t0 = Instant::now();
-            self.ctx.submit(enc.finish())?;
-            self.ctx.wait()?;
-            let wall_ms = t0.elapsed().as_secs_f64() * 1e3;
-            let ms = match &resolve {
-                Some(rb) => {
-                    let t: Vec<u64> = bytemuck::pod_collect_to_vec(&self.ctx.read_buffer(rb, 16)?);
-                    t[1].saturating_sub(t[0]) as f64 * period_ns / 1e6
+        let (runs, median_ms, source) =
+            time_dispatch(&self.ctx, warmup, repeats, |enc, timed, qs| {
+                if timed && query == Query::Any {
+                    enc.clear_buffer(&out, 0, None);
                 }
-                None => wall_ms,
-            };
-            if i >= warmup {
-                runs.push(ms);
-            }
-        }
+                self.encode(scene, query, &source, &out, enc, qs)
+            })?;
         self.check_status(scene)?;
         let data = self.ctx.read_buffer(&out, bytes.next_multiple_of(4))?;
         let hits = match query {
@@ -175,23 +126,90 @@ impl Tracer {
                     .collect()
             }
         };
-        let mut sorted = runs.clone();
-        sorted.sort_by(f64::total_cmp);
-        let median_ms = if sorted.len() % 2 == 1 {
-            sorted[sorted.len() / 2]
-        } else {
-            0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
-        };
         Ok(TimedRun {
             median_ms,
             runs_ms: runs,
-            source: if ts {
-                TimingSource::Timestamps
-            } else {
-                TimingSource::WallClock
-            },
+            source,
             rays: n,
             hits,
         })
     }
+}
+
+/// Times one dispatch as [`Tracer::trace_timed`] does: `encode(encoder, timed, timestamps)`
+/// records it (`timed`: a timed repeat, whose output is read; `timestamps`: the query set
+/// to write at the pass's start and end, when the device has them), run `warmup` times and
+/// for at least [`WARMUP_MIN`], then `repeats` times. Returns every repeat's milliseconds,
+/// their median and where the times came from.
+pub(crate) fn time_dispatch(
+    ctx: &GpuContext,
+    warmup: u32,
+    repeats: u32,
+    mut encode: impl FnMut(&mut wgpu::CommandEncoder, bool, Option<&wgpu::QuerySet>) -> Result<()>,
+) -> Result<(Vec<f64>, f64, TimingSource)> {
+    let repeats = repeats.max(1);
+    let device = &ctx.device;
+    let ts = ctx.has_timestamps();
+    let (query_set, resolve) = if ts {
+        let qs = device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("raypack timing"),
+            ty: wgpu::QueryType::Timestamp,
+            count: 2,
+        });
+        let rb = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raypack timing resolve"),
+            size: 16,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        (Some(qs), Some(rb))
+    } else {
+        (None, None)
+    };
+    let period_ns = f64::from(ctx.queue.get_timestamp_period());
+    let mut runs = Vec::with_capacity(repeats as usize);
+    // Warm up for at least `warmup` runs and WARMUP_MIN of wall time: a GPU idling between
+    // short dispatches sits at a low clock (seen: 375 MHz of 1,980 on the H100), and a
+    // sub-millisecond kernel timed right after a pause measures the clock ramp.
+    let warm_start = Instant::now();
+    let mut warm = 0u32;
+    while warm < warmup || (warm < MAX_WARMUP_RUNS && warm_start.elapsed() < WARMUP_MIN) {
+        let mut enc = device.create_command_encoder(&Default::default());
+        encode(&mut enc, false, None)?;
+        ctx.submit(enc.finish())?;
+        ctx.wait()?;
+        warm += 1;
+    }
+    for _ in 0..repeats {
+        let mut enc = device.create_command_encoder(&Default::default());
+        encode(&mut enc, true, query_set.as_ref())?;
+        if let (Some(qs), Some(rb)) = (&query_set, &resolve) {
+            enc.resolve_query_set(qs, 0..2, rb, 0);
+        }
+        let t0 = Instant::now();
+        ctx.submit(enc.finish())?;
+        ctx.wait()?;
+        let wall_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let ms = match &resolve {
+            Some(rb) => {
+                let t: Vec<u64> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(rb, 16)?);
+                t[1].saturating_sub(t[0]) as f64 * period_ns / 1e6
+            }
+            None => wall_ms,
+        };
+        runs.push(ms);
+    }
+    let mut sorted = runs.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median_ms = if sorted.len() % 2 == 1 {
+        sorted[sorted.len() / 2]
+    } else {
+        0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
+    };
+    let source = if ts {
+        TimingSource::Timestamps
+    } else {
+        TimingSource::WallClock
+    };
+    Ok((runs, median_ms, source))
 }
