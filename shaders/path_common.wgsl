@@ -32,7 +32,8 @@ struct PathState {
     albedo: vec3<f32>,
     hit_t: f32,
     normal: vec3<f32>,
-    pad: u32,
+    // Rays this lane has traced (its camera ray, path rays and shadow rays).
+    rays: u32,
 }
 
 // Twin of `raypack::path::PathPixel` (48 bytes): one pixel's sums.

@@ -16,6 +16,6 @@ fn path_raygen(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
         let ps = lane_pixel_sample(lane);
         let u = sample4(sampler_pixel(ps.x), ps.y, DIM_CAMERA);
         rays[lane] = camera_ray_jittered(ps.x % params.width, ps.x / params.width, u.x, u.y);
-        paths[lane] = PathState(vec3<f32>(1.0), 0.0, vec3<f32>(0.0), 0u, vec3<f32>(0.0), 1u, vec3<f32>(0.0), f32_inf(), vec3<f32>(0.0), 0u);
+        paths[lane] = PathState(vec3<f32>(1.0), 0.0, vec3<f32>(0.0), 0u, vec3<f32>(0.0), 1u, vec3<f32>(0.0), f32_inf(), vec3<f32>(0.0), 1u);
     }
 }

@@ -87,6 +87,7 @@ fn shade_lane(lane: u32) {
                         let f = bsdf_eval(bsdf, s.ns, wo, ls.wi);
                         st.nee = st.throughput * f * li * (cos * w / ls.pdf);
                         shadow = ls.shadow;
+                        st.rays += 1u;
                     }
                 }
             }
@@ -113,6 +114,7 @@ fn shade_lane(lane: u32) {
             st.alive = select(0u, 1u, alive);
             if alive {
                 next = Ray(s.position, 0.0, wi, f32_inf());
+                st.rays += 1u;
             }
         }
     }

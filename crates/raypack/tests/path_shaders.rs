@@ -105,7 +105,7 @@ fn path_structs_match_their_wgsl_twins() {
         "PathState",
         size_of::<PathState>(),
         fields!(PathState: throughput, pdf, radiance, depth, nee, alive, albedo, hit_t, normal,
-            pad),
+            rays),
     );
     check(
         &m,

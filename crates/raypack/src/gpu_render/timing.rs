@@ -73,6 +73,15 @@ impl GpuRenderer {
     }
 }
 
+impl GpuRenderer {
+    /// The rays the latest path-traced frame traced (camera, path and shadow rays of live
+    /// lanes, as [`crate::path::cpu::render_rows_counted`] counts them); `None` before the
+    /// first path-traced frame.
+    pub fn path_rays_traced(&self) -> Result<Option<u64>, Error> {
+        self.path.rays_traced(&self.ctx)
+    }
+}
+
 /// What [`GpuRenderer::time_frames`] measured, in milliseconds per frame.
 #[derive(Clone, Debug)]
 pub struct FrameTiming {

@@ -62,6 +62,7 @@ pub fn path_raygen(cam: &CameraParams, params: &PathParams, lane: u32) -> (PathS
         throughput: [1.0; 3],
         alive: 1,
         hit_t: f32::INFINITY,
+        rays: 1,
         ..Default::default()
     };
     (state, ray)
@@ -184,6 +185,7 @@ pub fn path_shade(
                 let f = bsdf.eval(s.ns, wo, ls.wi);
                 st.nee = (beta * f * li * (cos * w / ls.pdf)).to_array();
                 shadow = ls.shadow;
+                st.rays += 1;
             }
         }
     }
@@ -210,6 +212,7 @@ pub fn path_shade(
     st.throughput = beta.to_array();
     st.alive = u32::from(alive);
     let next = if alive {
+        st.rays += 1;
         Ray::new(s.position, wi, 0.0, f32::INFINITY)
     } else {
         EMPTY_RAY
@@ -260,6 +263,17 @@ pub fn render_rows(
     rows: std::ops::Range<u32>,
     progress: Progress<'_>,
 ) -> Result<Image, Error> {
+    Ok(render_rows_counted(p, opts, rows, progress)?.0)
+}
+
+/// [`render_rows`] and the rays it traced (camera, path and shadow rays; finished lanes
+/// trace none), which the GPU's `path_accumulate` counts too.
+pub fn render_rows_counted(
+    p: &Prepared,
+    opts: &RenderOptions,
+    rows: std::ops::Range<u32>,
+    progress: Progress<'_>,
+) -> Result<(Image, u64), Error> {
     let (cam, n) = frame_camera(p, opts, rows)?;
     let path = &opts.path;
     let table = LightTable::new(p);
@@ -267,6 +281,7 @@ pub fn render_rows(
     let mask = AlphaMask::new(p);
     let mut sums = vec![PathPixel::default(); n as usize];
     let mut states = Vec::new();
+    let mut rays = 0u64;
     for pass in passes(u64::from(n), path.spp) {
         let params = pass_params(&cam, path, &info, pass);
         states.clear();
@@ -281,9 +296,10 @@ pub fn render_rows(
         sums.par_iter_mut()
             .enumerate()
             .for_each(|(px, s)| path_accumulate(&params, px as u32, &states, s));
+        rays += states.iter().map(|s| u64::from(s.rays)).sum::<u64>();
         progress(pass.0 + pass.1, path.spp);
     }
-    Ok(resolve(&sums, cam.width, cam.height, path.spp))
+    Ok((resolve(&sums, cam.width, cam.height, path.spp), rays))
 }
 
 /// Traces lanes `first..first + out.len()` of a pass to their end, bounce by bounce as the

@@ -5,7 +5,9 @@
 //! into per-pixel sums, which are read back once at the end.
 //!
 //! Lanes whose path has ended trace empty rays (one root-box test) rather than being
-//! compacted away: no counters, no indirect dispatch, and the same lane layout as the CPU.
+//! compacted away: no indirect dispatch, and the same lane layout as the CPU. The rays
+//! actually cast (camera, path and shadow rays of live lanes) are counted per lane and summed
+//! by `path_accumulate` into a 64-bit counter, read by [`PathKernels::rays_traced`].
 
 use std::sync::{Mutex, PoisonError};
 
@@ -62,6 +64,8 @@ struct PathFrame {
     shadows: wgpu::Buffer,
     bits: wgpu::Buffer,
     sums: wgpu::Buffer,
+    /// Rays traced by the latest `trace` call (two `u32` words, low first).
+    ray_count: wgpu::Buffer,
 }
 
 impl PathFrame {
@@ -80,6 +84,7 @@ impl PathFrame {
                 "raypack path pixel sums",
                 u64::from(pixels) * size_of::<PathPixel>() as u64,
             ),
+            ray_count: buffer("raypack path ray count", 8),
         }
     }
 }
@@ -264,6 +269,18 @@ impl PathKernels {
         self.trace(gpu, p, opts, 0..opts.height, &|_, _| {}, None, pass)
     }
 
+    /// The rays (camera, path and shadow rays of live lanes) that the latest
+    /// [`trace_rows`](Self::trace_rows), [`render_rows`](Self::render_rows) or
+    /// [`trace_samples`](Self::trace_samples) call traced; `None` before the first.
+    pub fn rays_traced(&self, ctx: &GpuContext) -> Result<Option<u64>, Error> {
+        let cache = self.frame.lock().unwrap_or_else(PoisonError::into_inner);
+        let Some(f) = cache.as_ref() else {
+            return Ok(None);
+        };
+        let w: Vec<u32> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(&f.ray_count, 8)?);
+        Ok(Some(u64::from(w[0]) | (u64::from(w[1]) << 32)))
+    }
+
     /// The per-pixel sums ([`PathPixel`]s, storage and copy source) of the latest frame.
     pub fn sums(&self) -> Option<wgpu::Buffer> {
         let cache = self.frame.lock().unwrap_or_else(PoisonError::into_inner);
@@ -344,7 +361,16 @@ impl PathKernels {
             shade_entries.push((15, env));
         }
         let shade_bg = self.bind(device, 1, &shade_entries);
-        let acc_bg = self.bind(device, 2, &[(1, &par_buf), (2, &f.paths), (12, &f.sums)]);
+        let acc_bg = self.bind(
+            device,
+            2,
+            &[
+                (1, &par_buf),
+                (2, &f.paths),
+                (12, &f.sums),
+                (16, &f.ray_count),
+            ],
+        );
         let max_groups = device.limits().max_compute_workgroups_per_dimension;
         let dispatch = |enc: &mut wgpu::CommandEncoder, stage: usize, bg, count: u32| {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -361,6 +387,9 @@ impl PathKernels {
             let params = pass_params(&camera, path, &self.lights_info, pass);
             queue.write_buffer(&par_buf, 0, bytemuck::bytes_of(&params));
             let mut enc = device.create_command_encoder(&Default::default());
+            if k == 0 {
+                enc.clear_buffer(&f.ray_count, 0, None);
+            }
             if let Some(qs) = timestamps.filter(|_| k == 0) {
                 timestamp_pass(&mut enc, qs, 0);
             }
@@ -433,6 +462,15 @@ impl PathCache {
         self.with_kernels(gpu.0, p, |k| {
             k.trace_rows(gpu, p, opts, rows, &|_, _| {}, timestamps)
         })
+    }
+
+    /// [`PathKernels::rays_traced`]; `None` before the first path-traced frame.
+    pub fn rays_traced(&self, ctx: &GpuContext) -> Result<Option<u64>, Error> {
+        let k = self.kernels.lock().unwrap_or_else(PoisonError::into_inner);
+        match k.as_ref() {
+            Some(k) => k.rays_traced(ctx),
+            None => Ok(None),
+        }
     }
 
     /// Drops the kernels' scene tables (the scene's geometry or materials changed).

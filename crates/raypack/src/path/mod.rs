@@ -126,7 +126,8 @@ pub struct PathState {
     pub hit_t: f32,
     /// Shading normal at the first hit, facing the camera (AOV).
     pub normal: [f32; 3],
-    pub pad: u32,
+    /// Rays this lane has traced: its camera ray, then each path and shadow ray it cast.
+    pub rays: u32,
 }
 const _: () = assert!(size_of::<PathState>() == 80);
 
