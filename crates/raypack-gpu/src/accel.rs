@@ -18,8 +18,8 @@ use raypack_bvh::traverse::{self, AnyHit, TraceOptions};
 use raypack_bvh::{Bvh, Hit, Ray, WideBvh};
 
 use crate::{
-    GpuContext, GpuError, GpuScene, Kernel, Result, SceneOptions, SceneUpdate, TraceConfig,
-    TraceParams, Tracer,
+    GpuContext, GpuError, GpuScene, Kernel, Result, SceneOptions, SceneSource, SceneUpdate,
+    TraceConfig, TraceParams, Tracer,
 };
 
 /// The triangles an [`Accel`] is built over.
@@ -47,6 +47,18 @@ pub enum Layout {
     Indexed,
     /// A 4-wide tree collapsed from the binary one, 48-byte triangles ([`Kernel::Wide`]).
     Wide,
+}
+
+impl Layout {
+    /// The kernel that traces this layout: [`Kernel::Wide`] for [`Layout::Wide`], else
+    /// [`Kernel::Single`]. A [`Tracer`] of another kernel refuses the scene with an error that
+    /// names both.
+    pub fn kernel(self) -> Kernel {
+        match self {
+            Self::Wide => Kernel::Wide,
+            Self::Triangles | Self::Indexed => Kernel::Single,
+        }
+    }
 }
 
 /// How an [`Accel`] is built and traced.
@@ -152,22 +164,14 @@ impl Accel {
     }
 
     fn upload(&self, ctx: &GpuContext) -> Result<GpuPart> {
-        let opts = &self.desc.scene;
-        let scene = match self.desc.layout {
-            Layout::Triangles => {
-                GpuScene::with_options(ctx, &self.bvh, &self.bvh.gpu_triangles(&self.tris), opts)?
-            }
-            Layout::Indexed => {
-                let (positions, indices) = self.indexed();
-                GpuScene::new_indexed(ctx, &self.bvh, &positions, &indices, opts)?
-            }
-            Layout::Wide => GpuScene::new_wide(
-                ctx,
-                &WideBvh::from_binary(&self.bvh),
-                &self.bvh.gpu_triangles(&self.tris),
-                opts,
-            )?,
-        };
+        let scene = with_source(
+            self.desc.layout,
+            &self.bvh,
+            &self.tris,
+            self.indices.as_deref(),
+            &self.positions,
+            |source| GpuScene::upload(ctx, source, &self.desc.scene),
+        )?;
         let tracer = Tracer::new(ctx, self.trace_config())?;
         let params = ctx.scoped("accel parameters", || {
             ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -191,26 +195,9 @@ impl Accel {
     /// The configuration of the kernel the layout takes.
     pub fn trace_config(&self) -> TraceConfig {
         TraceConfig {
-            kernel: match self.desc.layout {
-                Layout::Wide => Kernel::Wide,
-                Layout::Triangles | Layout::Indexed => Kernel::Single,
-            },
+            kernel: self.desc.layout.kernel(),
             options: self.desc.options,
             ..TraceConfig::default()
-        }
-    }
-
-    /// Positions and indices of the indexed layout (the flat geometry's vertices, three a
-    /// triangle, when it was given flat).
-    fn indexed(&self) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
-        match &self.indices {
-            Some(i) => (self.positions.clone(), i.clone()),
-            None => (
-                self.positions.clone(),
-                (0..self.tris.len() as u32)
-                    .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
-                    .collect(),
-            ),
         }
     }
 
@@ -265,30 +252,14 @@ impl Accel {
         let Backend::Gpu(g) = &mut self.backend else {
             return Ok(SceneUpdate::InPlace);
         };
-        let ctx = g.ctx.clone();
-        let kind = match self.desc.layout {
-            Layout::Triangles => {
-                g.scene
-                    .update(&ctx, &self.bvh, &self.bvh.gpu_triangles(&self.tris))?
-            }
-            Layout::Indexed => {
-                let indices = match &self.indices {
-                    Some(i) => std::borrow::Cow::Borrowed(i.as_slice()),
-                    None => std::borrow::Cow::Owned(
-                        (0..self.tris.len() as u32)
-                            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
-                            .collect(),
-                    ),
-                };
-                g.scene
-                    .update_indexed(&ctx, &self.bvh, &self.positions, &indices)?
-            }
-            Layout::Wide => g.scene.update_wide(
-                &ctx,
-                &WideBvh::from_binary(&self.bvh),
-                &self.bvh.gpu_triangles(&self.tris),
-            )?,
-        };
+        let kind = with_source(
+            self.desc.layout,
+            &self.bvh,
+            &self.tris,
+            self.indices.as_deref(),
+            &self.positions,
+            |source| g.scene.update_from(&g.ctx, source),
+        )?;
         g.write_params();
         Ok(kind)
     }
@@ -338,11 +309,10 @@ impl Accel {
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
-        let g = self.gpu("intersect_into")?;
-        g.tracer
-            .intersect_buffers(&g.scene, rays, hits, count, encoder)?;
-        g.mark_pending();
-        Ok(())
+        self.record("intersect_into", |g| {
+            g.tracer
+                .intersect_buffers(&g.scene, rays, hits, count, encoder)
+        })
     }
 
     /// Records any-hit traversal of `count` rays into the bitset `bits` (`STORAGE |
@@ -355,9 +325,17 @@ impl Accel {
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
-        let g = self.gpu("occluded_into")?;
-        g.tracer
-            .occluded_buffers(&g.scene, rays, bits, count, encoder)?;
+        self.record("occluded_into", |g| {
+            g.tracer
+                .occluded_buffers(&g.scene, rays, bits, count, encoder)
+        })
+    }
+
+    /// Records work on the caller's encoder and marks the status unread, so that
+    /// [`finish`](Self::finish), the next blocking query or `drop` reads it.
+    fn record(&self, what: &str, work: impl FnOnce(&GpuPart) -> Result<()>) -> Result<()> {
+        let g = self.gpu(what)?;
+        work(g)?;
         g.mark_pending();
         Ok(())
     }
@@ -451,6 +429,46 @@ impl GpuPart {
 /// `u32` words of the occlusion bitset of `count` rays.
 pub fn occlusion_words(count: u32) -> u32 {
     count.div_ceil(32)
+}
+
+/// Calls `f` with the [`SceneSource`] of `layout` over `bvh` and the original-order `tris`
+/// (`indices` into `positions` for the indexed layout; a flat geometry's vertices, three a
+/// triangle, when `None`).
+fn with_source<R>(
+    layout: Layout,
+    bvh: &Bvh,
+    tris: &[[Vec3; 3]],
+    indices: Option<&[[u32; 3]]>,
+    positions: &[[f32; 3]],
+    f: impl FnOnce(SceneSource<'_>) -> R,
+) -> R {
+    match layout {
+        Layout::Triangles => f(SceneSource::Triangles {
+            bvh,
+            tris: &bvh.gpu_triangles(tris),
+        }),
+        Layout::Indexed => {
+            let flat: Vec<[u32; 3]>;
+            let indices = match indices {
+                Some(i) => i,
+                None => {
+                    flat = (0..tris.len() as u32)
+                        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+                        .collect();
+                    &flat
+                }
+            };
+            f(SceneSource::Indexed {
+                bvh,
+                positions,
+                indices,
+            })
+        }
+        Layout::Wide => f(SceneSource::Wide {
+            wide: &WideBvh::from_binary(bvh),
+            tris: &bvh.gpu_triangles(tris),
+        }),
+    }
 }
 
 type Flat = (Vec<[Vec3; 3]>, Option<Vec<[u32; 3]>>, Vec<[f32; 3]>);

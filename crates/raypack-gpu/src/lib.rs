@@ -1,5 +1,31 @@
 //! GPU ray traversal for raypack on wgpu 30 (WGSL compute, Vulkan, headless).
 //!
+//! An embedder starts at [`Accel`]: one object per acceleration structure, built in one call
+//! on the caller's device ([`GpuContext::from_device`]) or raypack's own ([`GpuContext::new`]),
+//! refitted or rebuilt in place, queried with the same types as on the CPU
+//! (`intersect -> Vec<Hit>`, `occluded -> Vec<bool>`, `*_into` on the caller's buffers with
+//! [`Accel::finish`] for kernel errors), and traversed from the caller's own WGSL
+//! ([`Accel::wgsl_module`]). [`InstancedAccel`] is its two-level sibling.
+//!
+//! ```
+//! use raypack_bvh::Ray;
+//! use raypack_gpu::{Accel, AccelDesc, ContextOptions, Geometry, GpuContext};
+//! # fn main() -> Result<(), raypack_gpu::GpuError> {
+//! let ctx = GpuContext::new(&ContextOptions::default())?;
+//! let tris = [[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]];
+//! let accel = Accel::new(&ctx, Geometry::Triangles(&tris), &AccelDesc::default())?;
+//! let ray = Ray::infinite(glam::Vec3::new(0.2, 0.2, 1.0), -glam::Vec3::Z);
+//! assert_eq!(accel.intersect(&[ray])?[0].prim, 0);
+//! assert_eq!(accel.occluded(&[ray])?, [true]);
+//! # Ok(()) }
+//! ```
+//!
+//! [`GpuScene`] and [`Tracer`] are the layer below, for benchmarks, the renderer and the
+//! kernel tests: an uploaded tree in one [`Layout`] ([`GpuScene::upload`]) and a compiled
+//! kernel of any [`Kernel`], whose any-hit answers are raw bitset words, whose `*_buffers`
+//! calls leave kernel errors in a status buffer until [`Tracer::check_status`], and which
+//! refuses a scene of another layout with an error naming both.
+//!
 //! Five kernels ([`Kernel`]), closest-hit and any-hit each, every one checked against the CPU
 //! reference `raypack_bvh::traverse` by the tests. Speeds are measured in benches/NOTES.md.
 //! - [`Kernel::Single`] (`shaders/trace_single.wgsl` over `traverse.wgsl`), the default and
@@ -24,7 +50,7 @@
 //! Each kernel runs in three precisions ([`TraceOptions`]: standard, watertight, robust) with
 //! or without wgpu's runtime bounds checks ([`TraceConfig::bounds_checks`]). The WGSL variants
 //! a kernel can be composed as are listed once ([`compose::all_variants`]) and all of them are
-//! validated by naga when the crate is built.
+//! validated by naga when the crate is built. The layer below, by hand:
 //!
 //! ```
 //! use raypack_bvh::build::{build_triangles, BuildConfig};
@@ -70,7 +96,7 @@ pub use params::{CameraParams, TraceParams};
 pub use requirements::{
     DeviceRequirements, OPTIONAL_FEATURES, REQUIRED_FEATURES, REQUIRED_LIMITS, RequiredLimit,
 };
-pub use scene::{GpuScene, SceneOptions, SceneUpdate, write_buffer_par};
+pub use scene::{GpuScene, SceneOptions, SceneSource, SceneUpdate, write_buffer_par};
 pub use tracer::{CountedAnswers, TimedRun, TimedWork, TimingSource, Tracer, WARMUP_MIN};
 
 pub use raypack_bvh::traverse::{TraceOptions, TriangleTest};

@@ -13,8 +13,8 @@ use wgpu::util::DeviceExt as _;
 pub use buffers::write_buffer_par;
 
 use crate::compose::{STACK_SIZES, SceneShape, traverse_stack};
-use crate::{GpuContext, GpuError, Result};
-use buffers::{binding_numbers, plan_chunks, scene_bind_group, split_upload};
+use crate::{GpuContext, GpuError, Layout, Result};
+use buffers::{binding_numbers, plan_chunks, read_only_entry, scene_bind_group, split_upload};
 use check::{checked_depth, checked_tree};
 
 /// Upload options.
@@ -121,29 +121,87 @@ pub enum SceneUpdate {
     Recreated,
 }
 
+/// A tree and its triangles in one of the three [`Layout`]s: what [`GpuScene::upload`] and
+/// [`GpuScene::update_from`] take. The layout picks the kernel ([`Layout::kernel`]).
+#[derive(Clone, Copy, Debug)]
+pub enum SceneSource<'a> {
+    /// A binary tree and its leaf-ordered 48-byte triangles ([`Bvh::gpu_triangles`]).
+    Triangles {
+        bvh: &'a Bvh,
+        tris: &'a [GpuTriangle],
+    },
+    /// A binary tree over shared `positions` and original-order `indices`: 12 bytes a vertex
+    /// and, in the tree's leaf order, `(i0, i1, i2, prim)` a triangle (16 bytes) instead of
+    /// 48-byte vertex triples — about 50–60 GPU bytes per triangle with the BVH instead of
+    /// ~82 (`raypack info` prints both). The kernels gather a triangle's vertices through its
+    /// indices (a dependent load; the speed cost is measured in benches/NOTES.md). Hits are
+    /// bit-identical to the 48-byte layout's (the same f32 positions reach the same tests).
+    Indexed {
+        bvh: &'a Bvh,
+        positions: &'a [[f32; 3]],
+        indices: &'a [[u32; 3]],
+    },
+    /// A [`WideBvh`] and its leaf-ordered triangles (the binary tree's
+    /// [`Bvh::gpu_triangles`]: the collapse keeps the leaves).
+    Wide {
+        wide: &'a WideBvh,
+        tris: &'a [GpuTriangle],
+    },
+}
+
+impl SceneSource<'_> {
+    pub fn layout(&self) -> Layout {
+        match self {
+            Self::Triangles { .. } => Layout::Triangles,
+            Self::Indexed { .. } => Layout::Indexed,
+            Self::Wide { .. } => Layout::Wide,
+        }
+    }
+}
+
 impl GpuScene {
-    /// Uploads `bvh` and its leaf-ordered triangles ([`Bvh::gpu_triangles`]).
+    /// Uploads a tree and its triangles in the layout `source` gives. The other constructors
+    /// are shorthands for it; [`GpuScene::update_from`] brings the scene up to date.
+    pub fn upload(ctx: &GpuContext, source: SceneSource<'_>, opts: &SceneOptions) -> Result<Self> {
+        match source {
+            SceneSource::Triangles { bvh, tris } => {
+                Self::upload_tree(ctx, bvh, false, TriangleData::Soup(tris), opts)
+            }
+            SceneSource::Indexed {
+                bvh,
+                positions,
+                indices,
+            } => {
+                let leaf = leaf_quads(bvh, positions.len(), indices)?;
+                let data = TriangleData::Indexed(&leaf, positions);
+                Self::upload_tree(ctx, bvh, false, data, opts)
+            }
+            SceneSource::Wide { wide, tris } => {
+                let tree = Bvh {
+                    nodes: wide.nodes.clone(),
+                    prim_indices: Vec::new(),
+                };
+                Self::upload_tree(ctx, &tree, true, TriangleData::Soup(tris), opts)
+            }
+        }
+    }
+
+    /// [`GpuScene::upload`] of [`SceneSource::Triangles`] with the default options.
     pub fn new(ctx: &GpuContext, bvh: &Bvh, tris: &[GpuTriangle]) -> Result<Self> {
         Self::with_options(ctx, bvh, tris, &SceneOptions::default())
     }
 
-    /// [`GpuScene::new`] with explicit [`SceneOptions`].
+    /// [`GpuScene::upload`] of [`SceneSource::Triangles`].
     pub fn with_options(
         ctx: &GpuContext,
         bvh: &Bvh,
         tris: &[GpuTriangle],
         opts: &SceneOptions,
     ) -> Result<Self> {
-        Self::upload(ctx, bvh, TriangleData::Soup(tris), opts)
+        Self::upload(ctx, SceneSource::Triangles { bvh, tris }, opts)
     }
 
-    /// The compact layout: `positions` once each (12 bytes a vertex) and, in `bvh`'s leaf
-    /// order, `(i0, i1, i2, prim)` per triangle (16 bytes) instead of 48-byte vertex triples —
-    /// about 50–60 GPU bytes per triangle with the BVH instead of ~82 (`raypack info` prints
-    /// both). The kernels gather a triangle's vertices through its indices (a dependent load;
-    /// the speed cost is measured in benches/NOTES.md). Hits are bit-identical to the 48-byte
-    /// layout's (the same f32 positions reach the same tests). [`GpuScene::update_indexed`]
-    /// updates it.
+    /// [`GpuScene::upload`] of [`SceneSource::Indexed`], the compact layout.
     pub fn new_indexed(
         ctx: &GpuContext,
         bvh: &Bvh,
@@ -151,33 +209,22 @@ impl GpuScene {
         indices: &[[u32; 3]],
         opts: &SceneOptions,
     ) -> Result<Self> {
-        let leaf = leaf_quads(bvh, positions.len(), indices)?;
-        Self::upload(ctx, bvh, TriangleData::Indexed(&leaf, positions), opts)
+        let source = SceneSource::Indexed {
+            bvh,
+            positions,
+            indices,
+        };
+        Self::upload(ctx, source, opts)
     }
 
-    /// A [`WideBvh`] and its leaf-ordered triangles (the binary tree's [`Bvh::gpu_triangles`]:
-    /// the collapse keeps the leaves) for [`Kernel::Wide`](crate::Kernel::Wide). Updated by
-    /// [`GpuScene::update_wide`].
+    /// [`GpuScene::upload`] of [`SceneSource::Wide`], for [`Kernel::Wide`](crate::Kernel::Wide).
     pub fn new_wide(
         ctx: &GpuContext,
         wide: &WideBvh,
         tris: &[GpuTriangle],
         opts: &SceneOptions,
     ) -> Result<Self> {
-        let tree = Bvh {
-            nodes: wide.nodes.clone(),
-            prim_indices: Vec::new(),
-        };
-        Self::upload_tree(ctx, &tree, true, TriangleData::Soup(tris), opts)
-    }
-
-    fn upload(
-        ctx: &GpuContext,
-        bvh: &Bvh,
-        data: TriangleData<'_>,
-        opts: &SceneOptions,
-    ) -> Result<Self> {
-        Self::upload_tree(ctx, bvh, false, data, opts)
+        Self::upload(ctx, SceneSource::Wide { wide, tris }, opts)
     }
 
     /// `bvh.nodes` is a binary tree, or a [`WideBvh`]'s node array when `wide`.
@@ -322,16 +369,6 @@ impl GpuScene {
                     usage: wgpu::BufferUsages::STORAGE,
                 })
         };
-        let entry = |binding: u32| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: true },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
         let group = ctx.scoped("alpha mask upload", || {
             let tris = buffer("raypack alpha records", bytemuck::cast_slice(records));
             let tex = buffer("raypack alpha textures", bytemuck::cast_slice(texels));
@@ -339,7 +376,7 @@ impl GpuScene {
                 .device
                 .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                     label: Some("raypack alpha mask"),
-                    entries: &[entry(0), entry(1)],
+                    entries: &[read_only_entry(0), read_only_entry(1)],
                 });
             let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("raypack alpha mask"),
@@ -436,6 +473,15 @@ impl GpuScene {
             chunk_bindings: self.chunk_bindings(),
             indexed: self.is_indexed(),
             alpha_mask: self.alpha.is_some(),
+        }
+    }
+
+    /// The layout it was uploaded in ([`SceneSource::layout`]).
+    pub fn layout(&self) -> Layout {
+        match (self.wide, self.is_indexed()) {
+            (true, _) => Layout::Wide,
+            (_, true) => Layout::Indexed,
+            _ => Layout::Triangles,
         }
     }
 

@@ -59,6 +59,20 @@ pub(super) fn repeat_last(buffers: &[wgpu::Buffer], k: usize) -> &wgpu::Buffer {
     &buffers[k.min(buffers.len().saturating_sub(1))]
 }
 
+/// A read-only storage buffer binding of a compute shader.
+pub(super) fn read_only_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
 /// The bind group layout and bind group (group 1) over the node and triangle chunks: both
 /// arrays get `max(node chunks, triangle chunks)` bindings (the kernel variant declares that
 /// many), the array with fewer chunks repeating its last one in the extra bindings (its loader
@@ -69,16 +83,6 @@ pub(super) fn scene_bind_group(
     tri_buffers: &[wgpu::Buffer],
     vertices: Option<&wgpu::Buffer>,
 ) -> Result<(wgpu::BindGroupLayout, wgpu::BindGroup)> {
-    let entry = |binding: u32| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
     let slots = node_buffers.len().max(tri_buffers.len());
     let buffers = (0..slots)
         .map(|k| repeat_last(node_buffers, k))
@@ -91,7 +95,10 @@ pub(super) fn scene_bind_group(
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("raypack scene"),
-                entries: &bindings.iter().map(|(b, _)| entry(*b)).collect::<Vec<_>>(),
+                entries: &bindings
+                    .iter()
+                    .map(|(b, _)| read_only_entry(*b))
+                    .collect::<Vec<_>>(),
             });
         let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raypack scene"),

@@ -11,11 +11,31 @@ use super::buffers::{
     write_triangles_filled,
 };
 use super::check::checked_tree;
-use super::{GpuScene, SceneUpdate};
+use super::{GpuScene, SceneSource, SceneUpdate};
 use crate::compose::{STACK_SIZES, traverse_stack};
 use crate::{GpuContext, GpuError, Result};
 
 impl GpuScene {
+    /// Brings the scene up to date in the layout `source` gives, which must be the one it was
+    /// uploaded in ([`GpuScene::layout`]): [`update`](Self::update),
+    /// [`update_indexed`](Self::update_indexed) or [`update_wide`](Self::update_wide), whose
+    /// docs say what is kept and what recreated.
+    pub fn update_from(
+        &mut self,
+        ctx: &GpuContext,
+        source: SceneSource<'_>,
+    ) -> Result<SceneUpdate> {
+        match source {
+            SceneSource::Triangles { bvh, tris } => self.update(ctx, bvh, tris),
+            SceneSource::Indexed {
+                bvh,
+                positions,
+                indices,
+            } => self.update_indexed(ctx, bvh, positions, indices),
+            SceneSource::Wide { wide, tris } => self.update_wide(ctx, wide, tris),
+        }
+    }
+
     /// Brings the scene up to date with a refitted or rebuilt tree over the same scene:
     /// `tris` are `bvh`'s leaf-ordered triangles ([`Bvh::gpu_triangles`]).
     ///
@@ -47,15 +67,7 @@ impl GpuScene {
         tris: &[GpuTriangle],
     ) -> Result<SceneUpdate> {
         self.refuse_layout(false, false)?;
-        let tri_bytes: &[u8] = bytemuck::cast_slice(tris);
-        let tris = Tris {
-            count: tris.len(),
-            elem: size_of::<GpuTriangle>(),
-            write: &|ctx, buffers, per| {
-                write_chunks(ctx, buffers, tri_bytes, per * size_of::<GpuTriangle>());
-            },
-        };
-        self.update_impl(ctx, &bvh.nodes, 2, &tris, None)
+        self.update_soup(ctx, &bvh.nodes, 2, tris)
     }
 
     /// [`update`](Self::update) of a 4-wide scene ([`GpuScene::new_wide`]): `wide` collapsed
@@ -67,6 +79,17 @@ impl GpuScene {
         tris: &[GpuTriangle],
     ) -> Result<SceneUpdate> {
         self.refuse_layout(true, false)?;
+        self.update_soup(ctx, &wide.nodes, WIDTH, tris)
+    }
+
+    /// The update of a layout whose triangle chunks hold 48-byte triangles (binary or wide).
+    fn update_soup(
+        &mut self,
+        ctx: &GpuContext,
+        nodes: &[BvhNode],
+        width: usize,
+        tris: &[GpuTriangle],
+    ) -> Result<SceneUpdate> {
         let tri_bytes: &[u8] = bytemuck::cast_slice(tris);
         let tris = Tris {
             count: tris.len(),
@@ -75,7 +98,7 @@ impl GpuScene {
                 write_chunks(ctx, buffers, tri_bytes, per * size_of::<GpuTriangle>());
             },
         };
-        self.update_impl(ctx, &wide.nodes, WIDTH, &tris, None)
+        self.update_impl(ctx, nodes, width, &tris, None)
     }
 
     /// [`update`](Self::update) of an indexed scene ([`GpuScene::new_indexed`]): the shared

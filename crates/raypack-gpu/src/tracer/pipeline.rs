@@ -54,15 +54,14 @@ impl Tracer {
     ) -> Result<Arc<wgpu::ComputePipeline>> {
         let wide_kernel = self.config.kernel == Kernel::Wide;
         if wide_kernel != scene.is_wide() {
+            let layout = scene.layout();
             return Err(GpuError::InvalidConfig {
-                reason: if wide_kernel {
-                    "the wide kernel needs a 4-wide scene (GpuScene::new_wide)".into()
-                } else {
-                    format!(
-                        "a 4-wide scene needs the wide kernel, not {:?}",
-                        self.config.kernel
-                    )
-                },
+                reason: format!(
+                    "kernel {:?} cannot trace a scene uploaded in layout {layout:?}: that \
+                     layout takes kernel {:?} (Layout::kernel; an Accel picks it itself)",
+                    self.config.kernel,
+                    layout.kernel()
+                ),
             });
         }
         let variant = self.variant(scene).with_stats(stats);

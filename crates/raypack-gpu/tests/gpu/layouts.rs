@@ -1,7 +1,9 @@
 //! The other scene layouts and compile paths give the same answers: the 4-wide tree, the
 //! uninitialised stack of raypack's own SPIR-V, and the indexed (compact) triangles.
 
-use raypack_gpu::{GpuError, GpuScene, Kernel, SceneOptions, TraceConfig, Tracer};
+use raypack_gpu::{
+    GpuError, GpuScene, Kernel, Layout, SceneOptions, SceneSource, SceneUpdate, TraceConfig, Tracer,
+};
 use raypack_testkit::gpu::gpu;
 
 use crate::compare::{assert_bit_identical, check_against_cpu, configs};
@@ -45,19 +47,26 @@ fn wide_bvh_matches_cpu_reference() {
                 Err(GpuError::CorruptBvh { .. })
             ));
         }
-        // A wide scene with a binary kernel (and the reverse) is an error, not garbage.
+        // A wide scene with a binary kernel (and the reverse) is an error naming both, not
+        // garbage.
+        let names_both = |r: raypack_gpu::Result<Vec<raypack_bvh::Hit>>, kernel, layout| match r {
+            Err(GpuError::InvalidConfig { reason }) => {
+                assert!(
+                    reason.contains(&format!("kernel {kernel}"))
+                        && reason.contains(&format!("layout {layout}")),
+                    "{reason}"
+                );
+            }
+            other => panic!("a kernel/layout mismatch gave {other:?}"),
+        };
+        assert_eq!(scene.layout(), Layout::Wide);
         let single = Tracer::new(ctx, TraceConfig::default()).expect("tracer");
-        assert!(matches!(
-            single.intersect(&scene, &s.rays),
-            Err(GpuError::InvalidConfig { .. })
-        ));
+        names_both(single.intersect(&scene, &s.rays), "Single", "Wide");
         let binary = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
+        assert_eq!(binary.layout(), Layout::Triangles);
         let wide_tracer =
             Tracer::new(ctx, TraceConfig::for_kernel(Kernel::Wide, ctx)).expect("tracer");
-        assert!(matches!(
-            wide_tracer.intersect(&binary, &s.rays),
-            Err(GpuError::InvalidConfig { .. })
-        ));
+        names_both(wide_tracer.intersect(&binary, &s.rays), "Wide", "Triangles");
     }
 }
 
@@ -150,6 +159,20 @@ fn indexed_layout_gives_bit_identical_hits_in_fewer_bytes() {
         compact.update(ctx, &s.bvh, &s.gpu_tris),
         Err(GpuError::InvalidConfig { .. })
     ));
+    // ... and takes its own through the layout-generic call.
+    let source = SceneSource::Indexed {
+        bvh: &s.bvh,
+        positions: &positions,
+        indices: &indices,
+    };
+    assert_eq!(
+        (source.layout(), compact.layout()),
+        (Layout::Indexed, Layout::Indexed)
+    );
+    assert_eq!(
+        compact.update_from(ctx, source).expect("update_from"),
+        SceneUpdate::InPlace
+    );
     // A triangle that indexes past the vertices is an error, not an out-of-bounds read.
     let mut bad = indices.clone();
     bad[0][1] = positions.len() as u32;
