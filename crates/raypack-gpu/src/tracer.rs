@@ -396,8 +396,15 @@ impl Tracer {
 
     /// Records closest-hit traversal of `count` rays from the caller's `rays` buffer
     /// (`STORAGE`, `count` × 32-byte [`Ray`]s) into `hits` (`STORAGE`, `count` × 16-byte
-    /// [`Hit`]s) on `encoder`; nothing is read back. Call [`Tracer::check_status`] after the
-    /// submission to learn whether the traversal hit an error.
+    /// [`Hit`]s) on `encoder`; nothing is read back.
+    ///
+    /// Errors: a wrong buffer (size, usage) or a kernel/layout mismatch is this call's `Err`;
+    /// a kernel error (iteration cap, stack overflow: a corrupt tree) lands in the tracer's
+    /// status buffer, where it stays, ORed with later ones, until [`Tracer::check_status`]
+    /// reads and clears it. Call that after the submission; the next blocking call of this
+    /// tracer ([`Tracer::intersect`], [`Tracer::occluded`]) reports it too. The results of a
+    /// dispatch with an error are invalid. [`Accel`](crate::Accel)'s `*_into` calls track this
+    /// for the caller ([`Accel::finish`](crate::Accel::finish)).
     pub fn intersect_buffers(
         &self,
         scene: &GpuScene,
@@ -433,7 +440,9 @@ impl Tracer {
 
     /// Records any-hit traversal of `count` rays into the bitset `bits` (`STORAGE | COPY_DST`,
     /// `ceil(count / 32)` u32 words; bit `i % 32` of word `i / 32` is set when ray `i` is
-    /// occluded). The words are cleared first, on the same encoder.
+    /// occluded). The words are cleared first, on the same encoder. Errors are reported as
+    /// [`Tracer::intersect_buffers`]' are: kernel errors through the status buffer and
+    /// [`Tracer::check_status`].
     pub fn occluded_buffers(
         &self,
         scene: &GpuScene,
@@ -471,7 +480,8 @@ impl Tracer {
 
     /// Records camera-ray generation and traversal in one dispatch (a workgroup per pixel
     /// tile). `out` receives `width × height` [`Hit`]s (closest) or the occlusion bitset (any;
-    /// cleared first, needs `COPY_DST`), ray index `j * width + i`.
+    /// cleared first, needs `COPY_DST`), ray index `j * width + i`. Kernel errors go to the
+    /// status buffer, as [`Tracer::intersect_buffers`]' do.
     pub fn trace_camera(
         &self,
         scene: &GpuScene,

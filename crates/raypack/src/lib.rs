@@ -1,7 +1,15 @@
 //! raypack: a real-time ray tracer on wgpu, after Günther, Popov, Seidel & Slusallek,
 //! *Realtime Ray Tracing on GPU with BVH-based Packet Traversal* (RT 2007).
 //!
-//! The embeddable crate: [`Scene`](raypack_scene::Scene) → [`Bvh`](raypack_bvh::Bvh) →
+//! To trace rays in a program of your own, start at [`Accel`]: one acceleration structure
+//! built in one call on your `wgpu::Device` ([`GpuContext::from_device`]) or on the CPU,
+//! refitted or rebuilt in place, queried as `intersect -> Vec<Hit>` and
+//! `occluded -> Vec<bool>` on both, or on your buffers (`*_into`, then [`Accel::finish`]),
+//! and traversed from your own WGSL ([`Accel::wgsl_module`]); the README's library section
+//! shows both paths. [`gpu::GpuScene`] and [`gpu::Tracer`] are the layer below it, for
+//! benchmarks and the renderer.
+//!
+//! To render scenes: [`Scene`](raypack_scene::Scene) → [`Bvh`](raypack_bvh::Bvh) →
 //! [`render`] → [`Image`]. Lower layers are re-exported for users who want them directly:
 //! [`scene`] (loaders and generators), [`bvh`] (builders, CPU reference traversal) and
 //! [`gpu`] (WGSL compute traversal).
