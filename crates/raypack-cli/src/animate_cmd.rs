@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use raypack::animate::{
-    AnimateOptions, FrameTiming, PngWriter, UpdateComparison, animate, summarize,
+    AnimateOptions, FrameTiming, PngWriter, UpdateComparison, animate, animate_instanced, summarize,
 };
 use raypack::bvh::build::BuildConfig;
 use raypack::bvh::refit::{UpdateKind, UpdatePolicy};
@@ -88,6 +88,12 @@ pub struct AnimateArgs {
     /// per thread.
     #[arg(long)]
     pub png_threads: Option<usize>,
+    /// Animate the scene as instances: every placed primitive an instance of its mesh (built
+    /// and uploaded once), each frame only the top level refitted or rebuilt (--update) and
+    /// eye-light shading of the instanced hits. For scenes whose animated parts are rigid
+    /// (CesiumMilkTruck); --async-rebuild does not apply.
+    #[arg(long)]
+    pub instanced: bool,
     #[command(flatten)]
     pub split: crate::shard::ShardArgs,
 }
@@ -302,11 +308,16 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         };
         let writer = PngWriter::new(png_threads, 2 * png_threads, inputs.clone());
         let t_loop = std::time::Instant::now();
-        let timings = animate(&anim, &opts, ctx.as_ref(), |i, image| {
+        let sink = |i, image: &raypack::Image| {
             writer.submit(image, crate::shard::frame_path(&folder, i))?;
             bar.inc(1);
             Ok(())
-        });
+        };
+        let timings = if args.instanced {
+            animate_instanced(&anim, &opts, ctx.as_ref(), sink)
+        } else {
+            animate(&anim, &opts, ctx.as_ref(), sink)
+        };
         let t_drain = std::time::Instant::now();
         let finished = writer.finish();
         let wall = Wall {

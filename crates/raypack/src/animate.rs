@@ -21,9 +21,11 @@
 //! Around the loop: [`PngWriter`] writes frames on background threads, [`summarize`] and
 //! [`UpdateComparison`] reduce the timings (`raypack_lab::animate_plot` charts them).
 
+mod instanced;
 mod png_writer;
 mod summary;
 
+pub use instanced::{AnimInstances, animate_instanced};
 pub use png_writer::PngWriter;
 pub use raypack_bvh::refit::sah_cost_par;
 pub use summary::{STAGES, StageFn, StageSummary, UpdateComparison, sah_drift_pct, summarize};
