@@ -103,6 +103,18 @@ pub struct BenchArgs {
     /// With --instanced: frames of moving instances timed for each of refit and rebuild.
     #[arg(long, default_value_t = 30, requires = "instanced")]
     pub update_frames: u32,
+    /// Time whole path-traced frames instead, per --kernel (GPU timestamps, no read-back):
+    /// samples per second and Mrays/s over all bounces (camera, path and shadow rays, counted
+    /// on the GPU), at --size, --spp and --max-bounces. --rays, --frames and --stats do not
+    /// apply.
+    #[arg(long)]
+    pub path: bool,
+    /// With --path: samples per pixel of each frame.
+    #[arg(long, default_value_t = 64, requires = "path")]
+    pub spp: u32,
+    /// With --path: scattering events per path at most.
+    #[arg(long, default_value_t = 16, requires = "path")]
+    pub max_bounces: u32,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -190,7 +202,7 @@ pub(crate) fn stats(hits: &[Hit]) -> (u64, f64) {
 }
 
 /// A `--kernel` entry: a kernel name and its `+` suffixes.
-fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceConfig> {
+pub(crate) fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceConfig> {
     let mut parts = spec.split('+');
     let base = parts.next().unwrap_or_default();
     let mut config = match base {
@@ -243,6 +255,9 @@ pub(crate) fn precision_name(precision: Precision) -> &'static str {
 pub fn run(args: &BenchArgs) -> Result<i32> {
     if args.instanced {
         return crate::bench_instanced::run(args);
+    }
+    if args.path {
+        return crate::bench_path::run(args);
     }
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     let scene = common::load_scene(spec)?;

@@ -3,6 +3,7 @@
 mod animate_cmd;
 mod bench_cmd;
 mod bench_instanced;
+mod bench_path;
 mod bench_stats;
 mod bvh_cmd;
 mod common;
