@@ -7,7 +7,7 @@ set -euo pipefail
 
 usage() {
     cat <<'EOF'
-usage: benches/run.sh --suite peers|paper|scale|build|anim|instances --bin PATH --out DIR --scenes DIR
+usage: benches/run.sh --suite peers|paper|scale|build|anim|instances|path --bin PATH --out DIR --scenes DIR
                       [--quick] [--warp] [--kernels LIST] [--inputs DIR [--inputs-only]] [--card NAME]
                       [--sizes N,N,...] [--docs FILE,FILE | --no-docs] [-- EXTRA BENCH ARGS...]
 
@@ -19,6 +19,8 @@ usage: benches/run.sh --suite peers|paper|scale|build|anim|instances --bin PATH 
              instances: flattened vs instanced, the same rays (`raypack bench --instanced`) on
                     2CylinderEngine, CesiumMilkTruck and 1,000 bunnies (69M placed triangles),
                     and the top level's per-frame update of the moving instances
+             path:  path-traced frames (`raypack bench --path`), samples/s and Mrays/s over all
+                    bounces at 1024², 64 spp, on gen:cornell and gen:cornell:bunny=BUNNY
   --bin      the raypack binary (e.g. target/release/raypack)
   --out      results folder; records go to DIR/<date>-<card>[-quick]/
   --scenes   the scene folder (stanford_bunny/, flight_helmet/, ...: see the README)
@@ -62,8 +64,8 @@ while [ $# -gt 0 ]; do
         *) usage >&2; die "unknown argument '$1'" ;;
     esac
 done
-case $SUITE in peers|paper|scale|build|anim|instances) ;; "") usage >&2; die "--suite is required" ;;
-    *) die "unknown suite '$SUITE': use peers, paper, scale, build, anim or instances" ;; esac
+case $SUITE in peers|paper|scale|build|anim|instances|path) ;; "") usage >&2; die "--suite is required" ;;
+    *) die "unknown suite '$SUITE': use peers, paper, scale, build, anim, instances or path" ;; esac
 [ -n "$BIN" ] || die "--bin is required (the raypack binary)"
 [ -x "$BIN" ] || die "--bin $BIN is not an executable file"
 [ -n "$RESULTS_DIR" ] || [ "$INPUTS_ONLY" = 1 ] || die "--out is required (the results folder)"
@@ -301,6 +303,22 @@ instances)
             --param "order=$order" -- \
             "$BIN" bench "$spec" --instanced --fill --size "$SIZE" --rays primary,shadow,diffuse \
             --update-frames "$UF" --json "${T[@]}" "${EXTRA[@]}"
+    done
+    ;;
+path)
+    K=${KERNELS:-single,subgroup}
+    # Quick: a few seconds on a CPU driver (lavapipe).
+    if [ "$QUICK" = 1 ]; then SIZE=32; SPP=2; B=3; T=(--warmup 1 --repeats 2)
+    else SIZE=1024; SPP=64; B=16; T=(); fi
+    scenes=("Cornell box|gen:cornell" "Cornell box + bunny|gen:cornell:bunny=$BUNNY")
+    order=0
+    for s in "${scenes[@]}"; do
+        IFS='|' read -r label spec <<<"$s"
+        order=$((order + 1))
+        record "path-$(slug "$label")" --param "label=$label" --param "size=$SIZE" \
+            --param "order=$order" -- \
+            "$BIN" bench "$spec" --path --size "$SIZE" --spp "$SPP" --max-bounces "$B" \
+            --kernel "$K" --json "${T[@]}" "${EXTRA[@]}"
     done
     ;;
 esac

@@ -445,8 +445,37 @@ def instances_view(recs, view):
     return note + "\n\n" + table(header, rows)
 
 
+def path_view(recs, view):
+    rows = []
+    for r in recs:
+        label = r["params"].get("label", r["_file"])
+        if not ok(r):
+            rows.append([label, status_cell(r)])
+            continue
+        v = r["output"]
+        for x in v["path"]:
+            ms = x["gpu_ms"] if x["gpu_ms"] is not None else x["wall_ms"]
+            row = [label, n0(v["triangles"]), x["kernel"], n1(x["samples_per_s"] / 1e6),
+                   rate(x["mrays_per_s"]), n2(x["rays_per_sample"]), n2(ms)]
+            if view == "full":
+                row += [n2(x["wall_ms"]), n0(x["rays"])]
+            rows.append(row)
+    header = ["scene", "triangles", "kernel", "Msamples/s", "Mrays/s, all bounces", "rays / sample",
+              "ms / frame"]
+    if view == "full":
+        header += ["wall ms / frame", "rays / frame"]
+    first = next((r["output"] for r in recs if ok(r)), {})
+    note = (f"`raypack bench --path` at {first.get('width', '?')}², {first.get('spp', '?')} spp, at "
+            f"most {first.get('max_bounces', '?')} bounces: whole path-traced frames "
+            f"({first.get('timing', 'GPU timestamps')}, median of the bench's repeats after its "
+            "warm-up, no read-back). Rays = camera, path and shadow rays of live paths, counted on "
+            "the GPU (finished lanes' empty rays are not counted).")
+    return note + "\n\n" + table(header, rows)
+
+
 VIEWS = {"peers": ("summary", "full"), "paper": ("summary", "full"), "scale": ("memory", "full"),
-         "build": ("summary", "full"), "anim": ("full",), "instances": ("summary", "full")}
+         "build": ("summary", "full"), "anim": ("full",), "instances": ("summary", "full"),
+         "path": ("summary", "full")}
 
 
 
@@ -463,6 +492,8 @@ def view(suite, name, recs, src):
         body = build_view(recs, name)
     elif suite == "instances":
         body = instances_view(recs, name)
+    elif suite == "path":
+        body = path_view(recs, name)
     else:
         body = anim_view(recs, name, src)
     return header_line(recs, src) + "\n\n" + body + "\n"

@@ -21,7 +21,7 @@ A table region is
     <!-- /suite:NAME -->
 where FOLDER (relative to the document) holds the records; a region without from: says how to
 fill it. Views: peers summary|full, paper summary|full, scale memory|full, build summary|full,
-anim full, instances summary|full.
+anim full, instances summary|full, path summary|full.
 """
 
 import argparse
@@ -35,7 +35,7 @@ import sys
 sys.dont_write_bytecode = True  # no __pycache__ beside the scripts
 import suite_tables  # noqa: E402 (the views, one function per suite)
 
-SUITES = ("peers", "paper", "scale", "build", "anim", "instances")
+SUITES = ("peers", "paper", "scale", "build", "anim", "instances", "path")
 
 REGION = re.compile(
     r"<!-- suite:(?P<suite>\w+) view:(?P<view>\w+)(?: from:(?P<src>\S+))? -->\n"
@@ -51,6 +51,7 @@ FILL = {
     "build": "benches/run.sh --suite build --bin PATH --out benches/results --scenes DIR",
     "anim": "benches/run.sh --suite anim --bin PATH --out benches/results --scenes DIR",
     "instances": "benches/run.sh --suite instances --bin PATH --out benches/results --scenes DIR",
+    "path": "benches/run.sh --suite path --bin PATH --out benches/results --scenes DIR",
 }
 
 def fail(msg):
