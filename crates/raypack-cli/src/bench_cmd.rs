@@ -16,17 +16,17 @@ use raypack::gpu::{
     GpuContext, GpuScene, Kernel, Query, Reduction, SceneOptions, TimedWork, TraceConfig, Tracer,
 };
 use raypack::gpu_render::GpuRenderer;
-use raypack::render::{
-    AO_RADIUS, RenderOptions, Shading, ShadingLight, cosine_direction, hash2, shadow_ray, surface,
-};
+use raypack::render::{RenderOptions, Shading, ShadingLight};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 use serde::Serialize;
 
+use crate::bench_cwbvh;
 use crate::bench_stats;
 use crate::bvh_cmd::today;
 use crate::common::{self, DEFAULT_SCENE};
 use crate::render_cmd::Precision;
+use crate::secondary;
 
 #[derive(Args, Debug, Clone)]
 pub struct BenchArgs {
@@ -34,7 +34,8 @@ pub struct BenchArgs {
     pub scene: Option<String>,
     /// Kernels, comma-separated: plain (the unoptimised baseline), single, subgroup (packets of
     /// one subgroup, splitting on divergence), packet (the paper's workgroup packets, subgroup
-    /// reduction when available), packet-wg (workgroup-memory reduction), wide (a 4-wide BVH).
+    /// reduction when available), packet-wg (workgroup-memory reduction), wide (a 4-wide BVH),
+    /// cwbvh (a compressed 8-wide BVH of 80-byte nodes; takes --indexed).
     /// Each may carry suffixes: +unchecked (no wgpu runtime bounds checks), +wg=N (workgroup
     /// size; the packet size of the packet kernels), e.g. `single+unchecked`.
     #[arg(
@@ -103,6 +104,11 @@ pub struct BenchArgs {
     /// With --instanced: frames of moving instances timed for each of refit and rebuild.
     #[arg(long, default_value_t = 30, requires = "instanced")]
     pub update_frames: u32,
+    /// Write the secondary ray sets of --rays (ao, diffuse, shadow) as PEERS dumps
+    /// (`DIR/<type>/`: the scene's triangles, the rays and their `ray_tmax.f32`) for
+    /// `raypack bench raw:DIR/<type>` and `benches/peers/warp.py`, then stop.
+    #[arg(long, value_name = "DIR")]
+    pub dump_rays: Option<std::path::PathBuf>,
     /// Time whole path-traced frames instead, per --kernel (GPU timestamps, no read-back):
     /// samples per second and Mrays/s over all bounces (camera, path and shadow rays, counted
     /// on the GPU), at --size, --spp and --max-bounces. --rays, --frames and --stats do not
@@ -210,10 +216,11 @@ pub(crate) fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Res
         "single" => TraceConfig::for_kernel(Kernel::Single, ctx),
         "subgroup" => TraceConfig::for_kernel(Kernel::Subgroup, ctx),
         "wide" => TraceConfig::for_kernel(Kernel::Wide, ctx),
+        "cwbvh" => TraceConfig::for_kernel(Kernel::Cwbvh, ctx),
         "packet" => TraceConfig::packet(Reduction::best(ctx), packet_size),
         "packet-wg" => TraceConfig::packet(Reduction::Workgroup, packet_size),
         other => bail!(
-            "unknown kernel '{other}': use plain, single, subgroup, packet, packet-wg or wide"
+            "unknown kernel '{other}': use plain, single, subgroup, packet, packet-wg, wide or cwbvh"
         ),
     };
     for m in parts {
@@ -285,7 +292,14 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     let cam = PinholeCamera::for_prepared(&p, &overrides);
     let (w, h) = args.size;
     let camera = cam.params(w, h);
-    let dump_rays = p.scene.rays.as_ref().map(raypack::rays::dump_rays);
+    let mut dump_rays = p.scene.rays.as_ref().map(raypack::rays::dump_rays);
+    if let Some(rays) = &mut dump_rays
+        && let Some(tmax) = secondary::dump_tmax(&p, rays.len())?
+    {
+        for (r, t) in rays.iter_mut().zip(tmax) {
+            r.tmax = t;
+        }
+    }
     let (width, height) = match (&p.scene.rays, &dump_rays) {
         (Some(d), Some(r)) => (d.width.unwrap_or(r.len() as u32), d.height.unwrap_or(1)),
         _ => (w, h),
@@ -335,12 +349,21 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         None
     };
 
+    let cw_scene = bench_cwbvh::cwbvh_scene(
+        &ctx,
+        &p,
+        kernels
+            .iter()
+            .any(|(_, t)| t.config().kernel == Kernel::Cwbvh),
+        args.indexed,
+        &scene_opts,
+    )?;
+
     // The secondary ray sets are made once, on the CPU, from the CPU reference's primary hits,
     // so that every kernel traces identical rays.
     let pb = common::spinner("CPU reference: primary rays");
     let primary_ref = intersect(&p.bvh, &p.tris, &primary_cpu, &opts);
     let light = ShadingLight::for_scene(&p, &cam);
-    let ao_len = AO_RADIUS * p.diagonal();
     let mut sets: Vec<(String, Query, Vec<Ray>)> = Vec::new();
     for t in &args.rays {
         let rays: Vec<Ray> = match t.as_str() {
@@ -348,21 +371,9 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 sets.push(("primary".into(), Query::Closest, Vec::new()));
                 continue;
             }
-            "shadow" | "ao" | "diffuse" => primary_cpu
-                .iter()
-                .zip(&primary_ref)
-                .enumerate()
-                .filter(|(_, (_, h))| h.is_hit())
-                .map(|(i, (r, h))| {
-                    let s = surface(&p, r, h);
-                    let (u1, u2) = hash2(i as u32, 0);
-                    match t.as_str() {
-                        "shadow" => shadow_ray(&s, &light),
-                        "ao" => Ray::new(s.position, cosine_direction(s.ns, u1, u2), 0.0, ao_len),
-                        _ => Ray::infinite(s.position, cosine_direction(s.ns, u1, u2)),
-                    }
-                })
-                .collect(),
+            "shadow" | "ao" | "diffuse" => {
+                secondary::secondary_rays(&p, t, &primary_cpu, &primary_ref, &light)
+            }
             // The primary rays, each broken in one of five ways (NaN origin, infinite direction,
             // zero direction, NaN tmax, tmin > tmax): such a ray must cost at most 2× a normal
             // one — every kernel must report it as a miss without traversing.
@@ -396,6 +407,16 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         sets.push((t.clone(), query, rays));
     }
     pb.finish_and_clear();
+    if let Some(dir) = &args.dump_rays {
+        for (name, _, rays) in sets
+            .iter()
+            .filter(|(n, _, _)| n != "primary" && n != "invalid")
+        {
+            secondary::write_dump(&dir.join(name), &p, rays, name)?;
+            println!("{}: {} {name} rays", dir.join(name).display(), rays.len());
+        }
+        return Ok(0);
+    }
 
     let max_rate = max_mismatch_rate(args.precision);
     let mut results = Vec::new();
@@ -438,8 +459,9 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 ("primary", None) => TimedWork::Camera(camera),
                 _ => TimedWork::Rays(rays),
             };
-            let on = match &wide_scene {
-                Some(w) if tracer.config().kernel == Kernel::Wide => w,
+            let on = match (&wide_scene, &cw_scene, tracer.config().kernel) {
+                (Some(w), _, Kernel::Wide) => w,
+                (_, Some(c), Kernel::Cwbvh) => c,
                 _ => &gscene,
             };
             let run = tracer.trace_timed(on, *query, work, args.warmup, args.repeats)?;

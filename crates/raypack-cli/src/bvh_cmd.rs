@@ -63,6 +63,13 @@ pub struct BvhArgs {
     /// Also sweep the bin count (4..64) for the binned builders.
     #[arg(long)]
     pub bin_sweep: bool,
+    /// Count the bytes a ray fetches in each node layout (binary, 4-wide, 4-wide quantised,
+    /// CWBVH) on camera, random and diffuse rays, with the collapse and refit times.
+    #[arg(long)]
+    pub layouts: bool,
+    /// Rays per set of --layouts: N×N.
+    #[arg(long, default_value_t = 512)]
+    pub layout_size: u32,
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -127,6 +134,9 @@ fn row(
 }
 
 pub fn run(args: &BvhArgs) -> Result<i32> {
+    if args.layouts {
+        return crate::layouts_cmd::run(args);
+    }
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     let scene = common::load_scene(spec)?;
     let tris = scene.triangles();

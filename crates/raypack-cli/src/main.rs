@@ -2,15 +2,18 @@
 
 mod animate_cmd;
 mod bench_cmd;
+mod bench_cwbvh;
 mod bench_instanced;
 mod bench_path;
 mod bench_stats;
 mod bvh_cmd;
 mod common;
 mod info_cmd;
+mod layouts_cmd;
 mod merge_cmd;
 mod path_args;
 mod render_cmd;
+mod secondary;
 mod shard;
 mod tile;
 mod tradeoff_cmd;

@@ -133,11 +133,12 @@ const TRACE_SUBGROUP: (&str, &str) = shader!("trace_subgroup.wgsl");
 const TRACE_PACKET: (&str, &str) = shader!("trace_packet.wgsl");
 const TRACE_WIDE: (&str, &str) = shader!("trace_wide.wgsl");
 const TRACE_INSTANCED: (&str, &str) = shader!("trace_instanced.wgsl");
+const TRACE_CWBVH: (&str, &str) = shader!("trace_cwbvh.wgsl");
 const REDUCE_TEST: (&str, &str) = shader!("reduce_test.wgsl");
 const TRAVERSE_ALPHA: (&str, &str) = shader!("traverse_alpha.wgsl");
 
 /// Every WGSL file composition reads (for `build.rs`'s `rerun-if-changed`).
-pub const SHADER_FILES: [&str; 17] = [
+pub const SHADER_FILES: [&str; 18] = [
     TYPES.0,
     OVERRIDES.0,
     RAY_BOX.0,
@@ -153,6 +154,7 @@ pub const SHADER_FILES: [&str; 17] = [
     TRACE_PACKET.0,
     TRACE_WIDE.0,
     TRACE_INSTANCED.0,
+    TRACE_CWBVH.0,
     REDUCE_TEST.0,
     TRAVERSE_ALPHA.0,
 ];
@@ -198,11 +200,19 @@ fn scene_bindings(v: &ShaderVariant) -> String {
     } else {
         ("tris", "Triangle", "load_tri")
     };
+    // The compressed wide BVH's 80-byte records are read as words (`shaders/trace_cwbvh.wgsl`);
+    // `load_node` then reads a record's first two words as a BvhNode (record 0: the bounds).
+    let cw = v.kernel == ShaderKernel::TraceCwbvh;
+    let (node_ty, node_loader) = if cw {
+        ("vec4<u32>", "load_node_word")
+    } else {
+        ("BvhNode", "load_node")
+    };
     let arrays = [
         (
             "nodes",
-            "BvhNode",
-            "load_node",
+            node_ty,
+            node_loader,
             "node_chunk_len",
             "NODE_CHUNKS",
             0,
@@ -240,6 +250,15 @@ fn scene_bindings(v: &ShaderVariant) -> String {
             let _ = writeln!(s, "    return {name}0[i];");
         }
         let _ = writeln!(s, "}}");
+    }
+    if cw {
+        let _ = writeln!(
+            s,
+            "fn load_node(i: u32) -> BvhNode {{\n    \
+                 let a = load_node_word(5u * i);\n    \
+                 let b = load_node_word(5u * i + 1u);\n    \
+                 return BvhNode(bitcast<vec3<f32>>(a.xyz), a.w, bitcast<vec3<f32>>(b.xyz), b.w);\n}}"
+        );
     }
     if v.indexed_triangles {
         let _ = writeln!(
@@ -378,6 +397,7 @@ pub fn compose(v: &ShaderVariant) -> Composed {
             c.push(TRACE_SINGLE.0, &single);
         }
         ShaderKernel::TraceInstanced => c.push(TRACE_INSTANCED.0, TRACE_INSTANCED.1),
+        ShaderKernel::TraceCwbvh => c.push(TRACE_CWBVH.0, TRACE_CWBVH.1),
         ShaderKernel::ReduceTest => {}
     }
     c

@@ -28,6 +28,10 @@ pub enum Kernel {
     /// four box tests per step; 0.81–1.03× `Single` (a negative result kept as the base of a
     /// compressed wide BVH).
     Wide,
+    /// `trace_cwbvh`: one ray per invocation over a compressed 8-wide BVH of 80-byte nodes (a
+    /// scene uploaded with [`GpuScene::new_cwbvh`](crate::GpuScene::new_cwbvh)): children in
+    /// octant order, so no sort; node groups and triangle masks on the stack.
+    Cwbvh,
 }
 
 /// How `trace_packet` reduces its votes (ignored by the other kernels).

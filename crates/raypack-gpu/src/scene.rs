@@ -4,6 +4,7 @@
 
 mod buffers;
 mod check;
+mod cwbvh;
 mod update;
 
 use raypack_bvh::wide::WIDTH;
@@ -66,6 +67,8 @@ pub struct GpuScene {
     /// The node array is a [`WideBvh`] (4 slots per inner node, `trace_wide`) instead of a
     /// binary tree ([`GpuScene::update_wide`] updates it).
     pub(crate) wide: bool,
+    /// The node array is a compressed wide BVH's 80-byte records ([`GpuScene::new_cwbvh`]).
+    pub(crate) cwbvh: bool,
     /// The alpha mask of [`GpuScene::set_alpha_mask`]: its layout and bind group (group 2 of
     /// the masked kernel variant).
     pub(crate) alpha: Option<AlphaGroup>,
@@ -336,6 +339,7 @@ impl GpuScene {
             checked_topology: (Vec::new(), 0),
             vertices,
             wide,
+            cwbvh: false,
             alpha: None,
         })
     }
@@ -441,7 +445,12 @@ impl GpuScene {
             None => u64::from(self.tri_count) * size_of::<GpuTriangle>() as u64,
             Some(v) => u64::from(self.tri_count) * 16 + v.size(),
         };
-        u64::from(self.node_count) * size_of::<BvhNode>() as u64 + tri
+        let record = if self.cwbvh {
+            cwbvh::CW_RECORD
+        } else {
+            size_of::<BvhNode>()
+        };
+        u64::from(self.node_count) * record as u64 + tri
     }
 
     /// The binding numbers of the scene's bind group layout (group 1).

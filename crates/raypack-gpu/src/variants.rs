@@ -48,6 +48,10 @@ pub enum ShaderKernel {
     /// `shaders/trace_instanced.wgsl` (+ `traverse.wgsl`), entry `trace_instanced`: one ray
     /// per invocation through a two-level structure (`raypack_gpu::InstancedAccel`).
     TraceInstanced,
+    /// `shaders/trace_cwbvh.wgsl` (+ `traverse.wgsl`'s ray setup), entry `trace_cwbvh`: one
+    /// ray per invocation over a compressed 8-wide BVH (`raypack_bvh::CwBvh`), its node array
+    /// read as words.
+    TraceCwbvh,
     /// `shaders/reduce_test.wgsl`, entry `reduce_test`: the packet reductions alone.
     ReduceTest,
 }
@@ -63,13 +67,14 @@ pub enum ShaderReduction {
 
 impl ShaderKernel {
     /// Every kernel.
-    pub const ALL: [ShaderKernel; 7] = [
+    pub const ALL: [ShaderKernel; 8] = [
         ShaderKernel::TracePlain,
         ShaderKernel::TraceSingle,
         ShaderKernel::TraceSubgroup,
         ShaderKernel::TracePacket,
         ShaderKernel::TraceWide,
         ShaderKernel::TraceInstanced,
+        ShaderKernel::TraceCwbvh,
         ShaderKernel::ReduceTest,
     ];
 
@@ -82,6 +87,7 @@ impl ShaderKernel {
             ShaderKernel::TracePacket => "trace_packet",
             ShaderKernel::TraceWide => "trace_wide",
             ShaderKernel::TraceInstanced => "trace_instanced",
+            ShaderKernel::TraceCwbvh => "trace_cwbvh",
             ShaderKernel::ReduceTest => "reduce_test",
         }
     }
@@ -95,6 +101,7 @@ impl ShaderKernel {
                 | ShaderKernel::TraceSubgroup
                 | ShaderKernel::TraceWide
                 | ShaderKernel::TraceInstanced
+                | ShaderKernel::TraceCwbvh
         )
     }
 

@@ -35,6 +35,7 @@ impl Tracer {
             Kernel::Subgroup => ShaderKernel::TraceSubgroup,
             Kernel::Packet => ShaderKernel::TracePacket,
             Kernel::Wide => ShaderKernel::TraceWide,
+            Kernel::Cwbvh => ShaderKernel::TraceCwbvh,
         };
         let reduction = match self.config.reduction {
             Reduction::Subgroup => ShaderReduction::Subgroup,
@@ -52,6 +53,19 @@ impl Tracer {
         query: Query,
         stats: bool,
     ) -> Result<Arc<wgpu::ComputePipeline>> {
+        let cw_kernel = self.config.kernel == Kernel::Cwbvh;
+        if cw_kernel != scene.is_cwbvh() {
+            return Err(GpuError::InvalidConfig {
+                reason: if cw_kernel {
+                    "the cwbvh kernel needs a CWBVH scene (GpuScene::new_cwbvh)".into()
+                } else {
+                    format!(
+                        "a CWBVH scene needs the cwbvh kernel, not {:?}",
+                        self.config.kernel
+                    )
+                },
+            });
+        }
         let wide_kernel = self.config.kernel == Kernel::Wide;
         if wide_kernel != scene.is_wide() {
             let layout = scene.layout();
