@@ -292,9 +292,7 @@ impl Accel {
             Backend::Gpu(g) => {
                 g.take_pending();
                 let words = g.tracer.occluded(&g.scene, rays)?;
-                Ok((0..rays.len())
-                    .map(|i| (words[i / 32] >> (i % 32)) & 1 == 1)
-                    .collect())
+                Ok(occlusion_bools(&words, rays.len()))
             }
         }
     }
@@ -409,17 +407,7 @@ impl GpuPart {
     }
 
     fn write_params(&self) {
-        let s = &self.scene;
-        let p = TraceParams {
-            ray_count: 0,
-            node_count: s.node_count,
-            iteration_cap: s.iteration_cap(),
-            node_chunk_len: s.node_chunk_len,
-            tri_chunk_len: s.tri_chunk_len,
-            tri_count: s.tri_count,
-            pad0: 0,
-            pad1: 0,
-        };
+        let p = TraceParams::for_scene(&self.scene, 0);
         self.ctx
             .queue
             .write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
@@ -429,6 +417,13 @@ impl GpuPart {
 /// `u32` words of the occlusion bitset of `count` rays.
 pub fn occlusion_words(count: u32) -> u32 {
     count.div_ceil(32)
+}
+
+/// The first `count` bits of an occlusion bitset, one `bool` a ray.
+pub(crate) fn occlusion_bools(words: &[u32], count: usize) -> Vec<bool> {
+    (0..count)
+        .map(|i| (words[i / 32] >> (i % 32)) & 1 == 1)
+        .collect()
 }
 
 /// Calls `f` with the [`SceneSource`] of `layout` over `bvh` and the original-order `tris`

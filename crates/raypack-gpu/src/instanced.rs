@@ -257,9 +257,7 @@ impl InstancedAccel {
             None => Ok(occluded_instances(&self.cpu, rays, &self.desc.options)),
             Some(g) => {
                 let words = g.occluded(rays)?;
-                Ok((0..rays.len())
-                    .map(|i| (words[i / 32] >> (i % 32)) & 1 == 1)
-                    .collect())
+                Ok(crate::accel::occlusion_bools(&words, rays.len()))
             }
         }
     }

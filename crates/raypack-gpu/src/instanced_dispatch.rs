@@ -282,17 +282,7 @@ impl InstancedGpu {
         timestamps: Option<&wgpu::QuerySet>,
     ) -> Result<()> {
         let pipeline = self.pipeline(query)?;
-        let s = &self.scene;
-        let params = TraceParams {
-            ray_count: count,
-            node_count: s.node_count,
-            iteration_cap: s.iteration_cap(),
-            node_chunk_len: s.node_chunk_len,
-            tri_chunk_len: s.tri_chunk_len,
-            tri_count: s.tri_count,
-            pad0: 0,
-            pad1: 0,
-        };
+        let params = TraceParams::for_scene(&self.scene, count);
         let groups = u64::from(count).div_ceil(u64::from(self.config.workgroup_size));
         let limits = self.ctx.device.limits();
         let (gx, gy) = crate::tracer::grid(groups, limits.max_compute_workgroups_per_dimension)?;
@@ -339,7 +329,7 @@ impl InstancedGpu {
             });
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bg, &[]);
-            pass.set_bind_group(1, &s.bind_group, &[]);
+            pass.set_bind_group(1, &self.scene.bind_group, &[]);
             if gx > 0 {
                 pass.dispatch_workgroups(gx, gy, 1);
             }

@@ -26,6 +26,22 @@ pub struct TraceParams {
 }
 const _: () = assert!(size_of::<TraceParams>() == 32);
 
+impl TraceParams {
+    /// The constants of a traversal of `ray_count` rays over `scene`.
+    pub(crate) fn for_scene(scene: &crate::GpuScene, ray_count: u32) -> Self {
+        Self {
+            ray_count,
+            node_count: scene.node_count,
+            iteration_cap: scene.iteration_cap(),
+            node_chunk_len: scene.node_chunk_len,
+            tri_chunk_len: scene.tri_chunk_len,
+            tri_count: scene.tri_count,
+            pad0: 0,
+            pad1: 0,
+        }
+    }
+}
+
 /// A pinhole camera for rays generated on the GPU, as in `shared/peers/scene.py`'s
 /// `camera_rays`: pixel `(i, j)` (column, row from the top) looks along
 /// `normalize(forward + sx * right + sy * up)` with `sx = 2 (i + 0.5) / width - 1` and

@@ -27,47 +27,58 @@ impl RequiredLimit {
     }
 }
 
+/// A [`RequiredLimit`] on the `wgpu::Limits` field `$field`, so its name and its value
+/// cannot disagree.
+macro_rules! limit {
+    ($field:ident, $min:expr, $needed_for:expr) => {
+        RequiredLimit {
+            name: stringify!($field),
+            min: $min,
+            needed_for: $needed_for,
+            get: |l| u64::from(l.$field),
+        }
+    };
+}
+
+/// An [`OPTIONAL_FEATURES`] entry: the name of `wgpu::Features::$flag`, the flag, and what
+/// raypack does without it.
+macro_rules! feature {
+    ($flag:ident, $without:expr) => {
+        (stringify!($flag), wgpu::Features::$flag, $without)
+    };
+}
+
 /// Every limit raypack checks on a device, with its minimum. Larger scenes need more (bigger
 /// bindings, more of them); those are checked when a scene is uploaded
 /// ([`GpuError::SceneTooLarge`]).
 pub const REQUIRED_LIMITS: [RequiredLimit; 6] = [
-    RequiredLimit {
-        name: "max_bind_groups",
-        min: 2,
-        needed_for: "the dispatch group and the scene group",
-        get: |l| u64::from(l.max_bind_groups),
-    },
-    RequiredLimit {
-        name: "max_storage_buffers_per_shader_stage",
-        // Rays, hits, bits, status; nodes, triangles, shared vertices.
-        min: 7,
-        needed_for: "the traversal kernels' storage bindings (one chunk per scene array)",
-        get: |l| u64::from(l.max_storage_buffers_per_shader_stage),
-    },
-    RequiredLimit {
-        name: "max_uniform_buffers_per_shader_stage",
-        min: 2,
-        needed_for: "the dispatch parameters and the camera",
-        get: |l| u64::from(l.max_uniform_buffers_per_shader_stage),
-    },
-    RequiredLimit {
-        name: "max_bindings_per_bind_group",
-        min: MAX_BINDING as u64 + 1,
-        needed_for: "the scene group's binding numbers",
-        get: |l| u64::from(l.max_bindings_per_bind_group),
-    },
-    RequiredLimit {
-        name: "max_compute_invocations_per_workgroup",
-        min: 64,
-        needed_for: "the default workgroup of 64 rays",
-        get: |l| u64::from(l.max_compute_invocations_per_workgroup),
-    },
-    RequiredLimit {
-        name: "max_compute_workgroup_size_x",
-        min: 64,
-        needed_for: "the default workgroup of 64 rays",
-        get: |l| u64::from(l.max_compute_workgroup_size_x),
-    },
+    limit!(max_bind_groups, 2, "the dispatch group and the scene group"),
+    // Rays, hits, bits, status; nodes, triangles, shared vertices.
+    limit!(
+        max_storage_buffers_per_shader_stage,
+        7,
+        "the traversal kernels' storage bindings (one chunk per scene array)"
+    ),
+    limit!(
+        max_uniform_buffers_per_shader_stage,
+        2,
+        "the dispatch parameters and the camera"
+    ),
+    limit!(
+        max_bindings_per_bind_group,
+        MAX_BINDING as u64 + 1,
+        "the scene group's binding numbers"
+    ),
+    limit!(
+        max_compute_invocations_per_workgroup,
+        64,
+        "the default workgroup of 64 rays"
+    ),
+    limit!(
+        max_compute_workgroup_size_x,
+        64,
+        "the default workgroup of 64 rays"
+    ),
 ];
 
 /// Features raypack needs: none (every kernel but the subgroup ones runs on plain WGSL).
@@ -75,36 +86,24 @@ pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::empty();
 
 /// Features raypack uses when the device has them, each with what it does without.
 pub const OPTIONAL_FEATURES: [(&str, wgpu::Features, &str); 6] = [
-    (
-        "SUBGROUP",
-        wgpu::Features::SUBGROUP,
-        "the subgroup kernels are refused; the default kernel does not need it",
+    feature!(
+        SUBGROUP,
+        "the subgroup kernels are refused; the default kernel does not need it"
     ),
-    (
-        "SUBGROUP_BARRIER",
-        wgpu::Features::SUBGROUP_BARRIER,
-        "none of the default kernels needs it",
+    feature!(SUBGROUP_BARRIER, "none of the default kernels needs it"),
+    feature!(
+        TIMESTAMP_QUERY,
+        "timed runs measure wall-clock time around queue submissions"
     ),
-    (
-        "TIMESTAMP_QUERY",
-        wgpu::Features::TIMESTAMP_QUERY,
-        "timed runs measure wall-clock time around queue submissions",
+    feature!(
+        TIMESTAMP_QUERY_INSIDE_ENCODERS,
+        "timed runs measure whole passes"
     ),
-    (
-        "TIMESTAMP_QUERY_INSIDE_ENCODERS",
-        wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
-        "timed runs measure whole passes",
-    ),
-    (
-        "SHADER_F16",
-        wgpu::Features::SHADER_F16,
-        "no kernel needs it",
-    ),
-    (
-        "PASSTHROUGH_SHADERS",
-        wgpu::Features::PASSTHROUGH_SHADERS,
+    feature!(SHADER_F16, "no kernel needs it"),
+    feature!(
+        PASSTHROUGH_SHADERS,
         "kernels compile through wgpu's WGSL path with a zero-filled stack (a few % slower, \
-         identical hits)",
+         identical hits)"
     ),
 ];
 

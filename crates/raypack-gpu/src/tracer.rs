@@ -280,16 +280,7 @@ impl Tracer {
                 .limits()
                 .max_compute_workgroups_per_dimension,
         )?;
-        let params = TraceParams {
-            ray_count,
-            node_count: scene.node_count,
-            iteration_cap: scene.iteration_cap(),
-            node_chunk_len: scene.node_chunk_len,
-            tri_chunk_len: scene.tri_chunk_len,
-            tri_count: scene.tri_count,
-            pad0: 0,
-            pad1: 0,
-        };
+        let params = TraceParams::for_scene(scene, ray_count);
         let device = &self.ctx.device;
         self.ctx.scoped("dispatch", || {
             let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

@@ -7,7 +7,7 @@ use raypack_bvh::compare::compare_hits;
 use raypack_bvh::{Bvh, Hit, Ray};
 use raypack_gpu::{
     Accel, AccelDesc, AccelModule, Geometry, GpuContext, GpuError, Layout, SceneOptions,
-    TraceOptions,
+    TraceOptions, occlusion_words,
 };
 use raypack_testkit::{Rng, bounds, camera_rays, random_rays, soup};
 use wgpu::util::DeviceExt as _;
@@ -340,6 +340,19 @@ fn kernel_errors_reach_finish_or_the_next_query() {
     record();
     assert!(matches!(accel.finish(), Err(GpuError::IterationCap { .. })));
     accel.finish().expect("the status was cleared");
+    // The any-hit recording reports through the same status.
+    let bit_buf = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: u64::from(occlusion_words(rays.len() as u32)) * 4,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut enc = device.create_command_encoder(&Default::default());
+    accel
+        .occluded_into(&ray_buf, &bit_buf, rays.len() as u32, &mut enc)
+        .expect("record any-hit");
+    ctx.queue().submit([enc.finish()]);
+    assert!(matches!(accel.finish(), Err(GpuError::IterationCap { .. })));
     // Without finish(), the next blocking query reports it.
     record();
     assert!(accel.intersect(&rays[..1]).is_err());

@@ -147,6 +147,19 @@ impl GpuScene {
         Ok(())
     }
 
+    /// Writes the node and triangle arrays into the current buffers.
+    fn write_arrays(&self, ctx: &GpuContext, node_bytes: &[u8], tris: &Tris<'_>) -> Result<()> {
+        ctx.scoped("scene update", || {
+            write_chunks(
+                ctx,
+                &self.node_buffers,
+                node_bytes,
+                self.node_chunk_len as usize * size_of::<BvhNode>(),
+            );
+            (tris.write)(ctx, &self.tri_buffers, self.tri_chunk_len as usize);
+        })
+    }
+
     /// [`update`](Self::update) without a leaf-ordered triangle array: triangle `k` of the
     /// `tri_count` is what `fill(start, out)` writes at `out[k - start]` (called on several
     /// threads for disjoint blocks of about 1024 triangles, in no particular order). The
@@ -252,15 +265,7 @@ impl GpuScene {
         }
         let fits = nodes.len() <= self.node_capacity && n_tris <= self.tri_capacity;
         let kind = if fits && new_vertices.is_none() {
-            ctx.scoped("scene update", || {
-                write_chunks(
-                    ctx,
-                    &self.node_buffers,
-                    node_bytes,
-                    self.node_chunk_len as usize * size_of::<BvhNode>(),
-                );
-                (tris.write)(ctx, &self.tri_buffers, self.tri_chunk_len as usize);
-            })?;
+            self.write_arrays(ctx, node_bytes, tris)?;
             SceneUpdate::InPlace
         } else if fits {
             self.vertices = new_vertices;
@@ -270,15 +275,7 @@ impl GpuScene {
                 &self.tri_buffers,
                 self.vertices.as_ref(),
             )?;
-            ctx.scoped("scene update", || {
-                write_chunks(
-                    ctx,
-                    &self.node_buffers,
-                    node_bytes,
-                    self.node_chunk_len as usize * size_of::<BvhNode>(),
-                );
-                (tris.write)(ctx, &self.tri_buffers, self.tri_chunk_len as usize);
-            })?;
+            self.write_arrays(ctx, node_bytes, tris)?;
             self.layout = layout;
             self.bind_group = bind_group;
             SceneUpdate::Recreated
