@@ -77,6 +77,7 @@ mod config;
 mod context;
 mod instanced;
 mod instanced_dispatch;
+mod instanced_module;
 mod instanced_timed;
 mod params;
 #[cfg(test)]
@@ -92,6 +93,7 @@ pub use accel_module::{AccelModule, DEFAULT_GROUP, ModuleOptions, PARAMS_BINDING
 pub use config::{Kernel, Query, Reduction, TraceConfig};
 pub use context::{AdapterInfoReport, ContextOptions, GpuContext};
 pub use instanced::{GpuInstance, InstancedAccel, InstancedDesc};
+pub use instanced_module::InstancedModule;
 pub use params::{CameraParams, TraceParams};
 pub use requirements::{
     DeviceRequirements, OPTIONAL_FEATURES, REQUIRED_FEATURES, REQUIRED_LIMITS, RequiredLimit,

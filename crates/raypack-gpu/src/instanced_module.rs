@@ -1,0 +1,202 @@
+//! An [`InstancedAccel`]'s two-level traversal inside the caller's own WGSL, as
+//! [`Accel::wgsl_module`](crate::Accel::wgsl_module) gives the single-level one:
+//! [`InstancedAccel::wgsl_module`] returns WGSL source with
+//!
+//! ```wgsl
+//! struct RpRay { origin: vec3<f32>, tmin: f32, dir: vec3<f32>, tmax: f32 }
+//! struct RpHit { t: f32, prim: u32, u: f32, v: f32 }   // prim: the triangle's index in its mesh
+//! struct RpInstanceHit { hit: RpHit, instance: u32 }   // a miss: instance == rp_INVALID_PRIM
+//! fn rp_intersect_instance(ray: RpRay) -> RpInstanceHit  // the closest hit and its instance
+//! fn rp_intersect(ray: RpRay) -> RpHit                    // the same hit without the instance
+//! fn rp_occluded(ray: RpRay) -> bool                      // anything in (tmin, tmax)
+//! ```
+//!
+//! generated from `shaders/trace_instanced.wgsl`'s own source for the accel's stack size,
+//! chunking and precision, so its answers equal [`InstancedAccel::intersect`]'s and
+//! [`InstancedAccel::occluded`]'s bit for bit. The rules are the single-level module's
+//! (`accel_module`): one reserved bind group ([`ModuleOptions::group`]), the `rp_` / `Rp`
+//! names, kernel errors in the accel's status ([`InstancedAccel::finish`]). Moving instances
+//! ([`InstancedAccel::set_transforms`]) keeps a module current unless a rebuild deepens the top
+//! level past its stack: [`InstancedModule::is_current`] says when to regenerate it.
+
+use wgpu::util::DeviceExt as _;
+
+use crate::accel_module::{ModuleKey, buffer_entry, module_source, storage};
+use crate::compose::{ShaderKernel, ShaderReduction, ShaderVariant};
+use crate::{
+    GpuError, InstancedAccel, ModuleOptions, PARAMS_BINDING, Result, STATUS_BINDING, TraceParams,
+};
+
+/// The entry functions of the instanced module.
+const ENTRIES: &str = "\
+// The closest hit of `ray` in (tmin, tmax) and its instance; a miss has instance
+// rp_INVALID_PRIM and prim rp_INVALID_PRIM, t +inf.
+fn rp_intersect_instance(ray: RpRay) -> RpInstanceHit {
+    return rp_trace_instanced_ray(ray);
+}
+
+// The closest hit of `ray` in (tmin, tmax); `prim` indexes the triangles of its instance's mesh.
+fn rp_intersect(ray: RpRay) -> RpHit {
+    return rp_trace_instanced_ray(ray).hit;
+}
+
+// True when anything lies on `ray` in (tmin, tmax).
+fn rp_occluded(ray: RpRay) -> bool {
+    return rp_trace_instanced_ray_any(ray).hit.prim != rp_INVALID_PRIM;
+}
+";
+
+/// WGSL two-level traversal for the caller's shaders and the layout of its bind group.
+#[derive(Debug)]
+pub struct InstancedModule {
+    source: String,
+    key: ModuleKey,
+    layout: wgpu::BindGroupLayout,
+}
+
+impl InstancedModule {
+    /// The WGSL source to concatenate with the caller's.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// The bind group index the module's bindings use.
+    pub fn group(&self) -> u32 {
+        self.key.module.group
+    }
+
+    /// The layout to put at [`InstancedModule::group`] of the caller's pipeline layout.
+    pub fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.layout
+    }
+
+    /// True while the module still fits `accel` (same stack, bindings and precision).
+    pub fn is_current(&self, accel: &InstancedAccel) -> bool {
+        accel
+            .module_key(&self.key.module)
+            .is_ok_and(|k| k == self.key)
+    }
+}
+
+impl InstancedAccel {
+    /// The two-level traversal as WGSL for the caller's shaders, at [`DEFAULT_GROUP`](crate::DEFAULT_GROUP) (see the
+    /// `instanced_module` docs in the crate).
+    pub fn wgsl_module(&self) -> Result<InstancedModule> {
+        self.wgsl_module_with(&ModuleOptions::default())
+    }
+
+    /// [`InstancedAccel::wgsl_module`] at the group and visibility of `opts`.
+    pub fn wgsl_module_with(&self, opts: &ModuleOptions) -> Result<InstancedModule> {
+        let g = self.gpu("wgsl_module")?;
+        let max = g.ctx.device.limits().max_bind_groups;
+        if opts.group >= max {
+            return Err(GpuError::InvalidConfig {
+                reason: format!(
+                    "bind group {} is beyond the device's {max} groups",
+                    opts.group
+                ),
+            });
+        }
+        let key = self.module_key(opts)?;
+        let source = module_source(&key, "trace_instanced_ray", ENTRIES)?;
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = g
+            .scene
+            .binding_numbers()
+            .into_iter()
+            .map(|b| buffer_entry(b, opts.visibility, storage(true)))
+            .chain([
+                buffer_entry(
+                    PARAMS_BINDING,
+                    opts.visibility,
+                    wgpu::BufferBindingType::Uniform,
+                ),
+                buffer_entry(STATUS_BINDING, opts.visibility, storage(false)),
+            ])
+            .collect();
+        let layout = g.ctx.scoped("instanced module layout", || {
+            g.ctx
+                .device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some("raypack instanced module"),
+                    entries: &entries,
+                })
+        })?;
+        Ok(InstancedModule {
+            source,
+            key,
+            layout,
+        })
+    }
+
+    /// The bind group of `module` over this accel's buffers; an error when the module is not
+    /// [current](InstancedModule::is_current). Work that uses it must be followed by
+    /// [`InstancedAccel::finish`] once submitted.
+    pub fn bind_group(&self, module: &InstancedModule) -> Result<wgpu::BindGroup> {
+        let g = self.gpu("bind_group")?;
+        if !module.is_current(self) {
+            return Err(GpuError::InvalidConfig {
+                reason: "the WGSL module was generated for a shallower top level or other \
+                         bindings; regenerate it (InstancedAccel::wgsl_module) and rebuild the \
+                         pipeline"
+                    .into(),
+            });
+        }
+        let s = &g.scene;
+        // The node and triangle counts never change after the upload (the top level has its
+        // slots reserved), so the parameters are written once per bind group.
+        let p = TraceParams {
+            ray_count: 0,
+            node_count: s.node_count,
+            iteration_cap: s.iteration_cap(),
+            node_chunk_len: s.node_chunk_len,
+            tri_chunk_len: s.tri_chunk_len,
+            tri_count: s.tri_count,
+            pad0: 0,
+            pad1: 0,
+        };
+        let params = g
+            .ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("raypack instanced module parameters"),
+                contents: bytemuck::bytes_of(&p),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let entries: Vec<wgpu::BindGroupEntry<'_>> = s
+            .bindings()
+            .iter()
+            .map(|(b, buf)| (*b, *buf))
+            .chain([
+                (PARAMS_BINDING, &params),
+                (STATUS_BINDING, g.tracer.status_buffer()),
+            ])
+            .map(|(binding, buf)| wgpu::BindGroupEntry {
+                binding,
+                resource: buf.as_entire_binding(),
+            })
+            .collect();
+        let bg = g.ctx.scoped("instanced module bind group", || {
+            g.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("raypack instanced module"),
+                layout: &module.layout,
+                entries: &entries,
+            })
+        })?;
+        g.mark_pending();
+        Ok(bg)
+    }
+
+    fn module_key(&self, module: &ModuleOptions) -> Result<ModuleKey> {
+        let g = self.gpu("wgsl_module")?;
+        Ok(ModuleKey {
+            variant: ShaderVariant::for_scene(
+                ShaderKernel::TraceInstanced,
+                ShaderReduction::Workgroup,
+                &g.scene.shape(),
+            ),
+            chunks: g.scene.chunks(),
+            options: self.options(),
+            module: *module,
+        })
+    }
+}

@@ -1,0 +1,230 @@
+//! InstancedAccel::wgsl_module in a caller's kernel (lavapipe in CI): `rp_intersect_instance`,
+//! `rp_intersect` and `rp_occluded` give the batch API's answers bit for bit, for generated
+//! instances and 2CylinderEngine, in the standard and robust precisions, with the arrays split
+//! across bindings, and after the instances move (refit: the module stays current).
+
+use glam::{Mat4, Vec3};
+use raypack_bvh::build::BuildConfig;
+use raypack_bvh::tlas::{Blas, InstanceHit, InstancedBvh, Transform3x4};
+use raypack_bvh::traverse::TraceOptions;
+use raypack_bvh::{Hit, Ray};
+use raypack_gpu::{GpuContext, InstancedAccel, InstancedDesc, InstancedModule, SceneOptions};
+use raypack_testkit::instances::{from_scene, scattered, secondary_rays, shared_instanced};
+use raypack_testkit::{camera_rays, icosphere};
+use wgpu::util::DeviceExt as _;
+
+/// Words the caller's kernel writes per ray: t, prim, u, v, instance, and the closest hit
+/// without its instance (t, prim, u, v), then occluded.
+const WORDS: u64 = 10;
+
+const KERNEL: &str = "@group(0) @binding(0) var<storage, read> rays_in: array<RpRay>;
+@group(0) @binding(1) var<storage, read_write> out: array<u32>;
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= arrayLength(&rays_in) { return; }
+    let h = rp_intersect_instance(rays_in[i]);
+    let p = rp_intersect(rays_in[i]);
+    let o = 10u * i;
+    out[o] = bitcast<u32>(h.hit.t);
+    out[o + 1u] = h.hit.prim;
+    out[o + 2u] = bitcast<u32>(h.hit.u);
+    out[o + 3u] = bitcast<u32>(h.hit.v);
+    out[o + 4u] = h.instance;
+    out[o + 5u] = bitcast<u32>(p.t);
+    out[o + 6u] = p.prim;
+    out[o + 7u] = bitcast<u32>(p.u);
+    out[o + 8u] = bitcast<u32>(p.v);
+    out[o + 9u] = select(0u, 1u, rp_occluded(rays_in[i]));
+}";
+
+/// Runs the caller's kernel over `rays` and returns its words.
+fn user_kernel(
+    ctx: &GpuContext,
+    accel: &InstancedAccel,
+    module: &InstancedModule,
+    rays: &[Ray],
+) -> Vec<u32> {
+    let device = ctx.device();
+    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("instanced user kernel"),
+        source: wgpu::ShaderSource::Wgsl(format!("{KERNEL}\n{}", module.source()).into()),
+    });
+    let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let own = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: None,
+        entries: &[storage(0, true), storage(1, false)],
+    });
+    let mut groups: Vec<Option<&wgpu::BindGroupLayout>> = vec![None; module.group() as usize + 1];
+    groups[0] = Some(&own);
+    groups[module.group() as usize] = Some(module.bind_group_layout());
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: None,
+        bind_group_layouts: &groups,
+        immediate_size: 0,
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("instanced user kernel"),
+        layout: Some(&layout),
+        module: &shader,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let n = rays.len() as u64;
+    let ray_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(rays),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let out = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: n * WORDS * 4,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &own,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: ray_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: out.as_entire_binding(),
+            },
+        ],
+    });
+    let accel_bg = accel.bind_group(module).expect("accel bind group");
+    let mut enc = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bg, &[]);
+        pass.set_bind_group(module.group(), &accel_bg, &[]);
+        pass.dispatch_workgroups(n.div_ceil(64) as u32, 1, 1);
+    }
+    ctx.queue().submit([enc.finish()]);
+    bytemuck::pod_collect_to_vec(&ctx.read_buffer(&out, n * WORDS * 4).expect("read"))
+}
+
+fn hit_bits(h: &Hit) -> [u32; 4] {
+    [h.t.to_bits(), h.prim, h.u.to_bits(), h.v.to_bits()]
+}
+
+/// The module's answers against the batch API's, word for word.
+fn check(what: &str, ctx: &GpuContext, accel: &InstancedAccel, rays: &[Ray]) {
+    let module = accel.wgsl_module().expect("module");
+    assert!(module.is_current(accel), "{what}: a fresh module is stale");
+    let words = user_kernel(ctx, accel, &module, rays);
+    accel.finish().expect("no kernel error");
+    let batch: Vec<InstanceHit> = accel.intersect(rays).expect("batch closest");
+    let occluded = accel.occluded(rays).expect("batch any");
+    let mut hits = 0;
+    for (k, (b, occ)) in batch.iter().zip(&occluded).enumerate() {
+        let w = &words[k * WORDS as usize..(k + 1) * WORDS as usize];
+        let want = hit_bits(&b.hit);
+        assert_eq!(w[..4], want, "{what}: ray {k} closest hit");
+        assert_eq!(w[4], b.instance, "{what}: ray {k} instance");
+        assert_eq!(w[5..9], want, "{what}: ray {k} rp_intersect");
+        assert_eq!(w[9] == 1, *occ, "{what}: ray {k} occluded");
+        hits += usize::from(b.is_hit());
+    }
+    assert!(hits > 0, "{what}: nothing hit");
+}
+
+/// Camera rays over the flattened scene and diffuse rays from their hits.
+fn rays_for(scene: &InstancedBvh) -> Vec<Ray> {
+    let (flat, _) = scene.flatten();
+    let b = raypack_testkit::bounds(&flat);
+    let bvh = raypack_bvh::build::build_triangles(&flat, &BuildConfig::default());
+    let mut rays = camera_rays(b, 40, 40);
+    let hits = raypack_bvh::traverse::intersect(&bvh, &flat, &rays, &TraceOptions::default());
+    let (shadow, diffuse) = secondary_rays(&flat, &rays, &hits, b, 3);
+    rays.extend(shadow);
+    rays.extend(diffuse);
+    rays
+}
+
+#[test]
+fn the_instanced_module_gives_the_batch_answers_bit_for_bit() {
+    let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
+        return;
+    };
+    let cfg = BuildConfig::default();
+    let generated = scattered(
+        vec![
+            Blas::new(raypack_testkit::bunny(), &cfg),
+            Blas::new(icosphere(2), &cfg),
+        ],
+        12,
+        4,
+    );
+    let (s, _) = shared_instanced("2cylinder_engine/2CylinderEngine.glb");
+    let engine = from_scene(&s, &cfg);
+    // (scene, precision, binding chunk, moved after the first check)
+    let cases = [
+        (
+            "generated",
+            &generated,
+            TraceOptions::standard(),
+            Some(1 << 20),
+            true,
+        ),
+        (
+            "2CylinderEngine",
+            &engine,
+            TraceOptions::robust(),
+            None,
+            false,
+        ),
+    ];
+    for (name, scene, options, chunk, moves) in cases {
+        let desc = InstancedDesc {
+            options,
+            scene: SceneOptions {
+                max_chunk_bytes: chunk,
+                ..SceneOptions::default()
+            },
+            ..InstancedDesc::default()
+        };
+        let mut accel = InstancedAccel::with_bvh(Some(ctx), scene.clone(), &desc).expect("upload");
+        if chunk.is_some() {
+            assert!(accel.gpu_scene().expect("gpu").chunks().0 > 1, "one chunk");
+        }
+        let rays = rays_for(scene);
+        let what = format!("{name} {options:?} chunk {chunk:?}");
+        check(&what, ctx, &accel, &rays);
+        if !moves {
+            continue;
+        }
+        // Moved and refitted: the same module layout, the new answers.
+        let moved: Vec<Transform3x4> = accel
+            .bvh()
+            .instances()
+            .iter()
+            .map(|i| {
+                let step = Mat4::from_translation(Vec3::new(0.05, 0.0, -0.03));
+                Transform3x4::from_mat4(&(step * i.transform.to_mat4()))
+            })
+            .collect();
+        let module = accel.wgsl_module().expect("module");
+        accel.set_transforms(&moved, false).expect("refit");
+        assert!(
+            module.is_current(&accel),
+            "{what}: a refit made the module stale"
+        );
+        check(&format!("{what}, moved"), ctx, &accel, &rays);
+    }
+}
