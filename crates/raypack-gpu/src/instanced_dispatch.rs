@@ -319,14 +319,8 @@ impl InstancedGpu {
                 layout: &self.group0,
                 entries: &entries,
             });
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("raypack trace_instanced"),
-                timestamp_writes: timestamps.map(|q| wgpu::ComputePassTimestampWrites {
-                    query_set: q,
-                    beginning_of_pass_write_index: Some(0),
-                    end_of_pass_write_index: Some(1),
-                }),
-            });
+            let mut pass =
+                crate::tracer::begin_pass(encoder, "raypack trace_instanced", timestamps);
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bg, &[]);
             pass.set_bind_group(1, &self.scene.bind_group, &[]);

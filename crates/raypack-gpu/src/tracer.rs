@@ -91,6 +91,22 @@ fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
+/// A compute pass, its start and end written to queries 0 and 1 of `timestamps` if given.
+pub(crate) fn begin_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    timestamps: Option<&wgpu::QuerySet>,
+) -> wgpu::ComputePass<'e> {
+    encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some(label),
+        timestamp_writes: timestamps.map(|q| wgpu::ComputePassTimestampWrites {
+            query_set: q,
+            beginning_of_pass_write_index: Some(0),
+            end_of_pass_write_index: Some(1),
+        }),
+    })
+}
+
 /// Splits `groups` workgroups into a 2D grid within the per-dimension limit.
 pub(crate) fn grid(groups: u64, max_dim: u32) -> Result<(u32, u32)> {
     if groups == 0 {
@@ -332,14 +348,7 @@ impl Tracer {
                     },
                 ],
             });
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("raypack trace"),
-                timestamp_writes: timestamps.map(|q| wgpu::ComputePassTimestampWrites {
-                    query_set: q,
-                    beginning_of_pass_write_index: Some(0),
-                    end_of_pass_write_index: Some(1),
-                }),
-            });
+            let mut pass = begin_pass(encoder, "raypack trace", timestamps);
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bg, &[]);
             pass.set_bind_group(1, &scene.bind_group, &[]);
