@@ -52,7 +52,7 @@ fn milk_truck_frames_equal_the_flattened_pose_through_top_level_updates() {
                 let f = intersect(&bvh, &flat, &rays, &opts);
                 let g = accel.intersect(&rays).expect("instanced hits");
                 let of = |i: u32, p: u32| inst.flat_prim(i, p);
-                let cmp = compare_flattened(&rays, &g, &f, &flat, &of);
+                let cmp = compare_flattened(&rays, &g, &f, &flat, of);
                 println!("{backend} t={t} {opts:?}: {cmp}");
                 assert!(cmp.is_equal(), "{backend} t={t} {opts:?}: {cmp}");
                 assert!(cmp.hits > 100, "{backend} t={t}: the truck is not in view");

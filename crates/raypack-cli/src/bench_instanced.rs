@@ -414,7 +414,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                     .zip(&instances)
                     .map(|(&hit, &instance)| InstanceHit { hit, instance })
                     .collect();
-                let cmp = compare_flattened(rays, &ih, &reference, &p.tris, &flat_of);
+                let cmp = compare_flattened(rays, &ih, &reference, &p.tris, flat_of);
                 if !cmp.is_equal() {
                     log::warn!("instanced / {ray_type}: {cmp}");
                 }
