@@ -485,7 +485,9 @@ impl GpuScene {
         }
     }
 
-    /// The layout it was uploaded in ([`SceneSource::layout`]).
+    /// The layout it was uploaded in ([`SceneSource::layout`]). A CWBVH scene
+    /// ([`GpuScene::new_cwbvh`]) is not one of [`Layout`]'s yet: it reports the layout of its
+    /// triangles, and [`GpuScene::is_cwbvh`] tells it apart.
     pub fn layout(&self) -> Layout {
         match (self.wide, self.is_indexed()) {
             (true, _) => Layout::Wide,
