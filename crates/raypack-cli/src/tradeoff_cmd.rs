@@ -1,6 +1,7 @@
 //! `raypack tradeoff`: speed against accuracy, one knob at a time around the defaults
 //! (the engine is [`raypack_lab::tradeoff`]); writes `tradeoff.md`, `tradeoff.png` and
-//! `tradeoff.json` into the output folder.
+//! `tradeoff.json` into the output folder; with `--path`, the path tracer's spp and
+//! max-bounces rows instead (`tradeoff_path.*`).
 
 use std::path::PathBuf;
 
@@ -41,12 +42,21 @@ pub struct TradeoffArgs {
     /// Use the first GPU adapter whose name contains this.
     #[arg(long)]
     pub adapter: Option<String>,
+    /// Trade the path tracer's samples per pixel and bounce limit against RMSE to a high-spp
+    /// reference, and time per frame, instead of the tracing knobs (default 128x128, spp
+    /// 1…64, bounces 0…8 at 64 spp, against 1024 spp at 16 bounces; --size, --reference-spp
+    /// and --repeats apply).
+    #[arg(long)]
+    pub path: bool,
     /// Also print the report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
 }
 
 pub fn run(args: &TradeoffArgs) -> Result<i32> {
+    if args.path {
+        return run_path(args);
+    }
     let mut opts = if args.quick {
         TradeoffOptions::quick()
     } else {
@@ -129,6 +139,88 @@ pub fn run(args: &TradeoffArgs) -> Result<i32> {
                 rate(r.t_diff_rate),
                 r.rmse,
                 if r.pareto { "*" } else { "" }
+            );
+        }
+        println!(
+            "wrote {}, {}, {}",
+            files.markdown.display(),
+            files.png.display(),
+            files.json.display()
+        );
+    }
+    Ok(0)
+}
+
+/// `--path`: the path tracer's rows.
+fn run_path(args: &TradeoffArgs) -> Result<i32> {
+    let mut opts = if args.quick {
+        tradeoff::PathTradeOptions::quick()
+    } else {
+        tradeoff::PathTradeOptions::default()
+    };
+    if let Some((w, h)) = args.size {
+        opts.width = w;
+        opts.height = h;
+    }
+    if let Some(s) = args.reference_spp {
+        if s == 0 {
+            bail!("--reference-spp must be at least 1");
+        }
+        opts.reference_spp = s;
+    }
+    if let Some(r) = args.repeats {
+        if r == 0 {
+            bail!("--repeats must be at least 1");
+        }
+        opts.repeats = r;
+    }
+    let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
+    let scene = common::load_scene(spec)?;
+    tradeoff::prepare_dir(&args.output, &scene.source)?;
+    let inputs = scene.source.clone();
+    let p = raypack::Prepared::new(scene, &raypack::bvh::build::BuildConfig::balanced());
+    let ctx = common::gpu_context(
+        args.backend == BackendArg::Gpu,
+        args.backend == BackendArg::Cpu,
+        args.adapter.as_deref(),
+    )?;
+    let backend = match &ctx {
+        Some(c) => Backend::Gpu(c),
+        None => Backend::Cpu,
+    };
+    let bar = common::bar(1, "tradeoff --path");
+    let mut progress = |done: usize, total: usize, what: &str| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(what.to_owned());
+    };
+    let mut report = tradeoff::run_path(&p, &opts, backend, &mut progress)?;
+    bar.finish_and_clear();
+    report.date = today();
+    report.command = std::env::args().collect::<Vec<_>>().join(" ");
+    let files = tradeoff::write_path_report(&report, &args.output, &inputs)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "{}: {} triangles, {}x{} path-traced on {} ({}), RMSE against {} spp at {} bounces",
+            report.scene,
+            report.triangles,
+            report.width,
+            report.height,
+            report.backend,
+            report.device,
+            report.reference_spp,
+            report.reference_bounces
+        );
+        println!(
+            "{:<12} {:>5} {:>8} {:>11} {:>12} {:>9} {:>11}",
+            "knob", "spp", "bounces", "ms/frame", "rays", "Mrays/s", "RMSE"
+        );
+        for r in &report.rows {
+            println!(
+                "{:<12} {:>5} {:>8} {:>11.2} {:>12} {:>9.2} {:>11.4e}",
+                r.knob, r.spp, r.max_bounces, r.ms, r.rays, r.mrays_per_s, r.rmse
             );
         }
         println!(

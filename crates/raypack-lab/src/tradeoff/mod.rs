@@ -34,7 +34,12 @@
 //! Among the rows that apply, a row is on the front when no other row is at least as fast
 //! *and* at most as wrong, with one of the two strictly better ([`pareto_front`]): speed is
 //! Mrays/s, error is the mismatch rate (the spp rows: AO image RMSE, a front of their own).
+//!
+//! # Path tracing
+//! [`run_path`] trades the path tracer's samples per pixel and bounce limit against RMSE to a
+//! high-spp reference, and time per frame ([`write_path_report`]: `tradeoff_path.*`).
 
+mod path;
 mod report;
 mod run;
 mod variants;
@@ -43,6 +48,10 @@ use raypack_bvh::build::BuildConfig;
 use raypack_gpu::{GpuContext, TraceConfig};
 use serde::Serialize;
 
+pub use path::{
+    PathRow, PathTradeOptions, PathTradeReport, path_markdown, path_panel, run_path,
+    write_path_report,
+};
 pub use report::{ReportFiles, markdown, plot_panels, prepare_dir, write_report};
 pub use run::run;
 pub use variants::{kernels, precision_modes, variants};

@@ -64,7 +64,7 @@ pub fn prepare_dir(dir: &Path, inputs: &[PathBuf]) -> Result<(), Error> {
 }
 
 /// Writes `text` to `path` atomically ([`write_atomically`]).
-fn write_text_atomic(path: &Path, text: &str) -> Result<(), Error> {
+pub(super) fn write_text_atomic(path: &Path, text: &str) -> Result<(), Error> {
     write_atomically(path, |tmp| {
         std::fs::write(tmp, text).map_err(|e| e.to_string())
     })
