@@ -26,7 +26,7 @@ use raypack_bvh::traverse::{TraceOptions, TriangleTest};
 
 use crate::accel_wgsl::{Spec, library};
 use crate::compose::{self, ShaderKernel, ShaderReduction, ShaderVariant, VERTEX_BINDING};
-use crate::{Accel, GpuError, Layout, Result};
+use crate::{Accel, GpuContext, GpuError, GpuScene, Layout, Result};
 
 /// The bind group index the module uses unless told otherwise: the last of the four every
 /// WebGPU device has, so that the caller keeps 0–2.
@@ -108,39 +108,9 @@ impl Accel {
     /// [`Accel::wgsl_module`] at the group and visibility of `opts`.
     pub fn wgsl_module_with(&self, opts: &ModuleOptions) -> Result<AccelModule> {
         let g = self.gpu("wgsl_module")?;
-        let max = g.ctx.device.limits().max_bind_groups;
-        if opts.group >= max {
-            return Err(GpuError::InvalidConfig {
-                reason: format!(
-                    "bind group {} is beyond the device's {max} groups",
-                    opts.group
-                ),
-            });
-        }
+        let layout = module_layout(&g.ctx, &g.scene, opts, "raypack accel module")?;
         let key = self.module_key(opts)?;
         let source = module_source(&key, "trace_ray", ACCEL_ENTRIES)?;
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = g
-            .scene
-            .binding_numbers()
-            .into_iter()
-            .map(|b| buffer_entry(b, opts.visibility, storage(true)))
-            .chain([
-                buffer_entry(
-                    PARAMS_BINDING,
-                    opts.visibility,
-                    wgpu::BufferBindingType::Uniform,
-                ),
-                buffer_entry(STATUS_BINDING, opts.visibility, storage(false)),
-            ])
-            .collect();
-        let layout = g.ctx.scoped("accel module layout", || {
-            g.ctx
-                .device
-                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                    label: Some("raypack accel module"),
-                    entries: &entries,
-                })
-        })?;
         Ok(AccelModule {
             source,
             key,
@@ -160,26 +130,14 @@ impl Accel {
                     .into(),
             });
         }
-        let scene = g.scene.bindings();
-        let entries: Vec<wgpu::BindGroupEntry<'_>> = scene
-            .iter()
-            .map(|(b, buf)| (*b, *buf))
-            .chain([
-                (PARAMS_BINDING, &g.params),
-                (STATUS_BINDING, g.tracer.status_buffer()),
-            ])
-            .map(|(binding, buf)| wgpu::BindGroupEntry {
-                binding,
-                resource: buf.as_entire_binding(),
-            })
-            .collect();
-        let bg = g.ctx.scoped("accel module bind group", || {
-            g.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("raypack accel module"),
-                layout: &module.layout,
-                entries: &entries,
-            })
-        })?;
+        let bg = module_bind_group(
+            &g.ctx,
+            &g.scene,
+            &module.layout,
+            &g.params,
+            g.tracer.status_buffer(),
+            "raypack accel module",
+        )?;
         g.mark_pending();
         Ok(bg)
     }
@@ -197,6 +155,73 @@ impl Accel {
             module: *module,
         })
     }
+}
+
+/// The bind group layout of a module over `scene` at `opts`: the scene's bindings, then the
+/// parameters and the status; an error when `opts.group` is beyond the device's groups.
+pub(crate) fn module_layout(
+    ctx: &GpuContext,
+    scene: &GpuScene,
+    opts: &ModuleOptions,
+    label: &'static str,
+) -> Result<wgpu::BindGroupLayout> {
+    let max = ctx.device.limits().max_bind_groups;
+    if opts.group >= max {
+        return Err(GpuError::InvalidConfig {
+            reason: format!(
+                "bind group {} is beyond the device's {max} groups",
+                opts.group
+            ),
+        });
+    }
+    let entries: Vec<wgpu::BindGroupLayoutEntry> = scene
+        .binding_numbers()
+        .into_iter()
+        .map(|b| buffer_entry(b, opts.visibility, storage(true)))
+        .chain([
+            buffer_entry(
+                PARAMS_BINDING,
+                opts.visibility,
+                wgpu::BufferBindingType::Uniform,
+            ),
+            buffer_entry(STATUS_BINDING, opts.visibility, storage(false)),
+        ])
+        .collect();
+    ctx.scoped(label, || {
+        ctx.device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(label),
+                entries: &entries,
+            })
+    })
+}
+
+/// The bind group at a module's `layout` over `scene`'s buffers, `params` and `status`.
+pub(crate) fn module_bind_group(
+    ctx: &GpuContext,
+    scene: &GpuScene,
+    layout: &wgpu::BindGroupLayout,
+    params: &wgpu::Buffer,
+    status: &wgpu::Buffer,
+    label: &'static str,
+) -> Result<wgpu::BindGroup> {
+    let bindings = scene.bindings();
+    let entries: Vec<wgpu::BindGroupEntry<'_>> = bindings
+        .iter()
+        .map(|(b, buf)| (*b, *buf))
+        .chain([(PARAMS_BINDING, params), (STATUS_BINDING, status)])
+        .map(|(binding, buf)| wgpu::BindGroupEntry {
+            binding,
+            resource: buf.as_entire_binding(),
+        })
+        .collect();
+    ctx.scoped(label, || {
+        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout,
+            entries: &entries,
+        })
+    })
 }
 
 pub(crate) fn storage(read_only: bool) -> wgpu::BufferBindingType {

@@ -21,11 +21,9 @@
 
 use wgpu::util::DeviceExt as _;
 
-use crate::accel_module::{ModuleKey, buffer_entry, module_source, storage};
+use crate::accel_module::{ModuleKey, module_bind_group, module_layout, module_source};
 use crate::compose::{ShaderKernel, ShaderReduction, ShaderVariant};
-use crate::{
-    GpuError, InstancedAccel, ModuleOptions, PARAMS_BINDING, Result, STATUS_BINDING, TraceParams,
-};
+use crate::{GpuError, InstancedAccel, ModuleOptions, Result, TraceParams};
 
 /// The entry functions of the instanced module.
 const ENTRIES: &str = "\
@@ -88,39 +86,9 @@ impl InstancedAccel {
     /// [`InstancedAccel::wgsl_module`] at the group and visibility of `opts`.
     pub fn wgsl_module_with(&self, opts: &ModuleOptions) -> Result<InstancedModule> {
         let g = self.gpu("wgsl_module")?;
-        let max = g.ctx.device.limits().max_bind_groups;
-        if opts.group >= max {
-            return Err(GpuError::InvalidConfig {
-                reason: format!(
-                    "bind group {} is beyond the device's {max} groups",
-                    opts.group
-                ),
-            });
-        }
+        let layout = module_layout(&g.ctx, &g.scene, opts, "raypack instanced module")?;
         let key = self.module_key(opts)?;
         let source = module_source(&key, "trace_instanced_ray", ENTRIES)?;
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = g
-            .scene
-            .binding_numbers()
-            .into_iter()
-            .map(|b| buffer_entry(b, opts.visibility, storage(true)))
-            .chain([
-                buffer_entry(
-                    PARAMS_BINDING,
-                    opts.visibility,
-                    wgpu::BufferBindingType::Uniform,
-                ),
-                buffer_entry(STATUS_BINDING, opts.visibility, storage(false)),
-            ])
-            .collect();
-        let layout = g.ctx.scoped("instanced module layout", || {
-            g.ctx
-                .device
-                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                    label: Some("raypack instanced module"),
-                    entries: &entries,
-                })
-        })?;
         Ok(InstancedModule {
             source,
             key,
@@ -141,19 +109,9 @@ impl InstancedAccel {
                     .into(),
             });
         }
-        let s = &g.scene;
         // The node and triangle counts never change after the upload (the top level has its
         // slots reserved), so the parameters are written once per bind group.
-        let p = TraceParams {
-            ray_count: 0,
-            node_count: s.node_count,
-            iteration_cap: s.iteration_cap(),
-            node_chunk_len: s.node_chunk_len,
-            tri_chunk_len: s.tri_chunk_len,
-            tri_count: s.tri_count,
-            pad0: 0,
-            pad1: 0,
-        };
+        let p = TraceParams::for_scene(&g.scene, 0);
         let params = g
             .ctx
             .device
@@ -162,26 +120,14 @@ impl InstancedAccel {
                 contents: bytemuck::bytes_of(&p),
                 usage: wgpu::BufferUsages::UNIFORM,
             });
-        let entries: Vec<wgpu::BindGroupEntry<'_>> = s
-            .bindings()
-            .iter()
-            .map(|(b, buf)| (*b, *buf))
-            .chain([
-                (PARAMS_BINDING, &params),
-                (STATUS_BINDING, g.tracer.status_buffer()),
-            ])
-            .map(|(binding, buf)| wgpu::BindGroupEntry {
-                binding,
-                resource: buf.as_entire_binding(),
-            })
-            .collect();
-        let bg = g.ctx.scoped("instanced module bind group", || {
-            g.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("raypack instanced module"),
-                layout: &module.layout,
-                entries: &entries,
-            })
-        })?;
+        let bg = module_bind_group(
+            &g.ctx,
+            &g.scene,
+            &module.layout,
+            &params,
+            g.tracer.status_buffer(),
+            "raypack instanced module",
+        )?;
         g.mark_pending();
         Ok(bg)
     }
