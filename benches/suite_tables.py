@@ -60,6 +60,16 @@ def status_cell(r):
     return f"exit {r.get('exit_code')}"
 
 
+def passed(recs, rows):
+    """(label, output) of each record that ran; a failed one becomes a status row in `rows`."""
+    for r in recs:
+        label = r["params"].get("label", r["_file"])
+        if ok(r):
+            yield label, r["output"]
+        else:
+            rows.append([label, status_cell(r)])
+
+
 def header_line(recs, src):
     """Card, date, the command that made the records, and where they are."""
     r0 = recs[0]
@@ -403,12 +413,7 @@ def anim_view(recs, view, src):
 
 def instances_view(recs, view):
     rows = []
-    for r in recs:
-        label = r["params"].get("label", r["_file"])
-        if not ok(r):
-            rows.append([label, status_cell(r)])
-            continue
-        v = r["output"]
+    for label, v in passed(recs, rows):
         res = {(x["layout"], x["ray_type"]): x for x in v["results"]}
         cells = []
         for t in ("primary", "shadow", "diffuse"):
@@ -447,12 +452,7 @@ def instances_view(recs, view):
 
 def path_view(recs, view):
     rows = []
-    for r in recs:
-        label = r["params"].get("label", r["_file"])
-        if not ok(r):
-            rows.append([label, status_cell(r)])
-            continue
-        v = r["output"]
+    for label, v in passed(recs, rows):
         for x in v["path"]:
             ms = x["gpu_ms"] if x["gpu_ms"] is not None else x["wall_ms"]
             row = [label, n0(v["triangles"]), x["kernel"], n1(x["samples_per_s"] / 1e6),
