@@ -15,7 +15,10 @@ pub use buffers::write_buffer_par;
 
 use crate::compose::{STACK_SIZES, SceneShape, traverse_stack};
 use crate::{GpuContext, GpuError, Layout, Result};
-use buffers::{binding_numbers, plan_chunks, read_only_entry, scene_bind_group, split_upload};
+use buffers::{
+    binding_numbers, chunk_limit, plan_chunks, read_only_entry, scene_bind_group, split_upload,
+    upload_vertices, vertex_bytes,
+};
 use check::{checked_depth, checked_tree};
 
 /// Upload options.
@@ -242,7 +245,6 @@ impl GpuScene {
             TriangleData::Soup(t) => (bytemuck::cast_slice(t), size_of::<GpuTriangle>(), t.len()),
             TriangleData::Indexed(t, _) => (bytemuck::cast_slice(t), 16, t.len()),
         };
-        let limits = ctx.device.limits();
         let capacity = *STACK_SIZES.last().unwrap_or(&0);
         let (depth, pushes) = if opts.skip_structure_check {
             (capacity, capacity)
@@ -266,32 +268,11 @@ impl GpuScene {
             reason: "more than 2^32 triangles".into(),
         })?;
 
-        // One binding holds at most min(binding limit, buffer limit) bytes.
-        let adapter_chunk = limits
-            .max_storage_buffer_binding_size
-            .min(limits.max_buffer_size);
-        let chunk_limit = opts
-            .max_chunk_bytes
-            .map_or(adapter_chunk, |b| b.min(adapter_chunk));
+        let chunk_limit = chunk_limit(ctx, opts.max_chunk_bytes);
         let plan = |what, elem, count| plan_chunks(ctx, chunk_limit, what, elem, count);
         let node_chunk_len = plan("BVH nodes", size_of::<BvhNode>(), bvh.nodes.len())?;
         let tri_chunk_len = plan("triangles", tri_elem, tri_len)?;
-        let vertex_bytes: Option<&[u8]> = match data {
-            TriangleData::Soup(_) => None,
-            TriangleData::Indexed(_, v) => Some(bytemuck::cast_slice(v)),
-        };
-        if let Some(v) = vertex_bytes
-            && v.len() as u64 > chunk_limit
-        {
-            return Err(GpuError::SceneTooLarge {
-                adapter: ctx.info.name.clone(),
-                what: "vertex positions (one binding in the indexed layout)",
-                bytes: v.len() as u64,
-                limit: "max_storage_buffer_binding_size",
-                limit_bytes: chunk_limit,
-                max_bindings: 1,
-            });
-        }
+        let vertex_bytes = vertex_bytes(ctx, data, chunk_limit)?;
 
         let (node_buffers, tri_buffers, vertices) = ctx.scoped("scene upload", || {
             let n = split_upload(
@@ -302,15 +283,7 @@ impl GpuScene {
                 node_chunk_len,
             );
             let t = split_upload(ctx, "raypack triangles", tri_bytes, tri_elem, tri_chunk_len);
-            let v = vertex_bytes.map(|v| {
-                ctx.device
-                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some("raypack vertices"),
-                        // A zero-length storage binding is invalid.
-                        contents: if v.is_empty() { &[0u8; 16] } else { v },
-                        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                    })
-            });
+            let v = vertex_bytes.map(|v| upload_vertices(ctx, v));
             (n, t, v)
         })?;
         let (layout, bind_group) =

@@ -5,9 +5,54 @@ use bytemuck::Zeroable as _;
 use raypack_bvh::{BvhNode, GpuTriangle};
 use wgpu::util::DeviceExt as _;
 
-use super::DISPATCH_STORAGE_BINDINGS;
+use super::{DISPATCH_STORAGE_BINDINGS, TriangleData};
 use crate::compose::{MAX_CHUNKS, TRI_BINDING_BASE, VERTEX_BINDING};
 use crate::{GpuContext, GpuError, Result};
+
+/// The most bytes one binding may hold: min(binding limit, buffer limit), lowered to the
+/// caller's `max_chunk_bytes`.
+pub(super) fn chunk_limit(ctx: &GpuContext, max_chunk_bytes: Option<u64>) -> u64 {
+    let limits = ctx.device.limits();
+    let adapter_chunk = limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size);
+    max_chunk_bytes.map_or(adapter_chunk, |b| b.min(adapter_chunk))
+}
+
+/// The shared positions of the indexed layout (`None` for a soup), checked to fit their one
+/// binding.
+pub(super) fn vertex_bytes<'a>(
+    ctx: &GpuContext,
+    data: TriangleData<'a>,
+    chunk_limit: u64,
+) -> Result<Option<&'a [u8]>> {
+    let v: &[u8] = match data {
+        TriangleData::Soup(_) => return Ok(None),
+        TriangleData::Indexed(_, v) => bytemuck::cast_slice(v),
+    };
+    if v.len() as u64 > chunk_limit {
+        return Err(GpuError::SceneTooLarge {
+            adapter: ctx.info.name.clone(),
+            what: "vertex positions (one binding in the indexed layout)",
+            bytes: v.len() as u64,
+            limit: "max_storage_buffer_binding_size",
+            limit_bytes: chunk_limit,
+            max_bindings: 1,
+        });
+    }
+    Ok(Some(v))
+}
+
+/// The vertex binding's buffer over `v`.
+pub(super) fn upload_vertices(ctx: &GpuContext, v: &[u8]) -> wgpu::Buffer {
+    ctx.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("raypack vertices"),
+            // A zero-length storage binding is invalid.
+            contents: if v.is_empty() { &[0u8; 16] } else { v },
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        })
+}
 
 pub(super) fn split_upload(
     ctx: &GpuContext,

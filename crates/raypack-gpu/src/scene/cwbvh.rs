@@ -4,9 +4,10 @@
 
 use raypack_bvh::cwbvh::CwNode;
 use raypack_bvh::{Aabb, Bvh, CwBvh, GpuTriangle};
-use wgpu::util::DeviceExt as _;
 
-use super::buffers::{plan_chunks, scene_bind_group, split_upload};
+use super::buffers::{
+    chunk_limit, plan_chunks, scene_bind_group, split_upload, upload_vertices, vertex_bytes,
+};
 use super::{GpuScene, SceneOptions, TriangleData, leaf_quads};
 use crate::compose::{STACK_SIZES, traverse_stack};
 use crate::{GpuContext, GpuError, Result};
@@ -120,32 +121,11 @@ impl GpuScene {
         let tri_count = u32::try_from(tri_len).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 triangles".into(),
         })?;
-        let limits = ctx.device.limits();
-        let adapter_chunk = limits
-            .max_storage_buffer_binding_size
-            .min(limits.max_buffer_size);
-        let chunk_limit = opts
-            .max_chunk_bytes
-            .map_or(adapter_chunk, |b| b.min(adapter_chunk));
+        let chunk_limit = chunk_limit(ctx, opts.max_chunk_bytes);
         // Whole records per chunk, so a record's five words never straddle two bindings.
         let node_chunk = plan_chunks(ctx, chunk_limit, "CWBVH nodes", CW_RECORD, recs.len())?;
         let tri_chunk = plan_chunks(ctx, chunk_limit, "triangles", tri_elem, tri_len)?;
-        let vertex_bytes: Option<&[u8]> = match data {
-            TriangleData::Soup(_) => None,
-            TriangleData::Indexed(_, v) => Some(bytemuck::cast_slice(v)),
-        };
-        if let Some(v) = vertex_bytes
-            && v.len() as u64 > chunk_limit
-        {
-            return Err(GpuError::SceneTooLarge {
-                adapter: ctx.info.name.clone(),
-                what: "vertex positions (one binding in the indexed layout)",
-                bytes: v.len() as u64,
-                limit: "max_storage_buffer_binding_size",
-                limit_bytes: chunk_limit,
-                max_bindings: 1,
-            });
-        }
+        let vertex_bytes = vertex_bytes(ctx, data, chunk_limit)?;
         let (node_buffers, tri_buffers, vertices) = ctx.scoped("scene upload", || {
             let n = split_upload(
                 ctx,
@@ -155,14 +135,7 @@ impl GpuScene {
                 node_chunk,
             );
             let t = split_upload(ctx, "raypack triangles", tri_bytes, tri_elem, tri_chunk);
-            let v = vertex_bytes.map(|v| {
-                ctx.device
-                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some("raypack vertices"),
-                        contents: if v.is_empty() { &[0u8; 16] } else { v },
-                        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                    })
-            });
+            let v = vertex_bytes.map(|v| upload_vertices(ctx, v));
             (n, t, v)
         })?;
         let (layout, bind_group) =
