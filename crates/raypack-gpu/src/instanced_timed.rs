@@ -4,7 +4,7 @@
 
 use raypack_bvh::{Hit, Ray};
 
-use crate::tracer::time_dispatch;
+use crate::tracer::{occlusion_hits, time_dispatch};
 use crate::{GpuError, InstancedAccel, Query, Result, TimedRun};
 
 impl InstancedAccel {
@@ -62,21 +62,7 @@ impl InstancedAccel {
             ),
             Query::Any => {
                 let words: Vec<u32> = bytemuck::pod_collect_to_vec(&data[..bytes as usize]);
-                let hits = (0..rays.len())
-                    .map(|i| {
-                        if words[i / 32] >> (i % 32) & 1 == 1 {
-                            Hit {
-                                t: 0.0,
-                                prim: 0,
-                                u: 0.0,
-                                v: 0.0,
-                            }
-                        } else {
-                            Hit::MISS
-                        }
-                    })
-                    .collect();
-                (hits, Vec::new())
+                (occlusion_hits(&words, rays.len()), Vec::new())
             }
         };
         Ok((

@@ -14,7 +14,7 @@ use wgpu::util::DeviceExt as _;
 
 pub use stats::CountedAnswers;
 pub use timing::{TimedRun, TimedWork, TimingSource, WARMUP_MIN};
-pub(crate) use timing::time_dispatch;
+pub(crate) use timing::{occlusion_hits, time_dispatch};
 
 use crate::compose::{
     self, STATUS_ERRORS, STATUS_ITERATION_CAP, STATUS_MAX_ITERATIONS, STATUS_STACK_OVERFLOW,
@@ -373,6 +373,16 @@ impl Tracer {
         })
     }
 
+    /// Checks that `rays` holds `count` 32-byte rays as a storage buffer.
+    fn check_rays(rays: &wgpu::Buffer, count: u32) -> Result<()> {
+        Self::check_buffer(
+            "rays",
+            rays,
+            u64::from(count) * 32,
+            wgpu::BufferUsages::STORAGE,
+        )
+    }
+
     fn check_buffer(
         what: &'static str,
         buf: &wgpu::Buffer,
@@ -413,12 +423,7 @@ impl Tracer {
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
-        Self::check_buffer(
-            "rays",
-            rays,
-            u64::from(count) * 32,
-            wgpu::BufferUsages::STORAGE,
-        )?;
+        Self::check_rays(rays, count)?;
         Self::check_buffer(
             "hits",
             hits,
@@ -452,12 +457,7 @@ impl Tracer {
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
         let words = u64::from(count).div_ceil(32) * 4;
-        Self::check_buffer(
-            "rays",
-            rays,
-            u64::from(count) * 32,
-            wgpu::BufferUsages::STORAGE,
-        )?;
+        Self::check_rays(rays, count)?;
         Self::check_buffer(
             "bits",
             bits,

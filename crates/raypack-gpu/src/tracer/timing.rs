@@ -108,23 +108,10 @@ impl Tracer {
         let data = self.ctx.read_buffer(&out, bytes.next_multiple_of(4))?;
         let hits = match query {
             Query::Closest => bytemuck::pod_collect_to_vec(&data[..bytes as usize]),
-            Query::Any => {
-                let words: Vec<u32> = bytemuck::pod_collect_to_vec(&data[..bytes as usize]);
-                (0..n as usize)
-                    .map(|i| {
-                        if words[i / 32] >> (i % 32) & 1 == 1 {
-                            Hit {
-                                t: 0.0,
-                                prim: 0,
-                                u: 0.0,
-                                v: 0.0,
-                            }
-                        } else {
-                            Hit::MISS
-                        }
-                    })
-                    .collect()
-            }
+            Query::Any => occlusion_hits(
+                &bytemuck::pod_collect_to_vec(&data[..bytes as usize]),
+                n as usize,
+            ),
         };
         Ok(TimedRun {
             median_ms,
@@ -212,4 +199,23 @@ pub(crate) fn time_dispatch(
         TimingSource::WallClock
     };
     Ok((runs, median_ms, source))
+}
+
+/// The first `count` bits of an occlusion bitset as the timed runs report them: a hit with
+/// `t = 0` per occluded ray, [`Hit::MISS`] otherwise.
+pub(crate) fn occlusion_hits(words: &[u32], count: usize) -> Vec<Hit> {
+    (0..count)
+        .map(|i| {
+            if words[i / 32] >> (i % 32) & 1 == 1 {
+                Hit {
+                    t: 0.0,
+                    prim: 0,
+                    u: 0.0,
+                    v: 0.0,
+                }
+            } else {
+                Hit::MISS
+            }
+        })
+        .collect()
 }
