@@ -73,29 +73,39 @@ pub struct AccelModule {
     layout: wgpu::BindGroupLayout,
 }
 
+/// The accessors of a generated module (a struct of `source`, `key` and `layout`) and its
+/// `is_current` against the `$accel` it was generated from.
+macro_rules! module_accessors {
+    ($accel:ty) => {
+        /// The WGSL source to concatenate with the caller's.
+        pub fn source(&self) -> &str {
+            &self.source
+        }
+
+        /// The bind group index the module's bindings use.
+        pub fn group(&self) -> u32 {
+            self.key.module.group
+        }
+
+        /// The layout to put at [`Self::group`] of the caller's pipeline layout.
+        pub fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
+            &self.layout
+        }
+
+        /// True while the module still fits `accel` (same stack, bindings and precision);
+        /// false after a rebuild or upload that changed them: regenerate it and rebuild the
+        /// pipeline.
+        pub fn is_current(&self, accel: &$accel) -> bool {
+            accel
+                .module_key(&self.key.module)
+                .is_ok_and(|k| k == self.key)
+        }
+    };
+}
+pub(crate) use module_accessors;
+
 impl AccelModule {
-    /// The WGSL source to concatenate with the caller's.
-    pub fn source(&self) -> &str {
-        &self.source
-    }
-
-    /// The bind group index the module's bindings use.
-    pub fn group(&self) -> u32 {
-        self.key.module.group
-    }
-
-    /// The layout to put at [`AccelModule::group`] of the caller's pipeline layout.
-    pub fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
-        &self.layout
-    }
-
-    /// True while the module still fits `accel` (same stack, bindings and precision); false
-    /// after a rebuild or upload that changed them: regenerate it and rebuild the pipeline.
-    pub fn is_current(&self, accel: &Accel) -> bool {
-        accel
-            .module_key(&self.key.module)
-            .is_ok_and(|k| k == self.key)
-    }
+    module_accessors!(Accel);
 }
 
 impl Accel {

@@ -21,7 +21,9 @@
 
 use wgpu::util::DeviceExt as _;
 
-use crate::accel_module::{ModuleKey, module_bind_group, module_layout, module_source};
+use crate::accel_module::{
+    ModuleKey, module_accessors, module_bind_group, module_layout, module_source,
+};
 use crate::compose::{ShaderKernel, ShaderReduction, ShaderVariant};
 use crate::{GpuError, InstancedAccel, ModuleOptions, Result, TraceParams};
 
@@ -53,27 +55,7 @@ pub struct InstancedModule {
 }
 
 impl InstancedModule {
-    /// The WGSL source to concatenate with the caller's.
-    pub fn source(&self) -> &str {
-        &self.source
-    }
-
-    /// The bind group index the module's bindings use.
-    pub fn group(&self) -> u32 {
-        self.key.module.group
-    }
-
-    /// The layout to put at [`InstancedModule::group`] of the caller's pipeline layout.
-    pub fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
-        &self.layout
-    }
-
-    /// True while the module still fits `accel` (same stack, bindings and precision).
-    pub fn is_current(&self, accel: &InstancedAccel) -> bool {
-        accel
-            .module_key(&self.key.module)
-            .is_ok_and(|k| k == self.key)
-    }
+    module_accessors!(InstancedAccel);
 }
 
 impl InstancedAccel {
