@@ -7,7 +7,8 @@ use rayon::prelude::*;
 
 use super::ray_box::{RayData, ray_box};
 use super::{
-    AnyHit, EMPTY_STACK, OriginalOrder, RAY_CHUNK, Stack, TraceOptions, TraceQuery, trace,
+    AnyHit, EMPTY_STACK, OriginalOrder, RAY_CHUNK, Stack, TraceOptions, TraceQuery, pop_in_front,
+    trace,
 };
 use crate::tlas::{InstanceHit, InstancedBvh};
 use crate::validate::TRAVERSE_STACK_SIZE;
@@ -103,16 +104,9 @@ fn trace_instanced<Q: TraceQuery>(
                 (None, None) => {}
             }
         }
-        loop {
-            if sp == 0 {
-                return best;
-            }
-            sp -= 1;
-            let (i, t) = top[sp];
-            if t <= t_closest {
-                node = i as usize;
-                break;
-            }
+        match pop_in_front(top, &mut sp, t_closest) {
+            Some(i) => node = i,
+            None => return best,
         }
     }
     best

@@ -374,6 +374,20 @@ type Stack = [(u32, f32); TRAVERSE_STACK_SIZE];
 
 const EMPTY_STACK: Stack = [(0, 0.0); TRAVERSE_STACK_SIZE];
 
+/// Pops the next node of `stack[..*sp]` still in front of the closest hit `t_closest`;
+/// `None` once the stack is empty.
+#[inline(always)]
+fn pop_in_front(stack: &Stack, sp: &mut usize, t_closest: f32) -> Option<usize> {
+    while *sp > 0 {
+        *sp -= 1;
+        let (i, t) = stack[*sp];
+        if t <= t_closest {
+            return Some(i as usize);
+        }
+    }
+    None
+}
+
 /// Closest hit, or with [`TraceQuery::ANY_HIT`] the first hit, of one ray; work counted into
 /// `stats` with [`TraceQuery::COUNT`].
 #[inline(always)]
@@ -473,17 +487,9 @@ fn trace<Q: TraceQuery + ?Sized, S: TriSource>(
                 (None, None) => {}
             }
         }
-        // Pop the next node still in front of the closest hit.
-        loop {
-            if sp == 0 {
-                return best;
-            }
-            sp -= 1;
-            let (i, t) = stack[sp];
-            if t <= t_closest {
-                node = i as usize;
-                break;
-            }
+        match pop_in_front(stack, &mut sp, t_closest) {
+            Some(i) => node = i,
+            None => return best,
         }
     }
     best
