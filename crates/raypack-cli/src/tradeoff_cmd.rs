@@ -53,6 +53,19 @@ pub struct TradeoffArgs {
     pub json: bool,
 }
 
+impl TradeoffArgs {
+    /// Both trade-offs' shared flags, checked once: a zero count is a user error.
+    fn check_counts(&self) -> Result<()> {
+        if self.reference_spp == Some(0) {
+            bail!("--reference-spp must be at least 1");
+        }
+        if self.repeats == Some(0) {
+            bail!("--repeats must be at least 1");
+        }
+        Ok(())
+    }
+}
+
 pub fn run(args: &TradeoffArgs) -> Result<i32> {
     if args.path {
         return run_path(args);
@@ -62,24 +75,15 @@ pub fn run(args: &TradeoffArgs) -> Result<i32> {
     } else {
         TradeoffOptions::default()
     };
+    args.check_counts()?;
     if let Some((w, h)) = args.size {
         opts.width = w;
         opts.height = h;
     }
+    opts.reference_spp = args.reference_spp.unwrap_or(opts.reference_spp);
+    opts.repeats = args.repeats.unwrap_or(opts.repeats);
     if let Some(n) = args.rays {
         opts.secondary_rays = n;
-    }
-    if let Some(s) = args.reference_spp {
-        if s == 0 {
-            bail!("--reference-spp must be at least 1");
-        }
-        opts.reference_spp = s;
-    }
-    if let Some(r) = args.repeats {
-        if r == 0 {
-            bail!("--repeats must be at least 1");
-        }
-        opts.repeats = r;
     }
 
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
@@ -158,22 +162,13 @@ fn run_path(args: &TradeoffArgs) -> Result<i32> {
     } else {
         tradeoff::PathTradeOptions::default()
     };
+    args.check_counts()?;
     if let Some((w, h)) = args.size {
         opts.width = w;
         opts.height = h;
     }
-    if let Some(s) = args.reference_spp {
-        if s == 0 {
-            bail!("--reference-spp must be at least 1");
-        }
-        opts.reference_spp = s;
-    }
-    if let Some(r) = args.repeats {
-        if r == 0 {
-            bail!("--repeats must be at least 1");
-        }
-        opts.repeats = r;
-    }
+    opts.reference_spp = args.reference_spp.unwrap_or(opts.reference_spp);
+    opts.repeats = args.repeats.unwrap_or(opts.repeats);
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     let scene = common::load_scene(spec)?;
     tradeoff::prepare_dir(&args.output, &scene.source)?;
