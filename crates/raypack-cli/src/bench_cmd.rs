@@ -19,9 +19,10 @@ use raypack::gpu_render::GpuRenderer;
 use raypack::render::{RenderOptions, Shading, ShadingLight};
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
-use serde::Serialize;
 
 use crate::bench_cwbvh;
+use crate::bench_report;
+use crate::bench_report::{Baseline, BenchReport, BenchResult, FrameResult};
 use crate::bench_stats;
 use crate::bvh_cmd::today;
 use crate::common::{self, DEFAULT_SCENE};
@@ -126,81 +127,6 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
-/// One row of `--frames`.
-#[derive(Serialize, Debug)]
-pub struct FrameResult {
-    pub kernel: String,
-    /// `primary` (eye-light) or `shaded` (Lambert + one shadow ray per pixel).
-    pub shading: String,
-    pub fps_gpu: Option<f64>,
-    pub gpu_ms: Option<f64>,
-    pub wall_ms: f64,
-    pub fps_wall: f64,
-    /// Share of pixels whose primary ray hits (camera framing check).
-    pub hit_fraction: f64,
-}
-
-#[derive(Serialize, Debug)]
-pub struct BenchResult {
-    pub kernel: String,
-    pub ray_type: String,
-    pub rays: u64,
-    pub mrays_per_s: f64,
-    pub gpu_ms: f64,
-    pub runs_ms: Vec<f64>,
-    pub hits: u64,
-    pub sum_t: f64,
-    /// Rays whose GPU answer is a mismatch (not a tie) against the CPU reference.
-    pub mismatches_vs_cpu: usize,
-    /// `mismatches_vs_cpu / rays`.
-    pub mismatch_rate: f64,
-    /// The rate within the precision's tolerance (`BenchReport::max_mismatch_rate`).
-    pub pass: bool,
-    /// `--stats`: this kernel's per-ray work, and the CPU reference's on the same rays.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub work: Option<bench_stats::RayWork>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cpu_work: Option<bench_stats::RayWork>,
-    /// `--stats`: rays whose GPU counts differ from the CPU reference's.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub work_differs: Option<usize>,
-}
-
-#[derive(Serialize, Debug)]
-pub struct Baseline {
-    pub name: String,
-    pub threads: usize,
-    pub rays: u64,
-    pub mrays_per_s: f64,
-    pub build_ms: f64,
-}
-
-#[derive(Serialize, Debug)]
-pub struct BenchReport {
-    pub device: String,
-    pub driver: String,
-    pub date: String,
-    pub command: String,
-    pub scene: String,
-    pub triangles: usize,
-    pub width: u32,
-    pub height: u32,
-    pub build_ms: f64,
-    pub gpu_bytes: u64,
-    pub bytes_per_triangle: f64,
-    pub timing: String,
-    /// `standard`, `watertight` or `robust`.
-    pub precision: String,
-    /// The largest mismatch rate of a passing result in this precision.
-    pub max_mismatch_rate: f64,
-    /// Every result within the tolerance (the exit status is 0 exactly when this holds).
-    pub pass: bool,
-    pub results: Vec<BenchResult>,
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub frames: Vec<FrameResult>,
-    pub baseline: Option<Baseline>,
-}
-
 pub(crate) fn stats(hits: &[Hit]) -> (u64, f64) {
     hits.iter()
         .filter(|h| h.is_hit())
@@ -208,6 +134,24 @@ pub(crate) fn stats(hits: &[Hit]) -> (u64, f64) {
 }
 
 /// A `--kernel` entry: a kernel name and its `+` suffixes.
+/// Occlusion answers as hits (`t = 0` where occluded), as `TimedRun` holds them.
+pub(crate) fn occlusion_hits(bits: &[bool]) -> Vec<Hit> {
+    bits.iter()
+        .map(|&b| {
+            if b {
+                Hit {
+                    t: 0.0,
+                    prim: 0,
+                    u: 0.0,
+                    v: 0.0,
+                }
+            } else {
+                Hit::MISS
+            }
+        })
+        .collect()
+}
+
 pub(crate) fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceConfig> {
     let mut parts = spec.split('+');
     let base = parts.next().unwrap_or_default();
@@ -426,23 +370,12 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         let reference: Vec<Hit> = match (ray_type.as_str(), query) {
             ("primary", _) => primary_ref.clone(),
             (_, Query::Closest) => intersect(&p.bvh, &p.tris, rays, &opts),
-            (_, Query::Any) => {
-                intersect(&p.bvh, &p.tris, rays, &raypack::bvh::traverse::AnyHit(opts))
-                    .iter()
-                    .map(|&b| {
-                        if b {
-                            Hit {
-                                t: 0.0,
-                                prim: 0,
-                                u: 0.0,
-                                v: 0.0,
-                            }
-                        } else {
-                            Hit::MISS
-                        }
-                    })
-                    .collect()
-            }
+            (_, Query::Any) => occlusion_hits(&intersect(
+                &p.bvh,
+                &p.tris,
+                rays,
+                &raypack::bvh::traverse::AnyHit(opts),
+            )),
         };
         let in_set = if ray_type == "primary" {
             &primary_cpu
@@ -573,11 +506,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         build_ms: p.build_ms,
         gpu_bytes: gscene.bytes(),
         bytes_per_triangle: gscene.bytes_per_triangle(),
-        timing: if ctx.has_timestamps() {
-            "GPU timestamps".into()
-        } else {
-            "wall clock".into()
-        },
+        timing: common::timing_name(&ctx).into(),
         precision: precision_name(args.precision).into(),
         max_mismatch_rate: max_rate,
         pass: results.iter().all(|r| r.pass),
@@ -585,71 +514,6 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         frames,
         baseline,
     };
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        println!(
-            "{} — {} triangles, {}x{} on {} ({})",
-            report.scene, report.triangles, width, height, report.device, report.timing
-        );
-        println!(
-            "{:<22} {:<8} {:>9} {:>11} {:>9} {:>9} {:>14} {:>6}",
-            "kernel", "rays", "count", "Mrays/s", "ms", "hits", "sum t", "bad"
-        );
-        for r in &report.results {
-            println!(
-                "{:<22} {:<8} {:>9} {:>11.1} {:>9.3} {:>9} {:>14.3} {:>6}",
-                r.kernel,
-                r.ray_type,
-                r.rays,
-                r.mrays_per_s,
-                r.gpu_ms,
-                r.hits,
-                r.sum_t,
-                r.mismatches_vs_cpu
-            );
-            if let (Some(w), Some(c)) = (&r.work, &r.cpu_work) {
-                println!("    gpu  {}", bench_stats::line(w));
-                println!("    cpu  {}", bench_stats::line(c));
-            }
-        }
-        for f in &report.frames {
-            println!(
-                "frame {:<22} {:<8} {:>9.1} FPS (GPU {:.3} ms, wall {:.3} ms)",
-                f.kernel,
-                f.shading,
-                f.fps_gpu.unwrap_or(f.fps_wall),
-                f.gpu_ms.unwrap_or(f.wall_ms),
-                f.wall_ms
-            );
-        }
-        if let Some(b) = &report.baseline {
-            println!(
-                "baseline {}: {} threads, {:.1} Mrays/s (primary)",
-                b.name, b.threads, b.mrays_per_s
-            );
-        }
-        println!(
-            "status: {} (tolerance: mismatch rate <= {} in {})",
-            if report.pass { "pass" } else { "FAIL" },
-            max_rate,
-            report.precision
-        );
-    }
-    if !report.pass {
-        for r in report.results.iter().filter(|r| !r.pass) {
-            eprintln!(
-                "{} / {}: {} of {} rays differ from the CPU reference (rate {:.2e} > {}, \
-                 the tolerance of {})",
-                r.kernel,
-                r.ray_type,
-                r.mismatches_vs_cpu,
-                r.rays,
-                r.mismatch_rate,
-                max_rate,
-                report.precision
-            );
-        }
-    }
+    bench_report::print(&report, args.json)?;
     Ok(if report.pass { 0 } else { 1 })
 }

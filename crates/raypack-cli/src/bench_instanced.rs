@@ -27,7 +27,7 @@ use raypack::scene::rng::SplitMix64;
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 use serde::Serialize;
 
-use crate::bench_cmd::{BenchArgs, max_mismatch_rate, precision_name, stats};
+use crate::bench_cmd::{BenchArgs, max_mismatch_rate, occlusion_hits, precision_name, stats};
 use crate::bvh_cmd::today;
 use crate::common;
 
@@ -113,7 +113,7 @@ pub struct InstancedReport {
 }
 
 /// The scene's two-level structure, each mesh's tree built with `config`.
-fn two_level(s: &InstancedScene, config: &BuildConfig) -> Result<InstancedBvh> {
+pub(crate) fn two_level(s: &InstancedScene, config: &BuildConfig) -> Result<InstancedBvh> {
     let meshes = s
         .meshes
         .iter()
@@ -253,24 +253,6 @@ fn time_updates(
         out.push(summary(kind, &total, &cpu, accel.bvh().top.nodes.len()));
     }
     Ok(out)
-}
-
-/// Occlusion answers as hits (`t = 0` where occluded), as `TimedRun` holds them.
-fn occlusion_hits(bits: &[bool]) -> Vec<Hit> {
-    bits.iter()
-        .map(|&b| {
-            if b {
-                Hit {
-                    t: 0.0,
-                    prim: 0,
-                    u: 0.0,
-                    v: 0.0,
-                }
-            } else {
-                Hit::MISS
-            }
-        })
-        .collect()
 }
 
 fn result(
@@ -471,11 +453,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         placed_triangles: placed,
         width: w,
         height: h,
-        timing: if ctx.has_timestamps() {
-            "GPU timestamps".into()
-        } else {
-            "wall clock".into()
-        },
+        timing: common::timing_name(&ctx).into(),
         precision: precision_name(args.precision).into(),
         max_mismatch_rate: max_rate,
         pass: results.iter().all(|r| r.pass)

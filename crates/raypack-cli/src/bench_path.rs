@@ -112,11 +112,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         spp: args.spp,
         max_bounces: args.max_bounces,
         seed: ropts.path.seed,
-        timing: if ctx.has_timestamps() {
-            "GPU timestamps".into()
-        } else {
-            "wall clock".into()
-        },
+        timing: common::timing_name(&ctx).into(),
         path: results,
     };
     if args.json {

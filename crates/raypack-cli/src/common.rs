@@ -5,6 +5,7 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
+use raypack::CameraOverrides;
 use raypack::scene::Scene;
 
 pub const DEFAULT_SCENE: &str = "gen:cornell";
@@ -116,5 +117,47 @@ pub fn gpu_context(
             Ok(None)
         }
         Err(e) => Err(e).context("--backend gpu"),
+    }
+}
+
+/// How a command's times were taken: GPU timestamps where the adapter has them, else the
+/// wall clock around each submission.
+pub fn timing_name(ctx: &raypack::gpu::GpuContext) -> &'static str {
+    if ctx.has_timestamps() {
+        "GPU timestamps"
+    } else {
+        "wall clock"
+    }
+}
+
+/// The camera flags of `render` and `view`: each one given replaces the scene's camera's.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct CameraArgs {
+    /// Camera position x,y,z.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub eye: Option<Vec3>,
+    /// Point the camera looks at (and `view` orbits about), x,y,z.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub look_at: Option<Vec3>,
+    /// Camera up vector, x,y,z.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub up: Option<Vec3>,
+    /// Vertical field of view, degrees.
+    #[arg(long)]
+    pub fov: Option<f32>,
+    /// Frame the scene so it fills the image (ignores the file's camera).
+    #[arg(long)]
+    pub fill: bool,
+}
+
+impl CameraArgs {
+    pub fn overrides(&self) -> CameraOverrides {
+        CameraOverrides {
+            eye: self.eye,
+            look_at: self.look_at,
+            up: self.up,
+            fov_deg: self.fov,
+            fill: self.fill,
+        }
     }
 }

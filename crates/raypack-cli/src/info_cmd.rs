@@ -56,7 +56,6 @@ pub fn run(args: &InfoArgs) -> Result<i32> {
 /// (`raypack_gpu::InstancedAccel`: top level, 64-byte instance records, each mesh once)
 /// against the flattened one's BVH + triangles.
 fn instance_bytes(spec: &str, flat: usize) -> Result<()> {
-    use raypack::bvh::tlas::{Blas, Instance, InstancedBvh, Transform3x4};
     let path = std::path::Path::new(spec);
     let gltf = path
         .extension()
@@ -70,20 +69,7 @@ fn instance_bytes(spec: &str, flat: usize) -> Result<()> {
         return Ok(());
     }
     let cfg = raypack::bvh::build::BuildConfig::balanced();
-    let meshes = s
-        .meshes
-        .iter()
-        .map(|m| Blas::new(m.tris.clone(), &cfg))
-        .collect();
-    let instances = s
-        .instances
-        .iter()
-        .map(|i| Instance {
-            transform: Transform3x4::from_mat4(&i.world),
-            mesh: i.mesh,
-        })
-        .collect();
-    let two = InstancedBvh::new(meshes, instances, &cfg)?;
+    let two = crate::bench_instanced::two_level(&s, &cfg)?;
     println!(
         "instances   {} meshes, {} instances: {} of {} triangles stored",
         s.meshes.len(),

@@ -5,6 +5,7 @@ mod bench_cmd;
 mod bench_cwbvh;
 mod bench_instanced;
 mod bench_path;
+mod bench_report;
 mod bench_stats;
 mod bvh_cmd;
 mod common;

@@ -5,10 +5,9 @@ use std::time::Instant;
 
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
-use glam::Vec3;
 use raypack::bvh::build::BuildConfig;
 use raypack::bvh::traverse::{TraceOptions, TriangleTest};
-use raypack::{CameraOverrides, Prepared, RenderOptions, Shading};
+use raypack::{Prepared, RenderOptions, Shading};
 
 use crate::common::{self, DEFAULT_SCENE};
 
@@ -133,21 +132,8 @@ pub struct RenderArgs {
     pub ao_samples: Option<u32>,
     #[arg(long, value_enum, default_value_t = Precision::Standard)]
     pub precision: Precision,
-    /// Camera position x,y,z.
-    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
-    pub eye: Option<Vec3>,
-    /// Point the camera looks at, x,y,z.
-    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
-    pub look_at: Option<Vec3>,
-    /// Camera up vector, x,y,z.
-    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
-    pub up: Option<Vec3>,
-    /// Vertical field of view, degrees.
-    #[arg(long)]
-    pub fov: Option<f32>,
-    /// Frame the scene so it fills the image (ignores the file's camera).
-    #[arg(long)]
-    pub fill: bool,
+    #[command(flatten)]
+    pub framing: common::CameraArgs,
     #[command(flatten)]
     pub tile: crate::tile::TileArgs,
 }
@@ -163,11 +149,7 @@ impl Default for RenderArgs {
             path: crate::path_args::PathArgs::default(),
             ao_samples: None,
             precision: Precision::Standard,
-            eye: None,
-            look_at: None,
-            up: None,
-            fov: None,
-            fill: false,
+            framing: common::CameraArgs::default(),
             tile: Default::default(),
         }
     }
@@ -184,7 +166,7 @@ impl RenderArgs {
         if self.ao_samples == Some(0) {
             bail!("--ao-samples must be at least 1");
         }
-        if let Some(f) = self.fov
+        if let Some(f) = self.framing.fov
             && !(f > 0.0 && f < 180.0)
         {
             bail!("--fov must be between 0 and 180 degrees, got {f}");
@@ -194,13 +176,7 @@ impl RenderArgs {
             height: self.size.map_or(1024, |s| s.1),
             shading,
             ao_samples: self.ao_samples.unwrap_or(8),
-            camera: CameraOverrides {
-                eye: self.eye,
-                look_at: self.look_at,
-                up: self.up,
-                fov_deg: self.fov,
-                fill: self.fill,
-            },
+            camera: self.framing.overrides(),
             trace: self.precision.trace_options(),
             ..RenderOptions::default()
         })

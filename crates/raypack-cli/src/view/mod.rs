@@ -21,7 +21,6 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use glam::Vec3;
 
 use crate::common;
 use crate::render_cmd::{KernelArg, Precision, RenderArgs, ShadingArg};
@@ -69,21 +68,8 @@ pub struct ViewArgs {
     /// Ambient-occlusion rays per pixel (with --shading ao).
     #[arg(long, default_value_t = 8)]
     pub ao_samples: u32,
-    /// Camera position x,y,z.
-    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
-    pub eye: Option<Vec3>,
-    /// Point the camera looks at (and orbits about), x,y,z.
-    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
-    pub look_at: Option<Vec3>,
-    /// Camera up vector, x,y,z.
-    #[arg(long, value_parser = common::parse_vec3, allow_hyphen_values = true)]
-    pub up: Option<Vec3>,
-    /// Vertical field of view, degrees.
-    #[arg(long)]
-    pub fov: Option<f32>,
-    /// Frame the scene so it fills the view (ignores the file's camera).
-    #[arg(long)]
-    pub fill: bool,
+    #[command(flatten)]
+    pub framing: common::CameraArgs,
     /// Start from the scene's glTF camera N (0 is the first; C cycles through them).
     #[arg(long)]
     pub camera: Option<usize>,
@@ -123,11 +109,7 @@ impl ViewArgs {
             path: self.path.clone(),
             ao_samples: Some(self.ao_samples).filter(|_| self.shading == ShadingArg::Ao),
             precision: self.precision,
-            eye: self.eye,
-            look_at: self.look_at,
-            up: self.up,
-            fov: self.fov,
-            fill: self.fill,
+            framing: self.framing.clone(),
             ..RenderArgs::default()
         }
     }
