@@ -125,6 +125,20 @@ impl AnimateOptions {
         self.check_frames()?;
         self.render.check()
     }
+
+    /// [`Self::check`], and that `anim` has the chosen animation.
+    pub(crate) fn check_for(&self, anim: &AnimatedScene) -> Result<(), Error> {
+        self.check()?;
+        if self.animation >= anim.animations.len() {
+            return Err(Error::InvalidOption(format!(
+                "animation {} out of range: {} has {} animation(s)",
+                self.animation,
+                anim.name,
+                anim.animations.len()
+            )));
+        }
+        Ok(())
+    }
 }
 
 /// Where one frame's time went, in milliseconds of wall time.
@@ -183,15 +197,7 @@ pub fn animate(
     gpu: Option<&GpuContext>,
     mut sink: impl FnMut(usize, &Image) -> Result<(), Error>,
 ) -> Result<Vec<FrameTiming>, Error> {
-    opts.check()?;
-    if opts.animation >= anim.animations.len() {
-        return Err(Error::InvalidOption(format!(
-            "animation {} out of range: {} has {} animation(s)",
-            opts.animation,
-            anim.name,
-            anim.animations.len()
-        )));
-    }
+    opts.check_for(anim)?;
     let build = |t: &[[Vec3; 3]]| build_triangles(t, &opts.build);
 
     // Pose frame 0, build the first tree, frame the camera once.

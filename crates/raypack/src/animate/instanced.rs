@@ -122,15 +122,7 @@ pub fn animate_instanced(
     gpu: Option<&GpuContext>,
     mut sink: impl FnMut(usize, &Image) -> Result<(), Error>,
 ) -> Result<Vec<FrameTiming>, Error> {
-    opts.check()?;
-    if opts.animation >= anim.animations.len() {
-        return Err(Error::InvalidOption(format!(
-            "animation {} out of range: {} has {} animation(s)",
-            opts.animation,
-            anim.name,
-            anim.animations.len()
-        )));
-    }
+    opts.check_for(anim)?;
     let inst = AnimInstances::new(anim)?;
     let desc = InstancedDesc {
         build: opts.build.clone(),
