@@ -35,8 +35,8 @@ pub mod wide;
 
 pub use build::{BuildConfig, Strategy, build, build_triangles};
 pub use compare::{HitComparison, checksum_agrees, compare_hits};
+pub use cwbvh::CwBvh;
 pub use sah::{LeafStats, quality_pct, sah_cost_of_nodes};
 pub use traverse::{RayStats, TraceOptions, TraceStats, TriangleTest};
 pub use validate::{BvhError, BvhStats, MAX_DEPTH, TRAVERSE_STACK_SIZE};
-pub use cwbvh::CwBvh;
 pub use wide::WideBvh;

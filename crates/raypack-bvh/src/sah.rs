@@ -6,7 +6,6 @@
 //! `A` and, by default, `C_trav = C_isect = 1`. Quality (Günther et al. 2007, slide "Results")
 //! = cost(exact sweep) / cost(builder) × 100 %.
 
-
 use crate::{Aabb, Bvh, BvhNode};
 
 /// The default cost constants: `C_trav = C_isect = 1`.

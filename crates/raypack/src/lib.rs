@@ -43,13 +43,13 @@ pub mod tile;
 pub use camera::{CameraOverrides, PinholeCamera};
 // What an embedder of the traversal needs, at the top: the caller's device, one object per
 // acceleration structure, its WGSL module, and the ray and hit layouts.
+pub use gpu_render::GpuRenderer;
+pub use output::Image;
 pub use raypack_bvh::{BuildConfig, Hit, INVALID_PRIM, Ray};
 pub use raypack_gpu::{
     Accel, AccelDesc, AccelModule, DeviceRequirements, Geometry, GpuContext, GpuError, Layout,
     ModuleOptions, TraceOptions,
 };
-pub use gpu_render::GpuRenderer;
-pub use output::Image;
 pub use render::{Prepared, RenderOptions, Shading, render_cpu};
 
 /// The README's library example (`doc/library.md`, which `tests/readme_library.rs` finds in

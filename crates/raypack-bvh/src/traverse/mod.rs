@@ -51,8 +51,8 @@ pub mod layouts;
 mod ray_box;
 mod ray_tri;
 
-pub use filter::{HitFilter, intersect_filtered};
 pub use cwbvh::{intersect_cwbvh, intersect_cwbvh_per_ray};
+pub use filter::{HitFilter, intersect_filtered};
 pub use instanced::{intersect_instances, occluded_instances};
 
 use glam::{Vec3, Vec3A};
