@@ -9,7 +9,8 @@ usage() {
     cat <<'EOF'
 usage: benches/run.sh --suite peers|paper|scale|build|anim|instances|path --bin PATH --out DIR --scenes DIR
                       [--quick] [--warp] [--kernels LIST] [--inputs DIR [--inputs-only]] [--card NAME]
-                      [--sizes N,N,...] [--docs FILE,FILE | --no-docs] [-- EXTRA BENCH ARGS...]
+                      [--sizes N,N,...] [--copies N,N,...] [--docs FILE,FILE | --no-docs]
+                      [-- EXTRA BENCH ARGS...]
 
   --suite    peers: raypack (and Warp with --warp) on the peers' exact triangles and rays
              paper: the paper's results table, frames per second at 1024²
@@ -32,6 +33,8 @@ usage: benches/run.sh --suite peers|paper|scale|build|anim|instances|path --bin 
   --inputs-only  make the inputs in --inputs and stop (e.g. in the background while other
              things are set up; the peers' largest input takes a minute)
   --sizes    scale: the triangle counts, comma-separated (default 12.7M, 25M, 35M, 50M, 100M)
+  --copies   peers: camera inputs of these bunny copies only, no random ones (default camera
+             1, 16, 64, 256 and random 1, 16, 64); e.g. 360,720,1440 for 25M, 50M and 100M
   --card     name of the card for the folder and tables (default: from `raypack info`)
   --docs     documents whose tables are regenerated (default: README.md and
              benches/RESULTS.md, except with --quick); --no-docs: none
@@ -42,7 +45,7 @@ EOF
 die() { echo "run.sh: $*" >&2; exit 2; }
 abspath() { (cd "$(dirname "$1")" && printf '%s/%s\n' "$(pwd -P)" "$(basename "$1")"); }
 
-INPUTS_ONLY=0 SUITE= BIN= RESULTS_DIR= SCENES= QUICK=0 WARP=${RAYPACK_BENCH_WARP:-0} KERNELS= INPUTS= CARD= DOCS=default SIZES_ARG=
+INPUTS_ONLY=0 SUITE= BIN= RESULTS_DIR= SCENES= QUICK=0 WARP=${RAYPACK_BENCH_WARP:-0} KERNELS= INPUTS= CARD= DOCS=default SIZES_ARG= COPIES_ARG=
 EXTRA=()
 while [ $# -gt 0 ]; do
     case $1 in
@@ -57,6 +60,7 @@ while [ $# -gt 0 ]; do
         --inputs-only) INPUTS_ONLY=1; shift ;;
         --card) CARD=${2:?--card needs a name}; shift 2 ;;
         --sizes) SIZES_ARG=${2:?--sizes needs a list}; shift 2 ;;
+        --copies) COPIES_ARG=${2:?--copies needs a list}; shift 2 ;;
         --docs) DOCS=${2:?--docs needs files}; shift 2 ;;
         --no-docs) DOCS=; shift ;;
         -h|--help) usage; exit 0 ;;
@@ -118,6 +122,7 @@ INVOCATION="benches/run.sh --suite $SUITE --bin raypack --out \$RESULTS --scenes
 [ "$WARP" = 1 ] && [ "$SUITE" = peers ] && INVOCATION+=" --warp"
 [ -n "$KERNELS" ] && INVOCATION+=" --kernels $KERNELS"
 [ -n "$SIZES_ARG" ] && INVOCATION+=" --sizes $SIZES_ARG"
+[ -n "$COPIES_ARG" ] && INVOCATION+=" --copies $COPIES_ARG"
 [ ${#EXTRA[@]} -gt 0 ] && INVOCATION+=" -- ${EXTRA[*]}"
 
 FAILED=()
@@ -164,6 +169,7 @@ peers)
         || die "the peers inputs need numpy (pip install numpy)"
     if [ "$QUICK" = 1 ]; then SIZE=128; CAMERA="1 16"; RANDOM_COPIES="1"; T=(--warmup 1 --repeats 3)
     else SIZE=1024; CAMERA="1 16 64 256"; RANDOM_COPIES="1 16 64"; T=(); fi
+    [ -n "$COPIES_ARG" ] && { CAMERA=${COPIES_ARG//,/ }; RANDOM_COPIES=; }
     K=${KERNELS:-plain,single,single+unchecked,subgroup,subgroup+unchecked,packet,packet-wg,wide,wide+unchecked}
     if [ "$WARP" = 1 ] && ! python3 -c 'import warp' 2>/dev/null; then
         echo "run.sh: --warp: python3 cannot import warp (pip install warp-lang); running raypack only" >&2
