@@ -184,6 +184,30 @@ fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
+/// Frame `i`'s render and, with `opts.read_back`, its hand-over to `sink`, timed:
+/// `(trace_shade_ms, write_ms)`, both 0 without `opts.render_frames`. `render` gives `None`
+/// for a frame left on the GPU.
+fn render_timed(
+    opts: &AnimateOptions,
+    i: usize,
+    sink: &mut impl FnMut(usize, &Image) -> Result<(), Error>,
+    render: impl FnOnce() -> Result<Option<Image>, Error>,
+) -> Result<(f64, f64), Error> {
+    if !opts.render_frames {
+        return Ok((0.0, 0.0));
+    }
+    let t0 = Instant::now();
+    let image = render()?;
+    let trace_shade_ms = ms(t0);
+    let mut write_ms = 0.0;
+    if let Some(image) = image.filter(|_| opts.read_back) {
+        let t0 = Instant::now();
+        sink(i, &image)?;
+        write_ms = ms(t0);
+    }
+    Ok((trace_shade_ms, write_ms))
+}
+
 /// Renders `opts.frames` frames of `anim` and passes each to `sink(frame_index, image)`;
 /// returns every frame's [`FrameTiming`]. `gpu`: the context to render on, or `None` for the
 /// CPU renderer. The first tree is built before frame 0 (not counted in any frame); frame 0
@@ -271,26 +295,16 @@ pub fn animate(
         };
         let upload_ms = if renderer.is_some() { ms(t0) } else { 0.0 };
 
-        let (mut trace_shade_ms, mut write_ms) = (0.0, 0.0);
-        if opts.render_frames {
-            let t0 = Instant::now();
-            let image = match &renderer {
+        let (trace_shade_ms, write_ms) = render_timed(opts, i, &mut sink, || {
+            Ok(match &renderer {
                 Some(r) if !opts.read_back => {
                     r.render_no_readback(&p, &render)?;
                     None
                 }
                 Some(r) => Some(r.render(&p, &render)?),
                 None => Some(render_cpu(&p, &render)?),
-            };
-            trace_shade_ms = ms(t0);
-
-            if let Some(image) = image.filter(|_| opts.read_back) {
-                let t0 = Instant::now();
-                sink(i, &image)?;
-                write_ms = ms(t0);
-            }
-        }
-
+            })
+        })?;
         out.push(FrameTiming {
             frame: i,
             time_s: t,

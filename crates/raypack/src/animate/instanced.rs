@@ -14,7 +14,7 @@ use raypack_bvh::tlas::{Instance, InstanceHit, Transform3x4};
 use raypack_gpu::{GpuContext, InstancedAccel, InstancedDesc};
 use raypack_scene::AnimatedScene;
 
-use super::{AnimateOptions, FrameTiming, ms};
+use super::{AnimateOptions, FrameTiming, ms, render_timed};
 use crate::Error;
 use crate::camera::PinholeCamera;
 use crate::output::Image;
@@ -166,18 +166,10 @@ pub fn animate_instanced(
         }
         let update_bvh_ms = ms(t0);
 
-        let (mut trace_shade_ms, mut write_ms) = (0.0, 0.0);
-        if opts.render_frames {
-            let t0 = Instant::now();
+        let (trace_shade_ms, write_ms) = render_timed(opts, i, &mut sink, || {
             let hits = accel.intersect(&rays)?;
-            let image = eye_light(&inst, &accel, &rays, &hits, w, h);
-            trace_shade_ms = ms(t0);
-            if opts.read_back {
-                let t0 = Instant::now();
-                sink(i, &image)?;
-                write_ms = ms(t0);
-            }
-        }
+            Ok(Some(eye_light(&inst, &accel, &rays, &hits, w, h)))
+        })?;
         out.push(FrameTiming {
             frame: i,
             time_s: t,
