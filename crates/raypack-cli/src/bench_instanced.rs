@@ -13,7 +13,7 @@ use glam::{Mat4, Vec3};
 use raypack::bvh::build::{BuildConfig, build_triangles};
 use raypack::bvh::compare::compare_hits;
 use raypack::bvh::tlas::compare_flattened;
-use raypack::bvh::tlas::{Blas, Instance, InstanceHit, InstancedBvh, Transform3x4};
+use raypack::bvh::tlas::{InstanceHit, InstancedBvh, Transform3x4};
 use raypack::bvh::traverse::{AnyHit, TraceOptions, intersect, intersect_instances};
 use raypack::bvh::{Hit, Ray};
 use raypack::gpu::{
@@ -114,20 +114,7 @@ pub struct InstancedReport {
 
 /// The scene's two-level structure, each mesh's tree built with `config`.
 pub(crate) fn two_level(s: &InstancedScene, config: &BuildConfig) -> Result<InstancedBvh> {
-    let meshes = s
-        .meshes
-        .iter()
-        .map(|m| Blas::new(m.tris.clone(), config))
-        .collect();
-    let instances = s
-        .instances
-        .iter()
-        .map(|i| Instance {
-            transform: Transform3x4::from_mat4(&i.world),
-            mesh: i.mesh,
-        })
-        .collect();
-    InstancedBvh::new(meshes, instances, config).context("the scene's instances")
+    raypack::instances::two_level(s, config).context("the scene's instances")
 }
 
 /// Primary, shadow, ambient-occlusion and diffuse rays, as `raypack bench` makes them: the

@@ -49,20 +49,7 @@ pub fn scattered(meshes: Vec<Blas>, count: usize, seed: u64) -> InstancedBvh {
 
 /// The two-level structure of a loaded glTF scene (its meshes built with `config`).
 pub fn from_scene(s: &InstancedScene, config: &BuildConfig) -> InstancedBvh {
-    let meshes = s
-        .meshes
-        .iter()
-        .map(|m| Blas::new(m.tris.clone(), config))
-        .collect();
-    let instances = s
-        .instances
-        .iter()
-        .map(|i| Instance {
-            transform: Transform3x4::from_mat4(&i.world),
-            mesh: i.mesh,
-        })
-        .collect();
-    InstancedBvh::new(meshes, instances, config).expect("valid instances")
+    raypack::instances::two_level(s, config).expect("valid instances")
 }
 
 /// Shadow rays towards a point light above the scene and diffuse rays (uniform over the

@@ -31,6 +31,7 @@ pub use raypack_scene as scene;
 pub mod animate;
 pub mod camera;
 pub mod gpu_render;
+pub mod instances;
 pub mod output;
 pub mod path;
 pub mod rays;
