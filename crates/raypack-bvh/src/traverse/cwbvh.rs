@@ -13,11 +13,11 @@
 //! popped group's children are tested when it is visited. The root group is `(0, 1 << 31)`.
 
 use glam::Vec3;
-use rayon::prelude::*;
 
+use super::batch::{PerRayTrace, per_ray};
 use super::ray_box::{RayData, ray_box};
 use super::ray_tri::ray_tri;
-use super::{LeafOrder, OriginalOrder, RAY_CHUNK, RayStats, TraceOptions, TriSource, Triangles};
+use super::{RayStats, TraceOptions, TriSource, Triangles};
 use crate::cwbvh::{CW_WIDTH, CwBvh};
 use crate::validate::TRAVERSE_STACK_SIZE;
 use crate::{Aabb, BvhNode, Hit, Ray};
@@ -149,35 +149,26 @@ pub fn intersect_cwbvh_per_ray<'t>(
     opts: &TraceOptions,
     any_hit: bool,
 ) -> (Vec<Hit>, Vec<RayStats>) {
-    fn run<S: TriSource, const ANY: bool>(
-        cw: &CwBvh,
-        src: &S,
-        rays: &[Ray],
-        opts: &TraceOptions,
-    ) -> (Vec<Hit>, Vec<RayStats>) {
-        rays.par_chunks(RAY_CHUNK)
-            .flat_map_iter(|chunk| {
-                let mut stack = [[0u32; 2]; TRAVERSE_STACK_SIZE];
-                chunk
-                    .iter()
-                    .map(|ray| {
-                        let mut s = RayStats::default();
-                        let h = trace::<S, ANY>(cw, src, ray, opts, &mut stack, &mut s);
-                        (h, s)
-                    })
-                    .collect::<Vec<_>>()
-            })
-            .unzip()
+    per_ray(cw, tris.into(), rays, opts, any_hit)
+}
+
+impl PerRayTrace for CwBvh {
+    type Stack = [[u32; 2]; TRAVERSE_STACK_SIZE];
+    const EMPTY: Self::Stack = [[0; 2]; TRAVERSE_STACK_SIZE];
+    fn prim_indices(&self) -> &[u32] {
+        &self.prim_indices
     }
-    let original = |tris| OriginalOrder {
-        tris,
-        prim_indices: &cw.prim_indices,
-    };
-    match (tris.into(), any_hit) {
-        (Triangles::Original(t), false) => run::<_, false>(cw, &original(t), rays, opts),
-        (Triangles::Original(t), true) => run::<_, true>(cw, &original(t), rays, opts),
-        (Triangles::LeafOrdered(t), false) => run::<_, false>(cw, &LeafOrder(t), rays, opts),
-        (Triangles::LeafOrdered(t), true) => run::<_, true>(cw, &LeafOrder(t), rays, opts),
+    #[inline(always)]
+    fn trace_counted<S: TriSource, const ANY: bool>(
+        &self,
+        src: &S,
+        ray: &Ray,
+        opts: &TraceOptions,
+        stack: &mut Self::Stack,
+    ) -> (Hit, RayStats) {
+        let mut s = RayStats::default();
+        let h = trace::<S, ANY>(self, src, ray, opts, stack, &mut s);
+        (h, s)
     }
 }
 

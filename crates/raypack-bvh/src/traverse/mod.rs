@@ -12,10 +12,11 @@
 //!    first hit.
 //! 5. Pop: discard entries whose entry distance exceeds the closest hit found since the push.
 //!
-//! The stack holds [`TRAVERSE_STACK_SIZE`] `(node, entry t)` entries; a tree that passed
-//! [`Bvh::validate`] (depth ≤ [`MAX_DEPTH`](crate::validate::MAX_DEPTH)) never fills it. On a
-//! tree that did not pass validation the traversal still ends (at most one visit per node, out of
-//! range indices end the ray), but its answer is unspecified.
+//! The stack holds [`TRAVERSE_STACK_SIZE`](crate::validate::TRAVERSE_STACK_SIZE) `(node,
+//! entry t)` entries; a tree that passed [`Bvh::validate`] (depth ≤
+//! [`MAX_DEPTH`](crate::validate::MAX_DEPTH)) never fills it. On a tree that did not pass
+//! validation the traversal still ends (at most one visit per node, out of range indices end the
+//! ray), but its answer is unspecified. The loop itself is in `walk.rs`.
 //!
 //! # Slab test, NaN-safe (Williams et al. 2005; Ize 2013)
 //! `inv = 1 / dir` per axis, so a zero component gives `±inf` (with the sign of the zero: `-0.0`
@@ -44,23 +45,26 @@
 //! Benthin & Wald, *Watertight Ray/Triangle Intersection* (JCGT 2013). The slab test lives in
 //! `ray_box.rs`, the triangle tests in `ray_tri.rs` (the names of their WGSL twins).
 
+mod batch;
 mod cwbvh;
 mod filter;
 mod instanced;
 pub mod layouts;
 mod ray_box;
 mod ray_tri;
+mod walk;
 
+pub use batch::RAY_CHUNK;
+use batch::{PerRayTrace, chunked, per_ray};
 pub use cwbvh::{intersect_cwbvh, intersect_cwbvh_per_ray};
 pub use filter::{HitFilter, intersect_filtered};
 pub use instanced::{intersect_instances, occluded_instances};
+use walk::{EMPTY_STACK, Leaf, Stack, walk};
 
 use glam::{Vec3, Vec3A};
-use rayon::prelude::*;
 
-use crate::validate::TRAVERSE_STACK_SIZE;
 use crate::{Bvh, GpuTriangle, Hit, Ray};
-use ray_box::{RayData, ray_box};
+use ray_box::RayData;
 pub use ray_tri::WATERTIGHT_DET_EPS;
 use ray_tri::ray_tri;
 
@@ -370,24 +374,6 @@ impl TriSource for LeafOrder<'_> {
 // ---------------------------------------------------------------------------------------------
 // The traversal loop
 
-type Stack = [(u32, f32); TRAVERSE_STACK_SIZE];
-
-const EMPTY_STACK: Stack = [(0, 0.0); TRAVERSE_STACK_SIZE];
-
-/// Pops the next node of `stack[..*sp]` still in front of the closest hit `t_closest`;
-/// `None` once the stack is empty.
-#[inline(always)]
-fn pop_in_front(stack: &Stack, sp: &mut usize, t_closest: f32) -> Option<usize> {
-    while *sp > 0 {
-        *sp -= 1;
-        let (i, t) = stack[*sp];
-        if t <= t_closest {
-            return Some(i as usize);
-        }
-    }
-    None
-}
-
 /// Closest hit, or with [`TraceQuery::ANY_HIT`] the first hit, of one ray; work counted into
 /// `stats` with [`TraceQuery::COUNT`].
 #[inline(always)]
@@ -402,101 +388,34 @@ fn trace<Q: TraceQuery + ?Sized, S: TriSource>(
     if Q::COUNT {
         stats.rays += 1;
     }
-    let mut best = Hit::MISS;
     let Some(mut r) = RayData::new(ray, opts) else {
-        return best;
+        return Hit::MISS;
     };
     let nodes = bvh.nodes.as_slice();
     let Some(root) = nodes.first() else {
-        return best;
+        return Hit::MISS;
     };
     r.rescale_for(opts, Vec3::from_array(root.min), Vec3::from_array(root.max));
-    if Q::COUNT {
-        stats.boxes_tested += 1;
-    }
-    if ray_box(&r, root, r.tmax).is_none() {
-        return best;
-    }
-    let mut t_closest = r.tmax;
-    let mut sp = 0usize;
-    let mut node = 0usize;
-    // At most one visit per node in a tree; more means the tree is corrupt.
-    let mut budget = nodes.len();
-    loop {
-        if budget == 0 {
-            break;
-        }
-        budget -= 1;
-        if Q::COUNT {
-            stats.nodes_visited += 1;
-        }
-        let n = &nodes[node];
-        if n.is_leaf() {
-            // Leaf: test its triangles.
-            let first = n.left_or_first as usize;
-            for slot in first..first + n.count as usize {
-                let Some((tri, prim)) = src.get(slot) else {
-                    break;
-                };
-                if Q::COUNT {
-                    stats.tris_tested += 1;
-                }
-                if let Some((t, u, v)) = ray_tri(&r, &tri, t_closest)
-                    && src.accept(prim, u, v)
-                {
-                    t_closest = t;
-                    best = Hit { t, prim, u, v };
-                    if Q::ANY_HIT {
-                        return best;
-                    }
-                }
-            }
-        } else {
-            // Inner node: test both children, descend into the nearer.
-            let c = n.left_or_first as usize;
-            if c + 1 >= nodes.len() {
-                break;
-            }
+    walk::<Q, _>(
+        &r,
+        nodes,
+        stack,
+        stats,
+        Hit::MISS,
+        |slot, t_closest, stats| {
+            let Some((tri, prim)) = src.get(slot) else {
+                return Leaf::End;
+            };
             if Q::COUNT {
-                stats.boxes_tested += 2;
+                stats.tris_tested += 1;
             }
-            let tl = ray_box(&r, &nodes[c], t_closest);
-            let tr = ray_box(&r, &nodes[c + 1], t_closest);
-            match (tl, tr) {
-                (Some(a), Some(b)) => {
-                    let (near, far, t_far) = if b < a { (c + 1, c, a) } else { (c, c + 1, b) };
-                    if sp == TRAVERSE_STACK_SIZE {
-                        break; // Only an unvalidated tree gets here.
-                    }
-                    stack[sp] = (far as u32, t_far);
-                    sp += 1;
-                    if Q::COUNT {
-                        stats.max_stack = stats.max_stack.max(sp as u64);
-                    }
-                    node = near;
-                    continue;
-                }
-                (Some(_), None) => {
-                    node = c;
-                    continue;
-                }
-                (None, Some(_)) => {
-                    node = c + 1;
-                    continue;
-                }
-                (None, None) => {}
+            match ray_tri(&r, &tri, t_closest) {
+                Some((t, u, v)) if src.accept(prim, u, v) => Leaf::Hit(t, Hit { t, prim, u, v }),
+                _ => Leaf::Miss,
             }
-        }
-        match pop_in_front(stack, &mut sp, t_closest) {
-            Some(i) => node = i,
-            None => return best,
-        }
-    }
-    best
+        },
+    )
 }
-
-/// Rays per rayon task in the batched queries.
-pub const RAY_CHUNK: usize = 1024;
 
 /// Traces `rays` through `bvh` on `tris`, answering `query`: the closest hits for
 /// [`TraceOptions`], occlusion for [`AnyHit`], closest hits and counters for [`Counted`].
@@ -531,24 +450,9 @@ fn batch<Q: TraceQuery, S: TriSource>(
     rays: &[Ray],
     opts: &TraceOptions,
 ) -> (Vec<Hit>, TraceStats) {
-    let mut out = vec![Hit::MISS; rays.len()];
-    let chunk = |(hits, rays): (&mut [Hit], &[Ray])| {
-        let mut stack = EMPTY_STACK;
-        let mut stats = TraceStats::default();
-        for (h, ray) in hits.iter_mut().zip(rays) {
-            *h = trace::<Q, S>(bvh, src, ray, opts, &mut stack, &mut stats);
-        }
-        stats
-    };
-    let stats = if rays.len() <= RAY_CHUNK {
-        chunk((&mut out, rays))
-    } else {
-        out.par_chunks_mut(RAY_CHUNK)
-            .zip(rays.par_chunks(RAY_CHUNK))
-            .map(chunk)
-            .reduce(TraceStats::default, TraceStats::add)
-    };
-    (out, stats)
+    chunked(rays, Hit::MISS, EMPTY_STACK, |stack, ray, stats| {
+        trace::<Q, S>(bvh, src, ray, opts, stack, stats)
+    })
 }
 
 /// Each ray's answer and its own work counters: closest hits, or with `any_hit` the first hit
@@ -561,35 +465,30 @@ pub fn intersect_per_ray<'t>(
     opts: &TraceOptions,
     any_hit: bool,
 ) -> (Vec<Hit>, Vec<RayStats>) {
-    fn run<Q: TraceQuery, S: TriSource>(
-        bvh: &Bvh,
-        src: &S,
-        rays: &[Ray],
-        opts: &TraceOptions,
-    ) -> (Vec<Hit>, Vec<RayStats>) {
-        rays.par_chunks(RAY_CHUNK)
-            .flat_map_iter(|chunk| {
-                let mut stack = EMPTY_STACK;
-                chunk
-                    .iter()
-                    .map(|ray| {
-                        let mut stats = TraceStats::default();
-                        let h = trace::<Q, S>(bvh, src, ray, opts, &mut stack, &mut stats);
-                        (h, RayStats::from_trace(&stats))
-                    })
-                    .collect::<Vec<_>>()
-            })
-            .unzip()
+    per_ray(bvh, tris.into(), rays, opts, any_hit)
+}
+
+impl PerRayTrace for Bvh {
+    type Stack = Stack;
+    const EMPTY: Stack = EMPTY_STACK;
+    fn prim_indices(&self) -> &[u32] {
+        &self.prim_indices
     }
-    let original = |tris| OriginalOrder {
-        tris,
-        prim_indices: &bvh.prim_indices,
-    };
-    match (tris.into(), any_hit) {
-        (Triangles::Original(t), false) => run::<Counted, _>(bvh, &original(t), rays, opts),
-        (Triangles::Original(t), true) => run::<CountedAny, _>(bvh, &original(t), rays, opts),
-        (Triangles::LeafOrdered(t), false) => run::<Counted, _>(bvh, &LeafOrder(t), rays, opts),
-        (Triangles::LeafOrdered(t), true) => run::<CountedAny, _>(bvh, &LeafOrder(t), rays, opts),
+    #[inline(always)]
+    fn trace_counted<S: TriSource, const ANY: bool>(
+        &self,
+        src: &S,
+        ray: &Ray,
+        opts: &TraceOptions,
+        stack: &mut Stack,
+    ) -> (Hit, RayStats) {
+        let mut stats = TraceStats::default();
+        let h = if ANY {
+            trace::<CountedAny, S>(self, src, ray, opts, stack, &mut stats)
+        } else {
+            trace::<Counted, S>(self, src, ray, opts, stack, &mut stats)
+        };
+        (h, RayStats::from_trace(&stats))
     }
 }
 
