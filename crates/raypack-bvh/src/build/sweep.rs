@@ -16,7 +16,7 @@ use glam::{Vec3A, Vec4};
 use super::{Box3A, Ctx, Decision, NodeTask, Prims, decide, half_areas};
 
 /// The three per-axis sorted orders plus the rank of each primitive in them.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub(crate) struct SortedAxes {
     orders: [Vec<u32>; 3],
     ranks: [Vec<u32>; 3],
@@ -118,6 +118,39 @@ impl SortedAxes {
         let [o, _, _] = self.orders;
         o
     }
+
+    /// The task of the node whose primitives (`boxes`, `centroids`) these orders sort, at
+    /// position `first` of the final order.
+    fn task<'a>(
+        &'a mut self,
+        boxes: &'a [Box3A],
+        centroids: &'a [Vec3A],
+        first: u32,
+    ) -> SweepTask<'a> {
+        let [o0, o1, o2] = &mut self.orders;
+        let [r0, r1, r2] = &self.ranks;
+        let input = SweepInput {
+            ranks: [r0, r1, r2],
+            boxes,
+            centroids,
+        };
+        SweepTask::new(
+            [o0, o1, o2],
+            input,
+            &mut self.scratch,
+            &mut self.areas,
+            first,
+        )
+    }
+}
+
+/// What every node's task of one build reads and never writes: the rank of each primitive in
+/// each axis order, and the primitives' boxes and centroids.
+#[derive(Clone, Copy, Debug)]
+struct SweepInput<'a> {
+    ranks: [&'a [u32]; 3],
+    boxes: &'a [Box3A],
+    centroids: &'a [Vec3A],
 }
 
 /// One node's ranges of the three sorted orders (and matching scratch space). The orders hold
@@ -128,9 +161,7 @@ impl SortedAxes {
 #[derive(Debug)]
 pub(crate) struct SweepTask<'a> {
     orders: [&'a mut [u32]; 3],
-    ranks: [&'a [u32]; 3],
-    boxes: &'a [Box3A],
-    centroids: &'a [Vec3A],
+    input: SweepInput<'a>,
     scratch: &'a mut [u32],
     areas: &'a mut [Vec4],
     first: u32,
@@ -139,36 +170,22 @@ pub(crate) struct SweepTask<'a> {
 
 impl<'a> SweepTask<'a> {
     pub fn root(prims: &'a Prims, s: &'a mut SortedAxes) -> Self {
-        let [o0, o1, o2] = &mut s.orders;
-        let [r0, r1, r2] = &s.ranks;
-        Self::new(
-            [o0, o1, o2],
-            [r0, r1, r2],
-            &prims.boxes,
-            &prims.centroids,
-            &mut s.scratch,
-            &mut s.areas,
-            0,
-        )
+        s.task(&prims.boxes, &prims.centroids, 0)
     }
 
     fn new(
         orders: [&'a mut [u32]; 3],
-        ranks: [&'a [u32]; 3],
-        boxes: &'a [Box3A],
-        centroids: &'a [Vec3A],
+        input: SweepInput<'a>,
         scratch: &'a mut [u32],
         areas: &'a mut [Vec4],
         first: u32,
     ) -> Self {
         let bounds = orders[0]
             .iter()
-            .fold(Box3A::EMPTY, |b, &p| b.union(boxes[p as usize]));
+            .fold(Box3A::EMPTY, |b, &p| b.union(input.boxes[p as usize]));
         Self {
             orders,
-            ranks,
-            boxes,
-            centroids,
+            input,
             scratch,
             areas,
             first,
@@ -198,14 +215,17 @@ impl NodeTask for SweepTask<'_> {
         }
         let Self {
             mut orders,
-            ranks,
-            boxes,
-            centroids,
+            input,
             scratch,
             areas,
             first,
             ..
         } = self;
+        let SweepInput {
+            ranks,
+            boxes,
+            centroids,
+        } = input;
 
         // A node that is a leaf whatever its best split costs needs no sweep.
         if n <= ctx.config.max_leaf_size as usize {
@@ -319,16 +339,8 @@ impl NodeTask for SweepTask<'_> {
         let (ls, rs) = scratch.split_at_mut(mid);
         let (la, ra) = areas.split_at_mut(mid);
         Decision::Split(
-            SweepTask::new([l0, l1, l2], ranks, boxes, centroids, ls, la, first),
-            SweepTask::new(
-                [r0, r1, r2],
-                ranks,
-                boxes,
-                centroids,
-                rs,
-                ra,
-                first + mid as u32,
-            ),
+            SweepTask::new([l0, l1, l2], input, ls, la, first),
+            SweepTask::new([r0, r1, r2], input, rs, ra, first + mid as u32),
         )
     }
 }
@@ -342,10 +354,7 @@ struct LocalScratch {
     ids: Vec<u32>,
     keys: Vec<u64>,
     tmp: Vec<u64>,
-    orders: [Vec<u32>; 3],
-    ranks: [Vec<u32>; 3],
-    scratch: Vec<u32>,
-    areas: Vec<Vec4>,
+    axes: SortedAxes,
 }
 
 thread_local! {
@@ -382,7 +391,7 @@ pub(crate) fn build_local(
         s.keys
             .extend((0..n as u32).map(|k| sort_key(s.centroids[k as usize][a], k)));
         sort_keys(&mut s.keys, &mut s.tmp);
-        let (order, rank) = (&mut s.orders[a], &mut s.ranks[a]);
+        let (order, rank) = (&mut s.axes.orders[a], &mut s.axes.ranks[a]);
         order.clear();
         order.extend(s.keys.iter().map(|&k| k as u32));
         rank.clear();
@@ -391,31 +400,21 @@ pub(crate) fn build_local(
             rank[p as usize] = r as u32;
         }
     }
-    s.scratch.clear();
-    s.scratch.resize(n, 0);
-    s.areas.clear();
-    s.areas.resize(n, Vec4::ZERO);
+    s.axes.scratch.clear();
+    s.axes.scratch.resize(n, 0);
+    s.axes.areas.clear();
+    s.axes.areas.resize(n, Vec4::ZERO);
     {
         let local = Ctx {
             config: ctx.config,
             parallel: false,
         };
-        let [o0, o1, o2] = &mut s.orders;
-        let [r0, r1, r2] = &s.ranks;
-        let task = SweepTask::new(
-            [o0, o1, o2],
-            [r0, r1, r2],
-            &s.boxes,
-            &s.centroids,
-            &mut s.scratch,
-            &mut s.areas,
-            first,
-        );
+        let task = s.axes.task(&s.boxes, &s.centroids, first);
         super::grow(&local, task, node, depth, out);
     }
     s.ids.clear();
     s.ids.extend_from_slice(ids);
-    for (dst, &k) in ids.iter_mut().zip(&s.orders[0]) {
+    for (dst, &k) in ids.iter_mut().zip(&s.axes.orders[0]) {
         *dst = s.ids[k as usize];
     }
     LOCAL.with(|l| l.set(s));
