@@ -7,7 +7,9 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use raypack_lab::tradeoff::{self, Backend, TradeoffOptions};
+use raypack::gpu::GpuContext;
+use raypack::scene::Scene;
+use raypack_lab::tradeoff::{self, Backend, ReportFiles, RunHead, TradeoffOptions};
 
 use crate::bvh_cmd::today;
 use crate::common::{self, DEFAULT_SCENE};
@@ -54,16 +56,81 @@ pub struct TradeoffArgs {
 }
 
 impl TradeoffArgs {
-    /// Both trade-offs' shared flags, checked once: a zero count is a user error.
-    fn check_counts(&self) -> Result<()> {
+    /// Both trade-offs' shared flags over the defaults `(width, height, reference_spp,
+    /// repeats)`, checked once: a zero count is a user error.
+    fn sizes(
+        &self,
+        (width, height, spp, repeats): (u32, u32, u32, u32),
+    ) -> Result<(u32, u32, u32, u32)> {
         if self.reference_spp == Some(0) {
             bail!("--reference-spp must be at least 1");
         }
         if self.repeats == Some(0) {
             bail!("--repeats must be at least 1");
         }
-        Ok(())
+        let (width, height) = self.size.unwrap_or((width, height));
+        Ok((
+            width,
+            height,
+            self.reference_spp.unwrap_or(spp),
+            self.repeats.unwrap_or(repeats),
+        ))
     }
+
+    /// The scene and its input files, the output folder checked before minutes of measuring.
+    fn scene(&self) -> Result<(Scene, Vec<PathBuf>)> {
+        let scene = common::load_scene(self.scene.as_deref().unwrap_or(DEFAULT_SCENE))?;
+        tradeoff::prepare_dir(&self.output, &scene.source)?;
+        let inputs = scene.source.clone();
+        Ok((scene, inputs))
+    }
+
+    /// The GPU context `--backend` and `--adapter` ask for; `None` for the CPU.
+    fn context(&self) -> Result<Option<GpuContext>> {
+        common::gpu_context(
+            self.backend == BackendArg::Gpu,
+            self.backend == BackendArg::Cpu,
+            self.adapter.as_deref(),
+        )
+    }
+}
+
+fn backend(ctx: &Option<GpuContext>) -> Backend<'_> {
+    match ctx {
+        Some(c) => Backend::Gpu(c),
+        None => Backend::Cpu,
+    }
+}
+
+/// Runs `measure` under a progress bar named `name`.
+fn with_bar<R>(
+    name: &str,
+    measure: impl FnOnce(tradeoff::Progress<'_>) -> Result<R, raypack_lab::Error>,
+) -> Result<R> {
+    let bar = common::bar(1, name);
+    let mut progress = |done: usize, total: usize, what: &str| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(what.to_owned());
+    };
+    let report = measure(&mut progress)?;
+    bar.finish_and_clear();
+    Ok(report)
+}
+
+/// Dates a report and records the command line that made it.
+fn stamp(head: &mut RunHead) {
+    head.date = today();
+    head.command = std::env::args().collect::<Vec<_>>().join(" ");
+}
+
+fn print_files(files: &ReportFiles) {
+    println!(
+        "wrote {}, {}, {}",
+        files.markdown.display(),
+        files.png.display(),
+        files.json.display()
+    );
 }
 
 pub fn run(args: &TradeoffArgs) -> Result<i32> {
@@ -75,55 +142,26 @@ pub fn run(args: &TradeoffArgs) -> Result<i32> {
     } else {
         TradeoffOptions::default()
     };
-    args.check_counts()?;
-    if let Some((w, h)) = args.size {
-        opts.width = w;
-        opts.height = h;
-    }
-    opts.reference_spp = args.reference_spp.unwrap_or(opts.reference_spp);
-    opts.repeats = args.repeats.unwrap_or(opts.repeats);
+    (opts.width, opts.height, opts.reference_spp, opts.repeats) =
+        args.sizes((opts.width, opts.height, opts.reference_spp, opts.repeats))?;
     if let Some(n) = args.rays {
         opts.secondary_rays = n;
     }
-
-    let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
-    let scene = common::load_scene(spec)?;
-    // Refuse a bad output folder before minutes of measuring.
-    tradeoff::prepare_dir(&args.output, &scene.source)?;
-    let inputs = scene.source.clone();
-    let ctx = common::gpu_context(
-        args.backend == BackendArg::Gpu,
-        args.backend == BackendArg::Cpu,
-        args.adapter.as_deref(),
-    )?;
-    let backend = match &ctx {
-        Some(c) => Backend::Gpu(c),
-        None => Backend::Cpu,
-    };
-
-    let bar = common::bar(1, "tradeoff");
-    let mut progress = |done: usize, total: usize, what: &str| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-        bar.set_message(what.to_owned());
-    };
-    let mut report = tradeoff::run(scene, &opts, backend, &mut progress)?;
-    bar.finish_and_clear();
-    report.date = today();
-    report.command = std::env::args().collect::<Vec<_>>().join(" ");
+    let (scene, inputs) = args.scene()?;
+    let ctx = args.context()?;
+    let mut report = with_bar("tradeoff", |progress| {
+        tradeoff::run(scene, &opts, backend(&ctx), progress)
+    })?;
+    stamp(&mut report.head);
     let files = tradeoff::write_report(&report, &args.output, &inputs)?;
 
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
+        let h = &report.head;
         println!(
             "{}: {} triangles, {} + {} rays on {} ({})",
-            report.scene,
-            report.triangles,
-            report.primary_rays,
-            report.secondary_rays,
-            report.backend,
-            report.device
+            h.scene, h.triangles, report.primary_rays, report.secondary_rays, h.backend, h.device
         );
         println!(
             "{:<15} {:<24} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>3}",
@@ -145,12 +183,7 @@ pub fn run(args: &TradeoffArgs) -> Result<i32> {
                 if r.pareto { "*" } else { "" }
             );
         }
-        println!(
-            "wrote {}, {}, {}",
-            files.markdown.display(),
-            files.png.display(),
-            files.json.display()
-        );
+        print_files(&files);
     }
     Ok(0)
 }
@@ -162,49 +195,28 @@ fn run_path(args: &TradeoffArgs) -> Result<i32> {
     } else {
         tradeoff::PathTradeOptions::default()
     };
-    args.check_counts()?;
-    if let Some((w, h)) = args.size {
-        opts.width = w;
-        opts.height = h;
-    }
-    opts.reference_spp = args.reference_spp.unwrap_or(opts.reference_spp);
-    opts.repeats = args.repeats.unwrap_or(opts.repeats);
-    let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
-    let scene = common::load_scene(spec)?;
-    tradeoff::prepare_dir(&args.output, &scene.source)?;
-    let inputs = scene.source.clone();
+    (opts.width, opts.height, opts.reference_spp, opts.repeats) =
+        args.sizes((opts.width, opts.height, opts.reference_spp, opts.repeats))?;
+    let (scene, inputs) = args.scene()?;
     let p = raypack::Prepared::new(scene, &raypack::bvh::build::BuildConfig::balanced());
-    let ctx = common::gpu_context(
-        args.backend == BackendArg::Gpu,
-        args.backend == BackendArg::Cpu,
-        args.adapter.as_deref(),
-    )?;
-    let backend = match &ctx {
-        Some(c) => Backend::Gpu(c),
-        None => Backend::Cpu,
-    };
-    let bar = common::bar(1, "tradeoff --path");
-    let mut progress = |done: usize, total: usize, what: &str| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-        bar.set_message(what.to_owned());
-    };
-    let mut report = tradeoff::run_path(&p, &opts, backend, &mut progress)?;
-    bar.finish_and_clear();
-    report.date = today();
-    report.command = std::env::args().collect::<Vec<_>>().join(" ");
+    let ctx = args.context()?;
+    let mut report = with_bar("tradeoff --path", |progress| {
+        tradeoff::run_path(&p, &opts, backend(&ctx), progress)
+    })?;
+    stamp(&mut report.head);
     let files = tradeoff::write_path_report(&report, &args.output, &inputs)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
+        let h = &report.head;
         println!(
             "{}: {} triangles, {}x{} path-traced on {} ({}), RMSE against {} spp at {} bounces",
-            report.scene,
-            report.triangles,
-            report.width,
-            report.height,
-            report.backend,
-            report.device,
+            h.scene,
+            h.triangles,
+            h.width,
+            h.height,
+            h.backend,
+            h.device,
             report.reference_spp,
             report.reference_bounces
         );
@@ -218,12 +230,7 @@ fn run_path(args: &TradeoffArgs) -> Result<i32> {
                 r.knob, r.spp, r.max_bounces, r.ms, r.rays, r.mrays_per_s, r.rmse
             );
         }
-        println!(
-            "wrote {}, {}, {}",
-            files.markdown.display(),
-            files.png.display(),
-            files.json.display()
-        );
+        print_files(&files);
     }
     Ok(0)
 }

@@ -39,6 +39,7 @@
 //! [`run_path`] trades the path tracer's samples per pixel and bounce limit against RMSE to a
 //! high-spp reference, and time per frame ([`write_path_report`]: `tradeoff_path.*`).
 
+mod head;
 mod path;
 mod report;
 mod run;
@@ -48,6 +49,7 @@ use raypack_bvh::build::BuildConfig;
 use raypack_gpu::{GpuContext, TraceConfig};
 use serde::Serialize;
 
+pub use head::RunHead;
 pub use path::{
     PathRow, PathTradeOptions, PathTradeReport, path_markdown, path_panel, run_path,
     write_path_report,
@@ -184,19 +186,9 @@ pub struct Row {
 /// A finished run.
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
-    pub scene: String,
-    pub triangles: usize,
-    /// `gpu` or `cpu`.
-    pub backend: String,
-    /// The adapter (GPU backend) or the CPU and its thread count.
-    pub device: String,
-    /// How throughput was timed.
-    pub timing: String,
-    /// Filled in by the caller (the library has no calendar).
-    pub date: String,
-    pub command: String,
-    pub width: u32,
-    pub height: u32,
+    /// The scene, where and how throughput was timed, the camera image's size.
+    #[serde(flatten)]
+    pub head: RunHead,
     pub primary_rays: usize,
     pub secondary_rays: usize,
     pub reference_spp: u32,

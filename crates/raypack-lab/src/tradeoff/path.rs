@@ -17,9 +17,10 @@ use raypack_gpu::{Kernel, TraceOptions};
 use serde::Serialize;
 
 use super::Backend;
-use super::report::{ReportFiles, prepare_dir, write_text_atomic};
+use super::head::{RunHead, Timing};
+use super::report::{ReportFiles, write_files};
 use crate::Error;
-use crate::plot::{self, Mark, Panel, Series};
+use crate::plot::{Mark, Panel, Series};
 
 /// Sizes of a path-tracing trade run.
 #[derive(Clone, Debug, PartialEq)]
@@ -91,17 +92,9 @@ pub struct PathRow {
 /// A finished run.
 #[derive(Clone, Debug, Serialize)]
 pub struct PathTradeReport {
-    pub scene: String,
-    pub triangles: usize,
-    /// `gpu` or `cpu`.
-    pub backend: String,
-    pub device: String,
-    pub timing: String,
-    /// Filled in by the caller.
-    pub date: String,
-    pub command: String,
-    pub width: u32,
-    pub height: u32,
+    /// The scene, where and how each frame was timed, the image's size.
+    #[serde(flatten)]
+    pub head: RunHead,
     pub reference_spp: u32,
     pub reference_bounces: u32,
     pub rows: Vec<PathRow>,
@@ -211,35 +204,14 @@ pub fn run_path(
         });
     }
     progress(total, total, "done");
-    let (backend_name, device, timing) = match backend {
-        Backend::Gpu(ctx) => {
-            let info = ctx.info();
-            (
-                "gpu",
-                format!("{} ({} {})", info.name, info.driver, info.driver_info),
-                if ctx.has_timestamps() {
-                    "GPU timestamps around the frame, median of runs"
-                } else {
-                    "wall clock, submit to idle, median of runs"
-                },
-            )
-        }
-        Backend::Cpu => (
-            "cpu",
-            format!("CPU path tracer, {} threads", rayon::current_num_threads()),
-            "wall clock per frame, median of runs",
-        ),
+    let timing = Timing {
+        timestamps: "GPU timestamps around the frame, median of runs",
+        wall: "wall clock, submit to idle, median of runs",
+        cpu: "wall clock per frame, median of runs",
     };
+    let cpu = format!("CPU path tracer, {} threads", rayon::current_num_threads());
     Ok(PathTradeReport {
-        scene: p.scene.name.clone(),
-        triangles: p.tris.len(),
-        backend: backend_name.into(),
-        device,
-        timing: timing.into(),
-        date: String::new(),
-        command: String::new(),
-        width: opts.width,
-        height: opts.height,
+        head: RunHead::new(p, backend, (opts.width, opts.height), cpu, &timing),
         reference_spp: opts.reference_spp,
         reference_bounces: opts.reference_bounces,
         rows,
@@ -274,10 +246,10 @@ pub fn path_panel(report: &PathTradeReport) -> Panel {
     Panel {
         title: format!(
             "{} {}x{}, {}: RMSE against {} spp at {} bounces",
-            report.scene,
-            report.width,
-            report.height,
-            report.backend,
+            report.head.scene,
+            report.head.width,
+            report.head.height,
+            report.head.backend,
             report.reference_spp,
             report.reference_bounces
         ),
@@ -306,17 +278,17 @@ pub fn path_markdown(report: &PathTradeReport) -> String {
         "# Path tracing: spp and bounces against error — {}\n\n{} triangles, {}x{}, {} ({}; {}). \
          RMSE against {} spp at {} bounces (another seed). {} {}\n\n\
          | knob | spp | max bounces | ms / frame | rays / frame | Mrays/s | RMSE |\n|---|---|---|---|---|---|---|\n",
-        report.scene,
-        report.triangles,
-        report.width,
-        report.height,
-        report.backend,
-        report.device,
-        report.timing,
+        report.head.scene,
+        report.head.triangles,
+        report.head.width,
+        report.head.height,
+        report.head.backend,
+        report.head.device,
+        report.head.timing,
         report.reference_spp,
         report.reference_bounces,
-        report.date,
-        report.command
+        report.head.date,
+        report.head.command
     );
     for r in &report.rows {
         s += &format!(
@@ -333,26 +305,12 @@ pub fn write_path_report(
     dir: &Path,
     inputs: &[PathBuf],
 ) -> Result<ReportFiles, Error> {
-    prepare_dir(dir, inputs)?;
-    let files = ReportFiles {
-        markdown: dir.join("tradeoff_path.md"),
-        png: dir.join("tradeoff_path.png"),
-        json: dir.join("tradeoff_path.json"),
-    };
-    for f in [&files.markdown, &files.png, &files.json] {
-        raypack::output::check_not_input(f, inputs)?;
-    }
-    let json = serde_json::to_string_pretty(report).map_err(|e| Error::Output {
-        path: files.json.clone(),
-        reason: e.to_string(),
-    })?;
-    plot::write_png_except(&files.png, 1000, 560, &[path_panel(report)], inputs).map_err(|e| {
-        Error::Output {
-            path: files.png.clone(),
-            reason: e.to_string(),
-        }
-    })?;
-    write_text_atomic(&files.markdown, &path_markdown(report))?;
-    write_text_atomic(&files.json, &(json + "\n"))?;
-    Ok(files)
+    let text = path_markdown(report);
+    write_files(
+        report,
+        (dir, "tradeoff_path"),
+        inputs,
+        &text,
+        (&[path_panel(report)], 560),
+    )
 }

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use raypack::output::{check_not_input, write_atomically};
+use serde::Serialize;
 
 use super::{RMSE_FLOOR, Report, Row};
 use crate::Error;
@@ -20,11 +21,32 @@ pub struct ReportFiles {
 /// Writes `dir/tradeoff.md`, `dir/tradeoff.png` and `dir/tradeoff.json` (creating `dir`),
 /// each atomically, refusing a `dir` or target that is one of `inputs`.
 pub fn write_report(report: &Report, dir: &Path, inputs: &[PathBuf]) -> Result<ReportFiles, Error> {
+    let panels = plot_panels(report);
+    let text = markdown(report);
+    write_files(
+        report,
+        (dir, "tradeoff"),
+        inputs,
+        &text,
+        (&panels, 500 * panels.len() as u32),
+    )
+}
+
+/// Writes `dir/{stem}.md` (`text`), `.png` (`panels`, 1000 pixels wide and `height` tall) and
+/// `.json` (`report`), creating `dir`, each atomically, refusing a `dir` or target that is one
+/// of `inputs`.
+pub(super) fn write_files(
+    report: &impl Serialize,
+    (dir, stem): (&Path, &str),
+    inputs: &[PathBuf],
+    text: &str,
+    (panels, height): (&[Panel], u32),
+) -> Result<ReportFiles, Error> {
     prepare_dir(dir, inputs)?;
     let files = ReportFiles {
-        markdown: dir.join("tradeoff.md"),
-        png: dir.join("tradeoff.png"),
-        json: dir.join("tradeoff.json"),
+        markdown: dir.join(format!("{stem}.md")),
+        png: dir.join(format!("{stem}.png")),
+        json: dir.join(format!("{stem}.json")),
     };
     for f in [&files.markdown, &files.png, &files.json] {
         check_not_input(f, inputs)?;
@@ -33,14 +55,13 @@ pub fn write_report(report: &Report, dir: &Path, inputs: &[PathBuf]) -> Result<R
         path: files.json.clone(),
         reason: e.to_string(),
     })?;
-    let panels = plot_panels(report);
-    plot::write_png_except(&files.png, 1000, 500 * panels.len() as u32, &panels, inputs).map_err(
-        |e| Error::Output {
+    plot::write_png_except(&files.png, 1000, height, panels, inputs).map_err(|e| {
+        Error::Output {
             path: files.png.clone(),
             reason: e.to_string(),
-        },
-    )?;
-    write_text_atomic(&files.markdown, &markdown(report))?;
+        }
+    })?;
+    write_text_atomic(&files.markdown, text)?;
     write_text_atomic(&files.json, &(json + "\n"))?;
     Ok(files)
 }
@@ -135,7 +156,11 @@ pub fn plot_panels(report: &Report) -> Vec<Panel> {
     let mut panels = vec![Panel {
         title: format!(
             "{}: speed vs hit error ({}; {} + {} rays; zero-error rows at {:.1e})",
-            report.scene, report.backend, report.primary_rays, report.secondary_rays, floor
+            report.head.scene,
+            report.head.backend,
+            report.primary_rays,
+            report.secondary_rays,
+            floor
         ),
         x_label: "hit mismatch rate vs f64 reference".into(),
         y_label: "Mrays/s".into(),
@@ -198,29 +223,33 @@ fn fmt_rate(v: Option<f64>) -> String {
 pub fn markdown(r: &Report) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    let _ = writeln!(s, "# Speed ↔ accuracy: {}\n", r.scene);
-    let _ = writeln!(s, "- scene: `{}`, {} triangles", r.scene, r.triangles);
-    let _ = writeln!(s, "- backend: **{}** — {}", r.backend, r.device);
-    let _ = writeln!(s, "- timing: {}", r.timing);
-    if !r.date.is_empty() {
-        let _ = writeln!(s, "- date: {}", r.date);
+    let _ = writeln!(s, "# Speed ↔ accuracy: {}\n", r.head.scene);
+    let _ = writeln!(
+        s,
+        "- scene: `{}`, {} triangles",
+        r.head.scene, r.head.triangles
+    );
+    let _ = writeln!(s, "- backend: **{}** — {}", r.head.backend, r.head.device);
+    let _ = writeln!(s, "- timing: {}", r.head.timing);
+    if !r.head.date.is_empty() {
+        let _ = writeln!(s, "- date: {}", r.head.date);
     }
-    if !r.command.is_empty() {
-        let _ = writeln!(s, "- command: `{}`", r.command);
+    if !r.head.command.is_empty() {
+        let _ = writeln!(s, "- command: `{}`", r.head.command);
     }
     let _ = writeln!(
         s,
         "- rays per tracing row: {} camera rays ({}×{}) + {} diffuse rays from the f64 primary hit points = {}",
         r.primary_rays,
-        r.width,
-        r.height,
+        r.head.width,
+        r.head.height,
         r.secondary_rays,
         r.primary_rays + r.secondary_rays
     );
     let _ = writeln!(
         s,
         "- AO rows: {}×{} ambient-occlusion frames against a {}-spp frame\n",
-        r.width, r.height, r.reference_spp
+        r.head.width, r.head.height, r.reference_spp
     );
     let _ = writeln!(
         s,

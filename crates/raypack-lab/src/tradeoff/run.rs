@@ -18,6 +18,7 @@ use raypack_bvh::{Aabb, Bvh, Hit, Ray};
 use raypack_gpu::{GpuScene, Query, TimedWork, TraceConfig, Tracer};
 use raypack_scene::Scene;
 
+use super::head::{RunHead, Timing};
 use super::{
     Backend, Measure, Progress, Report, Row, T_REL_DIFF, TradeoffOptions, pareto_front, variants,
 };
@@ -327,38 +328,14 @@ pub fn run(
     progress(total, total, "done");
     mark_fronts(&mut rows);
 
-    let (backend_name, device, timing) = match backend {
-        Backend::Gpu(ctx) => (
-            "gpu",
-            {
-                let info = ctx.info();
-                format!(
-                    "{} ({} {}, {})",
-                    info.name, info.driver, info.driver_info, info.backend
-                )
-            },
-            if ctx.has_timestamps() {
-                "GPU timestamps around the trace pass, median of runs (AO rows: wall clock per frame)"
-            } else {
-                "wall clock around submit + wait, median of runs"
-            },
-        ),
-        Backend::Cpu => (
-            "cpu",
-            format!("CPU, {} rayon threads", rayon::current_num_threads()),
-            "wall clock of the CPU traversal over all rays, median of runs",
-        ),
+    let timing = Timing {
+        timestamps: "GPU timestamps around the trace pass, median of runs (AO rows: wall clock per frame)",
+        wall: "wall clock around submit + wait, median of runs",
+        cpu: "wall clock of the CPU traversal over all rays, median of runs",
     };
+    let cpu = format!("CPU, {} rayon threads", rayon::current_num_threads());
     Ok(Report {
-        scene: p.scene.name.clone(),
-        triangles: p.tris.len(),
-        backend: backend_name.into(),
-        device,
-        timing: timing.into(),
-        date: String::new(),
-        command: String::new(),
-        width: opts.width,
-        height: opts.height,
+        head: RunHead::new(p, backend, (opts.width, opts.height), cpu, &timing),
         primary_rays: fx.primary.len(),
         secondary_rays: fx.secondary.len(),
         reference_spp: opts.reference_spp,
