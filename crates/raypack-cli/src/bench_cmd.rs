@@ -9,7 +9,6 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use raypack::bvh::build::BuildConfig;
-use raypack::bvh::compare::compare_hits;
 use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Hit, Ray};
 use raypack::gpu::{
@@ -22,9 +21,10 @@ use raypack_lab::reference::{ObvhsPreset, ObvhsReference};
 
 use crate::bench_cwbvh;
 use crate::bench_report;
-use crate::bench_report::{Baseline, BenchReport, BenchResult, FrameResult};
+use crate::bench_report::{
+    Baseline, BenchReport, BenchResult, FrameResult, RayRun, ReportHead, mismatches,
+};
 use crate::bench_stats;
-use crate::bvh_cmd::today;
 use crate::common::{self, DEFAULT_SCENE};
 use crate::render_cmd::Precision;
 use crate::secondary;
@@ -215,7 +215,6 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     let p = Prepared::new(scene, &BuildConfig::balanced());
     let ctx =
         common::gpu_context(true, false, args.adapter.as_deref())?.context("no GPU adapter")?;
-    let info = ctx.info();
     let scene_opts = SceneOptions {
         max_chunk_bytes: args.max_chunk_bytes,
         ..SceneOptions::default()
@@ -398,32 +397,16 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 _ => &gscene,
             };
             let run = tracer.trace_timed(on, *query, work, args.warmup, args.repeats)?;
-            let (hits, sum_t) = stats(&run.hits);
             let in_rays = if ray_type == "primary" {
                 &primary_cpu
             } else {
                 rays
             };
-            let mismatches = match query {
-                Query::Closest => compare_hits(in_rays, &run.hits, &reference, &p.tris).mismatches,
-                Query::Any => run
-                    .hits
-                    .iter()
-                    .zip(&reference)
-                    .filter(|(a, b)| a.is_hit() != b.is_hit())
-                    .count(),
-            };
-            let mismatch_rate = mismatches as f64 / run.rays.max(1) as f64;
+            let bad = mismatches(*query, in_rays, &run.hits, &reference, &p.tris);
+            let row = RayRun::of(name, ray_type, *query, &run, bad);
+            let mismatch_rate = row.mismatch_rate();
             results.push(BenchResult {
-                kernel: name.clone(),
-                ray_type: ray_type.clone(),
-                rays: run.rays,
-                mrays_per_s: run.mrays_per_s(),
-                gpu_ms: run.median_ms,
-                runs_ms: run.runs_ms.clone(),
-                hits,
-                sum_t: if *query == Query::Closest { sum_t } else { 0.0 },
-                mismatches_vs_cpu: mismatches,
+                run: row,
                 mismatch_rate,
                 pass: mismatch_rate <= max_rate,
                 work: None,
@@ -495,11 +478,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     };
 
     let report = BenchReport {
-        device: info.name.clone(),
-        driver: format!("{} {}", info.driver, info.driver_info),
-        date: today(),
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        scene: p.scene.name.clone(),
+        head: ReportHead::new(&ctx, &p.scene.name),
         triangles: p.tris.len(),
         width,
         height,

@@ -11,7 +11,6 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use glam::{Mat4, Vec3};
 use raypack::bvh::build::{BuildConfig, build_triangles};
-use raypack::bvh::compare::compare_hits;
 use raypack::bvh::tlas::compare_flattened;
 use raypack::bvh::tlas::{InstanceHit, InstancedBvh, Transform3x4};
 use raypack::bvh::traverse::{AnyHit, TraceOptions, intersect, intersect_instances};
@@ -27,8 +26,8 @@ use raypack::scene::rng::SplitMix64;
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 use serde::Serialize;
 
-use crate::bench_cmd::{BenchArgs, max_mismatch_rate, occlusion_hits, precision_name, stats};
-use crate::bvh_cmd::today;
+use crate::bench_cmd::{BenchArgs, max_mismatch_rate, occlusion_hits, precision_name};
+use crate::bench_report::{RayRun, ReportHead, mismatches};
 use crate::common;
 
 /// One layout's build and memory.
@@ -45,16 +44,9 @@ pub struct Layout {
 pub struct InstancedResult {
     /// `flattened` or `instanced`.
     pub layout: String,
-    pub kernel: String,
-    pub ray_type: String,
-    pub rays: u64,
-    pub mrays_per_s: f64,
-    pub gpu_ms: f64,
-    pub runs_ms: Vec<f64>,
-    pub hits: u64,
-    pub sum_t: f64,
-    /// Rays whose answer differs from the flattened CPU reference beyond the rule.
-    pub mismatches_vs_cpu: usize,
+    /// Its mismatches: answers that differ from the flattened CPU reference beyond the rule.
+    #[serde(flatten)]
+    pub run: RayRun,
     /// Closest hits of the instanced layout that differ only at an edge or on coincident
     /// triangles (allowed).
     pub edge_or_coincident: usize,
@@ -91,11 +83,8 @@ pub struct UpdateReport {
 
 #[derive(Serialize, Debug)]
 pub struct InstancedReport {
-    pub device: String,
-    pub driver: String,
-    pub date: String,
-    pub command: String,
-    pub scene: String,
+    #[serde(flatten)]
+    pub head: ReportHead,
     pub meshes: usize,
     pub instances: usize,
     pub unique_triangles: usize,
@@ -251,19 +240,11 @@ fn result(
     allowed: usize,
     max_rate: f64,
 ) -> InstancedResult {
-    let (hits, sum_t) = stats(&run.hits);
-    let rate = mismatches as f64 / run.rays.max(1) as f64;
+    let run = RayRun::of("single", ray_type, query, run, mismatches);
+    let rate = run.mismatch_rate();
     InstancedResult {
         layout: layout.into(),
-        kernel: "single".into(),
-        ray_type: ray_type.into(),
-        rays: run.rays,
-        mrays_per_s: run.mrays_per_s(),
-        gpu_ms: run.median_ms,
-        runs_ms: run.runs_ms.clone(),
-        hits,
-        sum_t: if query == Query::Closest { sum_t } else { 0.0 },
-        mismatches_vs_cpu: mismatches,
+        run,
         edge_or_coincident: allowed,
         mismatch_rate: rate,
         pass: rate <= max_rate,
@@ -302,7 +283,6 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
 
     let ctx =
         common::gpu_context(true, false, args.adapter.as_deref())?.context("no GPU adapter")?;
-    let info = ctx.info();
     let scene_opts = SceneOptions {
         max_chunk_bytes: args.max_chunk_bytes,
         ..SceneOptions::default()
@@ -354,15 +334,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
             args.warmup,
             args.repeats,
         )?;
-        let bad = match query {
-            Query::Closest => compare_hits(rays, &run.hits, &reference, &p.tris).mismatches,
-            Query::Any => run
-                .hits
-                .iter()
-                .zip(&reference)
-                .filter(|(a, b)| a.is_hit() != b.is_hit())
-                .count(),
-        };
+        let bad = mismatches(*query, rays, &run.hits, &reference, &p.tris);
         results.push(result(
             "flattened",
             ray_type,
@@ -389,14 +361,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                 }
                 (cmp.differ.len(), cmp.edge + cmp.coincident)
             }
-            Query::Any => (
-                run.hits
-                    .iter()
-                    .zip(&reference)
-                    .filter(|(a, b)| a.is_hit() != b.is_hit())
-                    .count(),
-                0,
-            ),
+            Query::Any => (mismatches(*query, rays, &run.hits, &reference, &p.tris), 0),
         };
         results.push(result(
             "instanced",
@@ -429,11 +394,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     let placed = scene.placed_triangles();
     let per = |b: u64| b as f64 / placed.max(1) as f64;
     let report = InstancedReport {
-        device: info.name.clone(),
-        driver: format!("{} {}", info.driver, info.driver_info),
-        date: today(),
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        scene: scene.name.clone(),
+        head: ReportHead::new(&ctx, &scene.name),
         meshes: scene.meshes.len(),
         instances: scene.instances.len(),
         unique_triangles: scene.unique_triangles(),
@@ -475,14 +436,14 @@ fn print(r: &InstancedReport, json: bool) -> Result<()> {
     }
     println!(
         "{}: {} meshes, {} instances, {} triangles stored for {} placed; {}x{} on {} ({})",
-        r.scene,
+        r.head.scene,
         r.meshes,
         r.instances,
         r.unique_triangles,
         r.placed_triangles,
         r.width,
         r.height,
-        r.device,
+        r.head.device,
         r.timing
     );
     for (name, l) in [("flattened", &r.flattened), ("instanced", &r.instanced)] {
@@ -497,15 +458,9 @@ fn print(r: &InstancedReport, json: bool) -> Result<()> {
     );
     for x in &r.results {
         println!(
-            "{:<10} {:<8} {:>9} {:>11.1} {:>9.3} {:>9} {:>14.3} {:>6} {:>6}",
+            "{:<10} {} {:>6}",
             x.layout,
-            x.ray_type,
-            x.rays,
-            x.mrays_per_s,
-            x.gpu_ms,
-            x.hits,
-            x.sum_t,
-            x.mismatches_vs_cpu,
+            x.run.cells(),
             x.edge_or_coincident
         );
     }

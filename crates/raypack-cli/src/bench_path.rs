@@ -12,7 +12,7 @@ use raypack::{CameraOverrides, Prepared};
 use serde::Serialize;
 
 use crate::bench_cmd::{BenchArgs, kernel_spec};
-use crate::bvh_cmd::today;
+use crate::bench_report::ReportHead;
 use crate::common::{self, DEFAULT_SCENE};
 
 /// One kernel's path-traced frames.
@@ -34,11 +34,8 @@ pub struct PathResult {
 
 #[derive(Serialize, Debug)]
 pub struct PathReport {
-    pub device: String,
-    pub driver: String,
-    pub date: String,
-    pub command: String,
-    pub scene: String,
+    #[serde(flatten)]
+    pub head: ReportHead,
     pub triangles: usize,
     pub width: u32,
     pub height: u32,
@@ -56,7 +53,6 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     let p = Prepared::new(scene, &BuildConfig::balanced());
     let ctx =
         common::gpu_context(true, false, args.adapter.as_deref())?.context("no GPU adapter")?;
-    let info = ctx.info();
     let (width, height) = args.size;
     let trace = args.precision.trace_options();
     let ropts = RenderOptions {
@@ -101,11 +97,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     }
     bar.finish_and_clear();
     let report = PathReport {
-        device: info.name.clone(),
-        driver: format!("{} {}", info.driver, info.driver_info),
-        date: today(),
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        scene: p.scene.name.clone(),
+        head: ReportHead::new(&ctx, &p.scene.name),
         triangles: p.tris.len(),
         width,
         height,
@@ -121,13 +113,13 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     }
     println!(
         "{} — {} triangles, {}x{} at {} spp, {} bounces at most, on {} ({})",
-        report.scene,
+        report.head.scene,
         report.triangles,
         width,
         height,
         report.spp,
         report.max_bounces,
-        report.device,
+        report.head.device,
         report.timing
     );
     println!(

@@ -2,9 +2,118 @@
 //! each result past its precision's tolerance.
 
 use anyhow::Result;
+use raypack::bvh::compare::compare_hits;
+use raypack::bvh::{Hit, Ray};
+use raypack::gpu::{GpuContext, Query, TimedRun};
 use serde::Serialize;
 
+use crate::bench_cmd::stats;
 use crate::bench_stats;
+use crate::bvh_cmd::today;
+
+/// Where, when, how and on what a report was made: the first fields of every `raypack bench`
+/// report.
+#[derive(Serialize, Debug)]
+pub struct ReportHead {
+    pub device: String,
+    pub driver: String,
+    pub date: String,
+    pub command: String,
+    pub scene: String,
+}
+
+impl ReportHead {
+    /// Today's run of this process's command on `ctx`'s adapter.
+    pub fn new(ctx: &GpuContext, scene: &str) -> Self {
+        let info = ctx.info();
+        Self {
+            device: info.name.clone(),
+            driver: format!("{} {}", info.driver, info.driver_info),
+            date: today(),
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+            scene: scene.into(),
+        }
+    }
+}
+
+/// One kernel's timed rays of one type and their answers.
+#[derive(Serialize, Debug)]
+pub struct RayRun {
+    pub kernel: String,
+    pub ray_type: String,
+    pub rays: u64,
+    pub mrays_per_s: f64,
+    pub gpu_ms: f64,
+    pub runs_ms: Vec<f64>,
+    pub hits: u64,
+    /// The sum of the closest hits' `t` (0 for occlusion rays).
+    pub sum_t: f64,
+    /// Rays whose answer differs from the CPU reference beyond the comparison's rule.
+    pub mismatches_vs_cpu: usize,
+}
+
+impl RayRun {
+    /// The row of `run` (rays of `query`), `mismatches` of them against the reference.
+    pub fn of(
+        kernel: &str,
+        ray_type: &str,
+        query: Query,
+        run: &TimedRun,
+        mismatches: usize,
+    ) -> Self {
+        let (hits, sum_t) = stats(&run.hits);
+        Self {
+            kernel: kernel.into(),
+            ray_type: ray_type.into(),
+            rays: run.rays,
+            mrays_per_s: run.mrays_per_s(),
+            gpu_ms: run.median_ms,
+            runs_ms: run.runs_ms.clone(),
+            hits,
+            sum_t: if query == Query::Closest { sum_t } else { 0.0 },
+            mismatches_vs_cpu: mismatches,
+        }
+    }
+
+    /// The table's columns from `rays` to `bad` (the ray type, the count, Mrays/s, ms, hits,
+    /// sum t, mismatches).
+    pub fn cells(&self) -> String {
+        format!(
+            "{:<8} {:>9} {:>11.1} {:>9.3} {:>9} {:>14.3} {:>6}",
+            self.ray_type,
+            self.rays,
+            self.mrays_per_s,
+            self.gpu_ms,
+            self.hits,
+            self.sum_t,
+            self.mismatches_vs_cpu
+        )
+    }
+
+    /// `mismatches_vs_cpu / rays`.
+    pub fn mismatch_rate(&self) -> f64 {
+        self.mismatches_vs_cpu as f64 / self.rays.max(1) as f64
+    }
+}
+
+/// Rays of `query` whose `hits` are mismatches against `reference`: closest hits by
+/// [`compare_hits`] (ties allowed), occlusion by hit or miss.
+pub fn mismatches(
+    query: Query,
+    rays: &[Ray],
+    hits: &[Hit],
+    reference: &[Hit],
+    tris: &[[glam::Vec3; 3]],
+) -> usize {
+    match query {
+        Query::Closest => compare_hits(rays, hits, reference, tris).mismatches,
+        Query::Any => hits
+            .iter()
+            .zip(reference)
+            .filter(|(a, b)| a.is_hit() != b.is_hit())
+            .count(),
+    }
+}
 
 /// One row of `--frames`.
 #[derive(Serialize, Debug)]
@@ -22,16 +131,9 @@ pub struct FrameResult {
 
 #[derive(Serialize, Debug)]
 pub struct BenchResult {
-    pub kernel: String,
-    pub ray_type: String,
-    pub rays: u64,
-    pub mrays_per_s: f64,
-    pub gpu_ms: f64,
-    pub runs_ms: Vec<f64>,
-    pub hits: u64,
-    pub sum_t: f64,
-    /// Rays whose GPU answer is a mismatch (not a tie) against the CPU reference.
-    pub mismatches_vs_cpu: usize,
+    /// Its mismatches: GPU answers that are mismatches (not ties) against the CPU reference.
+    #[serde(flatten)]
+    pub run: RayRun,
     /// `mismatches_vs_cpu / rays`.
     pub mismatch_rate: f64,
     /// The rate within the precision's tolerance (`BenchReport::max_mismatch_rate`).
@@ -57,11 +159,8 @@ pub struct Baseline {
 
 #[derive(Serialize, Debug)]
 pub struct BenchReport {
-    pub device: String,
-    pub driver: String,
-    pub date: String,
-    pub command: String,
-    pub scene: String,
+    #[serde(flatten)]
+    pub head: ReportHead,
     pub triangles: usize,
     pub width: u32,
     pub height: u32,
@@ -88,30 +187,20 @@ pub fn print(report: &BenchReport, json: bool) -> Result<()> {
     } else {
         println!(
             "{} — {} triangles, {}x{} on {} ({})",
-            report.scene,
+            report.head.scene,
             report.triangles,
             report.width,
             report.height,
-            report.device,
+            report.head.device,
             report.timing
         );
         println!(
             "{:<22} {:<8} {:>9} {:>11} {:>9} {:>9} {:>14} {:>6}",
             "kernel", "rays", "count", "Mrays/s", "ms", "hits", "sum t", "bad"
         );
-        for r in &report.results {
-            println!(
-                "{:<22} {:<8} {:>9} {:>11.1} {:>9.3} {:>9} {:>14.3} {:>6}",
-                r.kernel,
-                r.ray_type,
-                r.rays,
-                r.mrays_per_s,
-                r.gpu_ms,
-                r.hits,
-                r.sum_t,
-                r.mismatches_vs_cpu
-            );
-            if let (Some(w), Some(c)) = (&r.work, &r.cpu_work) {
+        for row in &report.results {
+            println!("{:<22} {}", row.run.kernel, row.run.cells());
+            if let (Some(w), Some(c)) = (&row.work, &row.cpu_work) {
                 println!("    gpu  {}", bench_stats::line(w));
                 println!("    cpu  {}", bench_stats::line(c));
             }
@@ -140,7 +229,8 @@ pub fn print(report: &BenchReport, json: bool) -> Result<()> {
         );
     }
     if !report.pass {
-        for r in report.results.iter().filter(|r| !r.pass) {
+        for row in report.results.iter().filter(|r| !r.pass) {
+            let r = &row.run;
             eprintln!(
                 "{} / {}: {} of {} rays differ from the CPU reference (rate {:.2e} > {}, \
                  the tolerance of {})",
@@ -148,7 +238,7 @@ pub fn print(report: &BenchReport, json: bool) -> Result<()> {
                 r.ray_type,
                 r.mismatches_vs_cpu,
                 r.rays,
-                r.mismatch_rate,
+                row.mismatch_rate,
                 report.max_mismatch_rate,
                 report.precision
             );
