@@ -92,6 +92,34 @@ enum TriangleData<'a> {
     Indexed(&'a [[u32; 4]], &'a [[f32; 3]]),
 }
 
+impl<'a> TriangleData<'a> {
+    /// The triangle array's bytes, the size of one element and the element count.
+    fn bytes(self) -> (&'a [u8], usize, usize) {
+        match self {
+            Self::Soup(t) => (bytemuck::cast_slice(t), size_of::<GpuTriangle>(), t.len()),
+            Self::Indexed(t, _) => (bytemuck::cast_slice(t), 16, t.len()),
+        }
+    }
+}
+
+/// A tree's node array as the kernels read it, and the stack its shape needs.
+struct TreeParts<'a> {
+    /// The node array's bytes, `elem` bytes an element (an element never straddles two
+    /// chunks); `read`: the bytes the kernel's loader reads at once, the unit of
+    /// [`GpuScene::node_chunk_len`].
+    nodes: &'a [u8],
+    elem: usize,
+    read: usize,
+    /// The array's name in errors and the buffers' label.
+    what: &'static str,
+    label: &'static str,
+    /// The tree's depth and the most entries a traversal pushes.
+    depth: u32,
+    pushes: u32,
+    wide: bool,
+    cwbvh: bool,
+}
+
 /// `(i0, i1, i2, prim)` of every triangle in `bvh`'s leaf order, each index checked against
 /// the `nv` vertices.
 pub(crate) fn leaf_quads(bvh: &Bvh, nv: usize, indices: &[[u32; 3]]) -> Result<Vec<[u32; 4]>> {
@@ -241,10 +269,7 @@ impl GpuScene {
         data: TriangleData<'_>,
         opts: &SceneOptions,
     ) -> Result<Self> {
-        let (tri_bytes, tri_elem, tri_len): (&[u8], usize, usize) = match data {
-            TriangleData::Soup(t) => (bytemuck::cast_slice(t), size_of::<GpuTriangle>(), t.len()),
-            TriangleData::Indexed(t, _) => (bytemuck::cast_slice(t), 16, t.len()),
-        };
+        let tri_len = data.bytes().2;
         let capacity = *STACK_SIZES.last().unwrap_or(&0);
         let (depth, pushes) = if opts.skip_structure_check {
             (capacity, capacity)
@@ -252,16 +277,43 @@ impl GpuScene {
             checked_tree(&bvh.nodes, WIDTH, tri_len)?
         } else {
             let d = checked_depth(bvh, tri_len)?;
+            // Ordered binary traversal pushes at most one node per level below the root.
             (d, d.saturating_sub(1))
         };
-        // Ordered binary traversal pushes at most one node per level below the root.
-        let Some(&stack_size) = STACK_SIZES.iter().find(|&&s| s >= pushes.max(depth)) else {
+        let tree = TreeParts {
+            nodes: bytemuck::cast_slice(&bvh.nodes),
+            elem: size_of::<BvhNode>(),
+            read: size_of::<BvhNode>(),
+            what: "BVH nodes",
+            label: "raypack nodes",
+            depth,
+            pushes,
+            wide,
+            cwbvh: false,
+        };
+        Self::upload_parts(ctx, tree, data, opts)
+    }
+
+    /// Uploads `tree`'s nodes and `data`'s triangles in chunks of at most the binding limit
+    /// (each count checked to fit a `u32`) with the smallest stack that fits `tree`, and makes
+    /// the scene's bind group.
+    fn upload_parts(
+        ctx: &GpuContext,
+        tree: TreeParts<'_>,
+        data: TriangleData<'_>,
+        opts: &SceneOptions,
+    ) -> Result<Self> {
+        let (tri_bytes, tri_elem, tri_len) = data.bytes();
+        let (depth, pushes) = (tree.depth, tree.pushes);
+        let need = pushes.max(depth);
+        let Some(&stack_size) = STACK_SIZES.iter().find(|&&s| s >= need) else {
             return Err(GpuError::BvhTooDeep {
-                depth: pushes.max(depth),
-                capacity,
+                depth: need,
+                capacity: *STACK_SIZES.last().unwrap_or(&0),
             });
         };
-        let node_count = u32::try_from(bvh.nodes.len()).map_err(|_| GpuError::InvalidConfig {
+        let node_len = tree.nodes.len() / tree.elem;
+        let node_count = u32::try_from(node_len).map_err(|_| GpuError::InvalidConfig {
             reason: "more than 2^32 nodes".into(),
         })?;
         let tri_count = u32::try_from(tri_len).map_err(|_| GpuError::InvalidConfig {
@@ -270,27 +322,22 @@ impl GpuScene {
 
         let chunk_limit = chunk_limit(ctx, opts.max_chunk_bytes);
         let plan = |what, elem, count| plan_chunks(ctx, chunk_limit, what, elem, count);
-        let node_chunk_len = plan("BVH nodes", size_of::<BvhNode>(), bvh.nodes.len())?;
-        let tri_chunk_len = plan("triangles", tri_elem, tri_len)?;
+        let node_chunk = plan(tree.what, tree.elem, node_len)?;
+        let tri_chunk = plan("triangles", tri_elem, tri_len)?;
         let vertex_bytes = vertex_bytes(ctx, data, chunk_limit)?;
 
         let (node_buffers, tri_buffers, vertices) = ctx.scoped("scene upload", || {
-            let n = split_upload(
-                ctx,
-                "raypack nodes",
-                bytemuck::cast_slice(&bvh.nodes),
-                size_of::<BvhNode>(),
-                node_chunk_len,
-            );
-            let t = split_upload(ctx, "raypack triangles", tri_bytes, tri_elem, tri_chunk_len);
+            let n = split_upload(ctx, tree.label, tree.nodes, tree.elem, node_chunk);
+            let t = split_upload(ctx, "raypack triangles", tri_bytes, tri_elem, tri_chunk);
             let v = vertex_bytes.map(|v| upload_vertices(ctx, v));
             (n, t, v)
         })?;
         let (layout, bind_group) =
             scene_bind_group(ctx, &node_buffers, &tri_buffers, vertices.as_ref())?;
         log::debug!(
-            "GPU scene: {node_count} nodes in {} chunk(s), {tri_count} triangles in {} chunk(s), \
+            "GPU scene: {node_count} {} in {} chunk(s), {tri_count} triangles in {} chunk(s), \
              depth {depth}, stack {stack_size}",
+            tree.what,
             node_buffers.len(),
             tri_buffers.len()
         );
@@ -301,18 +348,18 @@ impl GpuScene {
             bind_group,
             node_count,
             tri_count,
-            node_chunk_len: node_chunk_len as u32,
-            tri_chunk_len: tri_chunk_len as u32,
+            node_chunk_len: (node_chunk * tree.elem / tree.read) as u32,
+            tri_chunk_len: tri_chunk as u32,
             depth,
             stack_size,
             stack_need: traverse_stack(pushes),
             chunk_limit,
-            node_capacity: bvh.nodes.len().max(1),
+            node_capacity: node_len.max(1),
             tri_capacity: tri_len.max(1),
             checked_topology: (Vec::new(), 0),
             vertices,
-            wide,
-            cwbvh: false,
+            wide: tree.wide,
+            cwbvh: tree.cwbvh,
             alpha: None,
         })
     }

@@ -5,11 +5,8 @@
 use raypack_bvh::cwbvh::CwNode;
 use raypack_bvh::{Aabb, Bvh, CwBvh, GpuTriangle};
 
-use super::buffers::{
-    chunk_limit, plan_chunks, scene_bind_group, split_upload, upload_vertices, vertex_bytes,
-};
-use super::{GpuScene, SceneOptions, TriangleData, leaf_quads};
-use crate::compose::{STACK_SIZES, traverse_stack};
+use super::{GpuScene, SceneOptions, TreeParts, TriangleData, leaf_quads};
+use crate::compose::STACK_SIZES;
 use crate::{GpuContext, GpuError, Result};
 
 /// Bytes of one node record.
@@ -94,13 +91,8 @@ impl GpuScene {
         prim_boxes: impl FnOnce() -> Vec<Aabb>,
         opts: &SceneOptions,
     ) -> Result<Self> {
-        let (tri_bytes, tri_elem, tri_len): (&[u8], usize, usize) = match data {
-            TriangleData::Soup(t) => (bytemuck::cast_slice(t), size_of::<GpuTriangle>(), t.len()),
-            TriangleData::Indexed(t, _) => (bytemuck::cast_slice(t), 16, t.len()),
-        };
-        let capacity = *STACK_SIZES.last().unwrap_or(&0);
         let depth = if opts.skip_structure_check {
-            capacity
+            *STACK_SIZES.last().unwrap_or(&0)
         } else {
             let stats = cw
                 .validate(&prim_boxes())
@@ -109,64 +101,22 @@ impl GpuScene {
                 })?;
             stats.depth
         };
-        // A visit pushes at most the rest of its group: one entry per level below the root.
-        let pushes = depth.saturating_sub(1);
-        let Some(&stack_size) = STACK_SIZES.iter().find(|&&s| s >= depth) else {
-            return Err(GpuError::BvhTooDeep { depth, capacity });
-        };
         let recs = records(cw);
-        let node_count = u32::try_from(recs.len()).map_err(|_| GpuError::InvalidConfig {
-            reason: "more than 2^32 nodes".into(),
-        })?;
-        let tri_count = u32::try_from(tri_len).map_err(|_| GpuError::InvalidConfig {
-            reason: "more than 2^32 triangles".into(),
-        })?;
-        let chunk_limit = chunk_limit(ctx, opts.max_chunk_bytes);
-        // Whole records per chunk, so a record's five words never straddle two bindings.
-        let node_chunk = plan_chunks(ctx, chunk_limit, "CWBVH nodes", CW_RECORD, recs.len())?;
-        let tri_chunk = plan_chunks(ctx, chunk_limit, "triangles", tri_elem, tri_len)?;
-        let vertex_bytes = vertex_bytes(ctx, data, chunk_limit)?;
-        let (node_buffers, tri_buffers, vertices) = ctx.scoped("scene upload", || {
-            let n = split_upload(
-                ctx,
-                "raypack CWBVH nodes",
-                bytemuck::cast_slice(&recs),
-                CW_RECORD,
-                node_chunk,
-            );
-            let t = split_upload(ctx, "raypack triangles", tri_bytes, tri_elem, tri_chunk);
-            let v = vertex_bytes.map(|v| upload_vertices(ctx, v));
-            (n, t, v)
-        })?;
-        let (layout, bind_group) =
-            scene_bind_group(ctx, &node_buffers, &tri_buffers, vertices.as_ref())?;
-        log::debug!(
-            "GPU CWBVH: {} nodes in {} chunk(s), {tri_count} triangles, depth {depth}",
-            cw.nodes.len(),
-            node_buffers.len()
-        );
-        Ok(Self {
-            node_buffers,
-            tri_buffers,
-            layout,
-            bind_group,
-            node_count,
-            tri_count,
-            // In words: the kernel's loader reads `vec4<u32>`s.
-            node_chunk_len: (node_chunk * CW_RECORD / 16) as u32,
-            tri_chunk_len: tri_chunk as u32,
+        let tree = TreeParts {
+            nodes: bytemuck::cast_slice(&recs),
+            // Whole records per chunk, so a record's five words never straddle two bindings;
+            // the kernel's loader reads `vec4<u32>`s.
+            elem: CW_RECORD,
+            read: 16,
+            what: "CWBVH nodes",
+            label: "raypack CWBVH nodes",
             depth,
-            stack_size,
-            stack_need: traverse_stack(pushes),
-            chunk_limit,
-            node_capacity: recs.len(),
-            tri_capacity: tri_len.max(1),
-            checked_topology: (Vec::new(), 0),
-            vertices,
+            // A visit pushes at most the rest of its group: one entry per level below the root.
+            pushes: depth.saturating_sub(1),
             wide: false,
             cwbvh: true,
-            alpha: None,
-        })
+        };
+        Self::upload_parts(ctx, tree, data, opts)
     }
 
     /// True for the compressed wide BVH of [`GpuScene::new_cwbvh`].
