@@ -8,7 +8,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use raypack_bvh::tlas::{InstanceHit, InstancedBvh};
-use raypack_bvh::traverse::TriangleTest;
 use raypack_bvh::{Bvh, BvhNode, Hit, Ray};
 use wgpu::util::DeviceExt as _;
 
@@ -16,6 +15,7 @@ use crate::compose::{self, STACK_SIZES, ShaderKernel, ShaderReduction, ShaderVar
 use crate::instanced::{
     InstancedDesc, gpu_arrays, join, mesh_depth, stack_need_with, top_capacity, top_region,
 };
+use crate::tracer::{compute_pipeline, overrides, own_spirv, passthrough_module};
 use crate::{
     GpuContext, GpuError, GpuScene, Query, Result, SceneOptions, TraceConfig, TraceParams, Tracer,
 };
@@ -185,84 +185,35 @@ impl InstancedGpu {
         if let Some(p) = cache.get(&(variant, query)) {
             return Ok(p.clone());
         }
-        let flag = |b: bool| if b { 1.0 } else { 0.0 };
-        let opts = self.config.options;
-        let chunks = self.scene.chunks();
-        let constants = vec![
-            ("WG_SIZE", f64::from(self.config.workgroup_size)),
-            ("TILE_W", f64::from(self.config.tile_width)),
-            ("CAMERA_RAYS", 0.0),
-            ("ANY_HIT", flag(query == Query::Any)),
-            ("WATERTIGHT", flag(opts.test == TriangleTest::Watertight)),
-            ("CONSERVATIVE", flag(opts.conservative_slabs)),
-            ("NODE_CHUNKS", f64::from(chunks.0)),
-            ("TRI_CHUNKS", f64::from(chunks.1)),
-        ];
-        let composed = compose::compose(&variant);
-        let label = variant.label();
-        let entry_point = variant.entry_point();
-        let device = &self.ctx.device;
+        let constants = overrides(&self.config, false, query, self.scene.chunks());
+        // Our own SPIR-V comes with its overrides resolved.
         let (module, constants) = if self.config.uninit_stack && self.ctx.has_passthrough() {
             let scene_bindings = self.scene.binding_numbers();
             let layouts: [&[u32]; 2] = [&GROUP0, &scene_bindings];
-            let spirv_opts = crate::spirv::SpirvOptions {
-                bounds_checks: self.config.bounds_checks,
-                uninit_arrays: true,
-            };
-            let (words, _) = crate::spirv::compile(
-                &composed.source,
-                entry_point,
-                &constants,
-                &layouts,
-                spirv_opts,
-            )
-            .map_err(|message| GpuError::Wgpu {
-                during: "SPIR-V generation",
-                message,
-            })?;
-            let desc = wgpu::ShaderModuleDescriptorPassthrough {
-                label: Some(&label),
-                entry_points: std::borrow::Cow::Owned(vec![wgpu::PassthroughShaderEntryPoint {
-                    name: entry_point.into(),
-                    workgroup_size: (self.config.workgroup_size, 1, 1),
-                }]),
-                spirv: Some(std::borrow::Cow::Owned(words)),
-                ..Default::default()
-            };
-            let module = self.ctx.scoped("shader module creation", || {
-                // SAFETY: naga's own output for a module naga validated, with wgpu's runtime
-                // checks as configured; only the stacks' initializers are removed, and the
-                // stacks are written before they are read (traverse.wgsl's RayStack).
-                unsafe { device.create_shader_module_passthrough(desc) }
-            })?;
+            let (words, _) = own_spirv(&self.config, &variant, &constants, &layouts)?;
+            let module = passthrough_module(&self.ctx, &self.config, &variant, words)?;
             (module, Vec::new())
         } else {
+            let source = compose::compose(&variant).source;
             let module = self.ctx.scoped("shader module creation", || {
-                device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some(&label),
-                    source: wgpu::ShaderSource::Wgsl(composed.source.clone().into()),
-                })
+                self.ctx
+                    .device
+                    .create_shader_module(wgpu::ShaderModuleDescriptor {
+                        label: Some(&variant.label()),
+                        source: wgpu::ShaderSource::Wgsl(source.into()),
+                    })
             })?;
             (module, constants)
         };
-        let pipeline = self.ctx.scoped("pipeline creation", || {
-            let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("raypack instanced"),
-                bind_group_layouts: &[Some(&self.group0), Some(&self.scene.layout)],
-                immediate_size: 0,
-            });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(&label),
-                layout: Some(&layout),
-                module: &module,
-                entry_point: Some(entry_point),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &constants,
-                    zero_initialize_workgroup_memory: true,
-                },
-                cache: None,
-            })
-        })?;
+        let groups = [Some(&self.group0), Some(&self.scene.layout)];
+        let pipeline = compute_pipeline(
+            &self.ctx,
+            "raypack instanced",
+            &groups,
+            &module,
+            &variant,
+            &constants,
+        )?;
         let pipeline = Arc::new(pipeline);
         cache.insert((variant, query), pipeline.clone());
         Ok(pipeline)
@@ -332,20 +283,6 @@ impl InstancedGpu {
         Ok(())
     }
 
-    pub(crate) fn check_buffer(what: &'static str, b: &wgpu::Buffer, need: u64) -> Result<()> {
-        if !b.usage().contains(wgpu::BufferUsages::STORAGE) || b.size() < need.max(1) {
-            return Err(GpuError::BadBuffer {
-                what,
-                reason: format!(
-                    "{} bytes with {:?}; need {need} with STORAGE",
-                    b.size(),
-                    b.usage()
-                ),
-            });
-        }
-        Ok(())
-    }
-
     pub(crate) fn encode_closest(
         &self,
         rays: &wgpu::Buffer,
@@ -354,10 +291,10 @@ impl InstancedGpu {
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
-        let n = u64::from(count);
-        Self::check_buffer("rays", rays, n * 32)?;
-        Self::check_buffer("hits", hits, n * 16)?;
-        Self::check_buffer("instances", instances, n * 4)?;
+        Tracer::check_rays(rays, count)?;
+        Tracer::check_out(Query::Closest, hits, u64::from(count), encoder)?;
+        let storage = wgpu::BufferUsages::STORAGE;
+        Tracer::check_buffer("instances", instances, u64::from(count) * 4, storage)?;
         self.encode(
             Query::Closest,
             rays,
@@ -376,10 +313,8 @@ impl InstancedGpu {
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
-        let words = u64::from(count).div_ceil(32) * 4;
-        Self::check_buffer("rays", rays, u64::from(count) * 32)?;
-        Self::check_buffer("bits", bits, words)?;
-        encoder.clear_buffer(bits, 0, Some(words.next_multiple_of(4)));
+        Tracer::check_rays(rays, count)?;
+        Tracer::check_out(Query::Any, bits, u64::from(count), encoder)?;
         self.encode(Query::Any, rays, bits, None, count, encoder, None)
     }
 

@@ -12,6 +12,7 @@ use std::sync::{Arc, Mutex};
 use raypack_bvh::{Hit, Ray};
 use wgpu::util::DeviceExt as _;
 
+pub(crate) use pipeline::{compute_pipeline, overrides, own_spirv, passthrough_module};
 pub use stats::CountedAnswers;
 pub use timing::{TimedRun, TimedWork, TimingSource, WARMUP_MIN};
 pub(crate) use timing::{occlusion_hits, time_dispatch};
@@ -249,23 +250,10 @@ impl Tracer {
         &self.status
     }
 
-    /// Records one traversal dispatch into `encoder`.
-    fn encode(
-        &self,
-        scene: &GpuScene,
-        query: Query,
-        source: &Source<'_>,
-        out: &wgpu::Buffer,
-        encoder: &mut wgpu::CommandEncoder,
-        timestamps: Option<&wgpu::QuerySet>,
-    ) -> Result<()> {
-        self.encode_with(scene, query, source, out, encoder, timestamps, None)
-    }
-
-    /// [`Tracer::encode`], with the counting variant writing each ray's counters to `stats`
-    /// when given.
+    /// Records one traversal dispatch into `encoder`, the counting variant writing each ray's
+    /// counters to `stats` when given.
     #[expect(clippy::too_many_arguments, reason = "one dispatch's every input")]
-    fn encode_with(
+    fn encode(
         &self,
         scene: &GpuScene,
         query: Query,
@@ -374,7 +362,7 @@ impl Tracer {
     }
 
     /// Checks that `rays` holds `count` 32-byte rays as a storage buffer.
-    fn check_rays(rays: &wgpu::Buffer, count: u32) -> Result<()> {
+    pub(crate) fn check_rays(rays: &wgpu::Buffer, count: u32) -> Result<()> {
         Self::check_buffer(
             "rays",
             rays,
@@ -383,7 +371,8 @@ impl Tracer {
         )
     }
 
-    fn check_buffer(
+    /// Checks that `buf` has `usage` and at least `needed` bytes (one, when `needed` is 0).
+    pub(crate) fn check_buffer(
         what: &'static str,
         buf: &wgpu::Buffer,
         needed: u64,
@@ -402,6 +391,45 @@ impl Tracer {
             });
         }
         Ok(())
+    }
+
+    /// Checks that `out` holds `n` answers of `query`: 16-byte hits (`STORAGE`), or the
+    /// occlusion bitset (`STORAGE | COPY_DST`), which is cleared on `encoder`.
+    pub(crate) fn check_out(
+        query: Query,
+        out: &wgpu::Buffer,
+        n: u64,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<()> {
+        match query {
+            Query::Closest => Self::check_buffer("hits", out, n * 16, wgpu::BufferUsages::STORAGE),
+            Query::Any => {
+                let words = n.div_ceil(32) * 4;
+                let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+                Self::check_buffer("bits", out, words, usage)?;
+                encoder.clear_buffer(out, 0, Some(words.next_multiple_of(4)));
+                Ok(())
+            }
+        }
+    }
+
+    /// Records `query` over the caller's `count` rays into `out`, both checked first.
+    fn encode_rays(
+        &self,
+        scene: &GpuScene,
+        query: Query,
+        rays: &wgpu::Buffer,
+        out: &wgpu::Buffer,
+        count: u32,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<()> {
+        Self::check_rays(rays, count)?;
+        Self::check_out(query, out, u64::from(count), encoder)?;
+        let source = Source::Rays {
+            buffer: rays,
+            count,
+        };
+        self.encode(scene, query, &source, out, encoder, None, None)
     }
 
     /// Records closest-hit traversal of `count` rays from the caller's `rays` buffer
@@ -423,24 +451,7 @@ impl Tracer {
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
-        Self::check_rays(rays, count)?;
-        Self::check_buffer(
-            "hits",
-            hits,
-            u64::from(count) * 16,
-            wgpu::BufferUsages::STORAGE,
-        )?;
-        self.encode(
-            scene,
-            Query::Closest,
-            &Source::Rays {
-                buffer: rays,
-                count,
-            },
-            hits,
-            encoder,
-            None,
-        )
+        self.encode_rays(scene, Query::Closest, rays, hits, count, encoder)
     }
 
     /// Records any-hit traversal of `count` rays into the bitset `bits` (`STORAGE | COPY_DST`,
@@ -456,26 +467,7 @@ impl Tracer {
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
-        let words = u64::from(count).div_ceil(32) * 4;
-        Self::check_rays(rays, count)?;
-        Self::check_buffer(
-            "bits",
-            bits,
-            words,
-            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-        )?;
-        encoder.clear_buffer(bits, 0, Some(words.next_multiple_of(4)));
-        self.encode(
-            scene,
-            Query::Any,
-            &Source::Rays {
-                buffer: rays,
-                count,
-            },
-            bits,
-            encoder,
-            None,
-        )
+        self.encode_rays(scene, Query::Any, rays, bits, count, encoder)
     }
 
     /// Records camera-ray generation and traversal in one dispatch (a workgroup per pixel
@@ -496,22 +488,9 @@ impl Tracer {
                 reason: format!("{n} pixels exceed 2^32"),
             });
         }
-        match query {
-            Query::Closest => {
-                Self::check_buffer("hits", out, n * 16, wgpu::BufferUsages::STORAGE)?;
-            }
-            Query::Any => {
-                let words = n.div_ceil(32) * 4;
-                Self::check_buffer(
-                    "bits",
-                    out,
-                    words,
-                    wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                )?;
-                encoder.clear_buffer(out, 0, Some(words.next_multiple_of(4)));
-            }
-        }
-        self.encode(scene, query, &Source::Camera(*camera), out, encoder, None)
+        Self::check_out(query, out, n, encoder)?;
+        let source = Source::Camera(*camera);
+        self.encode(scene, query, &source, out, encoder, None, None)
     }
 
     /// Reads and clears the status the kernels report; an error if any dispatch since the

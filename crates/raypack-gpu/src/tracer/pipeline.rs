@@ -7,7 +7,7 @@ use raypack_bvh::traverse::TriangleTest;
 
 use super::{GROUP0_BINDINGS, Tracer};
 use crate::compose::{self, ShaderKernel, ShaderReduction, ShaderVariant};
-use crate::{GpuError, GpuScene, Kernel, Query, Reduction, Result};
+use crate::{GpuContext, GpuError, GpuScene, Kernel, Query, Reduction, Result, TraceConfig};
 
 /// Everything a compiled pipeline depends on: the variant and the values of its overrides.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -112,17 +112,7 @@ impl Tracer {
         if let Some(p) = pipelines.get(&key) {
             return Ok(p.clone());
         }
-        let flag = |b: bool| if b { 1.0 } else { 0.0 };
-        let mut constants = vec![
-            ("WG_SIZE", f64::from(key.workgroup_size)),
-            ("TILE_W", f64::from(key.tile_width)),
-            ("CAMERA_RAYS", flag(camera)),
-            ("ANY_HIT", flag(query == Query::Any)),
-            ("WATERTIGHT", flag(key.test == TriangleTest::Watertight)),
-            ("CONSERVATIVE", flag(key.conservative)),
-            ("NODE_CHUNKS", f64::from(key.chunks.0)),
-            ("TRI_CHUNKS", f64::from(key.chunks.1)),
-        ];
+        let mut constants = overrides(&self.config, camera, query, key.chunks);
         if key.packet_stack > 0 {
             constants.push(("STACK_SIZE", f64::from(key.packet_stack)));
         }
@@ -140,32 +130,23 @@ impl Tracer {
         } else {
             (self.module(&variant)?, constants)
         };
-        let device = &self.ctx.device;
-        let pipeline = self.ctx.scoped("pipeline creation", || {
-            let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("raypack trace"),
-                bind_group_layouts: &[
-                    Some(&self.group0),
-                    Some(&scene.layout),
-                    Some(match &scene.alpha {
-                        Some(a) if variant.alpha_mask => &a.layout,
-                        _ => &self.stats_layout,
-                    }),
-                ][..if stats || variant.alpha_mask { 3 } else { 2 }],
-                immediate_size: 0,
-            });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(&variant.label()),
-                layout: Some(&layout),
-                module: &module,
-                entry_point: Some(variant.entry_point()),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &constants,
-                    zero_initialize_workgroup_memory: true,
-                },
-                cache: None,
-            })
-        })?;
+        let groups = [
+            Some(&self.group0),
+            Some(&scene.layout),
+            Some(match &scene.alpha {
+                Some(a) if variant.alpha_mask => &a.layout,
+                _ => &self.stats_layout,
+            }),
+        ];
+        let groups = &groups[..if stats || variant.alpha_mask { 3 } else { 2 }];
+        let pipeline = compute_pipeline(
+            &self.ctx,
+            "raypack trace",
+            groups,
+            &module,
+            &variant,
+            &constants,
+        )?;
         let pipeline = Arc::new(pipeline);
         pipelines.insert(key, pipeline.clone());
         log::debug!(
@@ -211,27 +192,13 @@ impl Tracer {
     /// `variant` compiled by `spirv::compile` with `constants`, its stack's initializer removed,
     /// and passed to the driver as it is (see [`TraceConfig::uninit_stack`]); one module per
     /// pipeline, as the overrides are baked in.
-    ///
-    /// [`TraceConfig::uninit_stack`]: crate::TraceConfig::uninit_stack
     fn own_module(
         &self,
         variant: &ShaderVariant,
         constants: &[(&str, f64)],
         layouts: &[&[u32]],
     ) -> Result<wgpu::ShaderModule> {
-        let composed = compose::compose(variant);
-        let opts = crate::spirv::SpirvOptions {
-            bounds_checks: self.config.bounds_checks,
-            uninit_arrays: true,
-        };
-        let entry = variant.entry_point();
-        let (words, stripped) =
-            crate::spirv::compile(&composed.source, entry, constants, layouts, opts).map_err(
-                |message| GpuError::Wgpu {
-                    during: "SPIR-V generation",
-                    message,
-                },
-            )?;
+        let (words, stripped) = own_spirv(&self.config, variant, constants, layouts)?;
         if stripped == 0 {
             return Err(GpuError::Wgpu {
                 during: "SPIR-V generation",
@@ -243,21 +210,109 @@ impl Tracer {
             variant.label(),
             words.len()
         );
-        let label = variant.label();
-        let desc = wgpu::ShaderModuleDescriptorPassthrough {
-            label: Some(&label),
-            entry_points: std::borrow::Cow::Owned(vec![wgpu::PassthroughShaderEntryPoint {
-                name: entry.into(),
-                workgroup_size: (self.config.workgroup_size, 1, 1),
-            }]),
-            spirv: Some(std::borrow::Cow::Owned(words)),
-            ..Default::default()
-        };
-        self.ctx.scoped("shader module creation", || {
-            // SAFETY: the words are naga's own output for a module that naga validated, with
-            // the runtime checks `TraceConfig::bounds_checks` asks for; the only edit removes
-            // initializers of stacks that are written before they are read.
-            unsafe { self.ctx.device.create_shader_module_passthrough(desc) }
-        })
+        passthrough_module(&self.ctx, &self.config, variant, words)
     }
+}
+
+/// The overrides every traversal kernel takes: `config`'s workgroup, tile and precision mode,
+/// the query, and the scene's node and triangle chunk counts.
+pub(crate) fn overrides(
+    config: &TraceConfig,
+    camera: bool,
+    query: Query,
+    chunks: (u32, u32),
+) -> Vec<(&'static str, f64)> {
+    let flag = |b: bool| if b { 1.0 } else { 0.0 };
+    vec![
+        ("WG_SIZE", f64::from(config.workgroup_size)),
+        ("TILE_W", f64::from(config.tile_width)),
+        ("CAMERA_RAYS", flag(camera)),
+        ("ANY_HIT", flag(query == Query::Any)),
+        (
+            "WATERTIGHT",
+            flag(config.options.test == TriangleTest::Watertight),
+        ),
+        ("CONSERVATIVE", flag(config.options.conservative_slabs)),
+        ("NODE_CHUNKS", f64::from(chunks.0)),
+        ("TRI_CHUNKS", f64::from(chunks.1)),
+    ]
+}
+
+/// `variant` compiled by `spirv::compile` with `constants` resolved and its arrays'
+/// initializers removed: the words and how many initializers were removed.
+pub(crate) fn own_spirv(
+    config: &TraceConfig,
+    variant: &ShaderVariant,
+    constants: &[(&str, f64)],
+    layouts: &[&[u32]],
+) -> Result<(Vec<u32>, usize)> {
+    let composed = compose::compose(variant);
+    let opts = crate::spirv::SpirvOptions {
+        bounds_checks: config.bounds_checks,
+        uninit_arrays: true,
+    };
+    let entry = variant.entry_point();
+    crate::spirv::compile(&composed.source, entry, constants, layouts, opts).map_err(|message| {
+        GpuError::Wgpu {
+            during: "SPIR-V generation",
+            message,
+        }
+    })
+}
+
+/// [`own_spirv`]'s `words` for `variant` passed to the driver as they are (see
+/// [`TraceConfig::uninit_stack`]).
+pub(crate) fn passthrough_module(
+    ctx: &GpuContext,
+    config: &TraceConfig,
+    variant: &ShaderVariant,
+    words: Vec<u32>,
+) -> Result<wgpu::ShaderModule> {
+    let label = variant.label();
+    let desc = wgpu::ShaderModuleDescriptorPassthrough {
+        label: Some(&label),
+        entry_points: std::borrow::Cow::Owned(vec![wgpu::PassthroughShaderEntryPoint {
+            name: variant.entry_point().into(),
+            workgroup_size: (config.workgroup_size, 1, 1),
+        }]),
+        spirv: Some(std::borrow::Cow::Owned(words)),
+        ..Default::default()
+    };
+    ctx.scoped("shader module creation", || {
+        // SAFETY: the words are naga's own output for a module that naga validated, with
+        // the runtime checks `TraceConfig::bounds_checks` asks for; the only edit removes
+        // initializers of stacks that are written before they are read.
+        unsafe { ctx.device.create_shader_module_passthrough(desc) }
+    })
+}
+
+/// The compute pipeline of `variant`'s `module` over the bind group layouts `groups`, with
+/// the overrides `constants` (none for [`own_spirv`]'s modules, which have them resolved).
+pub(crate) fn compute_pipeline(
+    ctx: &GpuContext,
+    label: &str,
+    groups: &[Option<&wgpu::BindGroupLayout>],
+    module: &wgpu::ShaderModule,
+    variant: &ShaderVariant,
+    constants: &[(&str, f64)],
+) -> Result<wgpu::ComputePipeline> {
+    let device = &ctx.device;
+    ctx.scoped("pipeline creation", || {
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: groups,
+            immediate_size: 0,
+        });
+        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(&variant.label()),
+            layout: Some(&layout),
+            module,
+            entry_point: Some(variant.entry_point()),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                zero_initialize_workgroup_memory: true,
+            },
+            cache: None,
+        })
+    })
 }

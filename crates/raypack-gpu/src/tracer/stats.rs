@@ -57,7 +57,7 @@ impl Tracer {
             buffer: &rays_buf,
             count,
         };
-        self.encode_with(scene, query, &source, &out, &mut enc, None, Some(&stats))?;
+        self.encode(scene, query, &source, &out, &mut enc, None, Some(&stats))?;
         self.ctx.submit(enc.finish())?;
         self.check_status(scene)?;
         let bytes = self.ctx.read_buffer(&out, out_bytes)?;

@@ -102,7 +102,7 @@ impl Tracer {
                 if timed && query == Query::Any {
                     enc.clear_buffer(&out, 0, None);
                 }
-                self.encode(scene, query, &source, &out, enc, qs)
+                self.encode(scene, query, &source, &out, enc, qs, None)
             })?;
         self.check_status(scene)?;
         let data = self.ctx.read_buffer(&out, bytes.next_multiple_of(4))?;
