@@ -221,7 +221,7 @@ impl InstancedGpu {
 
     /// Records one dispatch over `count` rays (with `timestamps` written at the pass's start
     /// and end, when given).
-    #[allow(clippy::too_many_arguments)]
+    #[expect(clippy::too_many_arguments, reason = "one dispatch's every input")]
     pub(crate) fn encode(
         &self,
         query: Query,
@@ -283,39 +283,24 @@ impl InstancedGpu {
         Ok(())
     }
 
-    pub(crate) fn encode_closest(
+    /// [`InstancedGpu::encode`] of `query` over the caller's buffers, each checked first:
+    /// `count` rays, their answers `out` and, for closest hits, the `instances` ids.
+    pub(crate) fn encode_checked(
         &self,
+        query: Query,
         rays: &wgpu::Buffer,
-        hits: &wgpu::Buffer,
-        instances: &wgpu::Buffer,
+        out: &wgpu::Buffer,
+        instances: Option<&wgpu::Buffer>,
         count: u32,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
         Tracer::check_rays(rays, count)?;
-        Tracer::check_out(Query::Closest, hits, u64::from(count), encoder)?;
-        let storage = wgpu::BufferUsages::STORAGE;
-        Tracer::check_buffer("instances", instances, u64::from(count) * 4, storage)?;
-        self.encode(
-            Query::Closest,
-            rays,
-            hits,
-            Some(instances),
-            count,
-            encoder,
-            None,
-        )
-    }
-
-    pub(crate) fn encode_any(
-        &self,
-        rays: &wgpu::Buffer,
-        bits: &wgpu::Buffer,
-        count: u32,
-        encoder: &mut wgpu::CommandEncoder,
-    ) -> Result<()> {
-        Tracer::check_rays(rays, count)?;
-        Tracer::check_out(Query::Any, bits, u64::from(count), encoder)?;
-        self.encode(Query::Any, rays, bits, None, count, encoder, None)
+        Tracer::check_out(query, out, u64::from(count), encoder)?;
+        if let Some(ids) = instances {
+            let storage = wgpu::BufferUsages::STORAGE;
+            Tracer::check_buffer("instances", ids, u64::from(count) * 4, storage)?;
+        }
+        self.encode(query, rays, out, instances, count, encoder, None)
     }
 
     pub(crate) fn buffer(
@@ -361,7 +346,7 @@ impl InstancedGpu {
             let hb = self.buffer("raypack hits", n * 16, None);
             let ib = self.buffer("raypack instances", n * 4, None);
             let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-            self.encode_closest(&rb, &hb, &ib, n as u32, &mut enc)?;
+            self.encode_checked(Query::Closest, &rb, &hb, Some(&ib), n as u32, &mut enc)?;
             self.ctx.submit(enc.finish())?;
             let hits: Vec<Hit> = bytemuck::pod_collect_to_vec(&self.ctx.read_buffer(&hb, n * 16)?);
             let inst: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ctx.read_buffer(&ib, n * 4)?);
@@ -380,7 +365,7 @@ impl InstancedGpu {
             let rb = self.buffer("raypack rays", 0, Some(bytemuck::cast_slice(chunk)));
             let bb = self.buffer("raypack bits", words, None);
             let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-            self.encode_any(&rb, &bb, n as u32, &mut enc)?;
+            self.encode_checked(Query::Any, &rb, &bb, None, n as u32, &mut enc)?;
             self.ctx.submit(enc.finish())?;
             let data = self.ctx.read_buffer(&bb, words.next_multiple_of(4))?;
             self.finish()?;
