@@ -19,6 +19,17 @@ fn report_iterations(n: u32) {
     atomicMax(&status[STATUS_MAX_ITERATIONS], n);
 }
 
+// Counts one more step of a traversal loop; true, with the error reported, past the cap: a
+// corrupt BVH (a cycle) ends in an error flag, not a hang.
+fn iteration_capped(iterations: ptr<function, u32>) -> bool {
+    *iterations += 1u;
+    if *iterations > params.iteration_cap {
+        report_error(STATUS_ITERATION_CAP);
+        return true;
+    }
+    return false;
+}
+
 // Closest-hit kernels write the hit; any-hit kernels set the ray's bit in the occlusion bitset.
 fn store_result(index: u32, hit: Hit) {
     /*stat store(index)*/

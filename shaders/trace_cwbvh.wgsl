@@ -79,9 +79,7 @@ fn traverse_cwbvh(ray: Ray, pre: RayPre, best: ptr<function, Hit>) {
     var iterations = 0u;
     loop {
         if group.y > 0x00ffffffu {
-            iterations += 1u;
-            if iterations > params.iteration_cap {
-                report_error(STATUS_ITERATION_CAP);
+            if iteration_capped(&iterations) {
                 return;
             }
             let b = firstLeadingBit(group.y);
@@ -152,15 +150,7 @@ fn trace_cw_ray(ray: Ray) -> Hit {
     return best;
 }
 
-@compute @workgroup_size(WG_SIZE)
-fn trace_cwbvh(
-    @builtin(workgroup_id) wg: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let slot = fetch_ray(wg.y * nwg.x + wg.x, lid);
-    if !slot.valid {
-        return;
-    }
+// The entry point's work (shaders/trace_entry.wgsl).
+fn trace_slot(slot: RaySlot) {
     store_result(slot.index, trace_cw_ray(slot.ray));
 }

@@ -84,12 +84,7 @@ fn trace_top(ray: Ray, pre: RayPre, root: BvhNode) -> InstanceHit {
     var cur = vec2<u32>(root.left_or_first, root.count);
     var alive = true;
     var iterations = 0u;
-    while alive {
-        iterations += 1u;
-        if iterations > params.iteration_cap {
-            report_error(STATUS_ITERATION_CAP);
-            return best;
-        }
+    while alive && !iteration_capped(&iterations) {
         var pop = false;
         if cur.y == 0u {
             /*stat node*/ /*stat boxes(2u)*/
@@ -154,16 +149,8 @@ fn trace_instanced_ray(ray: Ray) -> InstanceHit {
 // kernel).
 @group(0) @binding(6) var<storage, read_write> out_instances: array<u32>;
 
-@compute @workgroup_size(WG_SIZE)
-fn trace_instanced(
-    @builtin(workgroup_id) wg: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let slot = fetch_ray(wg.y * nwg.x + wg.x, lid);
-    if !slot.valid {
-        return;
-    }
+// The entry point's work (shaders/trace_entry.wgsl).
+fn trace_slot(slot: RaySlot) {
     let h = trace_instanced_ray(slot.ray);
     store_result(slot.index, h.hit);
     if !ANY_HIT {

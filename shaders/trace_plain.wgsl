@@ -22,13 +22,7 @@ fn trace_ray_plain(ray: Ray) -> Hit {
     /*stat boxes(1u)*/
     var alive = ray_box(box_pre, root.min, root.max, ray.tmin, best.t) != f32_inf();
     var iterations = 0u;
-    while alive {
-        // Bound the loop: a corrupt BVH (a cycle) ends in an error flag, not a hang.
-        iterations += 1u;
-        if iterations > params.iteration_cap {
-            report_error(STATUS_ITERATION_CAP);
-            break;
-        }
+    while alive && !iteration_capped(&iterations) {
         let node = load_node(node_index);
         /*stat node*/
         var descend = false;
@@ -98,15 +92,7 @@ fn trace_ray_plain(ray: Ray) -> Hit {
     return best;
 }
 
-@compute @workgroup_size(WG_SIZE)
-fn trace_plain(
-    @builtin(workgroup_id) wg: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let slot = fetch_ray(wg.y * nwg.x + wg.x, lid);
-    if !slot.valid {
-        return;
-    }
+// The entry point's work (shaders/trace_entry.wgsl).
+fn trace_slot(slot: RaySlot) {
     store_result(slot.index, trace_ray_plain(slot.ray));
 }

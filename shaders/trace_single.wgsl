@@ -28,15 +28,7 @@ fn trace_ray(ray: Ray) -> Hit {
     return best;
 }
 
-@compute @workgroup_size(WG_SIZE)
-fn trace_single(
-    @builtin(workgroup_id) wg: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let slot = fetch_ray(wg.y * nwg.x + wg.x, lid);
-    if !slot.valid {
-        return;
-    }
+// The entry point's work (shaders/trace_entry.wgsl).
+fn trace_slot(slot: RaySlot) {
     store_result(slot.index, trace_ray(slot.ray));
 }

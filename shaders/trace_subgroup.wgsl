@@ -54,9 +54,7 @@ fn trace_packet_sg(ray: Ray, lane_valid: bool, sg_size: u32) -> Hit {
             split = true;
             break;
         }
-        iterations += 1u;
-        if iterations > params.iteration_cap {
-            report_error(STATUS_ITERATION_CAP);
+        if iteration_capped(&iterations) {
             break;
         }
         var pop = false;

@@ -4,8 +4,8 @@
 // first, so that the next pop is the next nearest. Half the steps of the binary tree for the
 // same leaves, the four box tests independent of each other (Wald, Benthin & Boulos 2008;
 // Ylitie, Karras & Laine 2017 for GPUs). Stack, box and triangle tests: shaders/traverse.wgsl;
-// the root test and the entry point are trace_single.wgsl's, composed with `traverse_wide` in
-// place of `traverse_single` and the entry named `trace_wide` (raypack_gpu::compose).
+// the root test and `trace_slot` are trace_single.wgsl's, composed with `traverse_wide` in
+// place of `traverse_single`, and the entry point trace_entry.wgsl's (raypack_gpu::compose).
 
 // Entry distance into slot `n` (+inf: missed or unused).
 fn slot_box(pre: RayPre, n: BvhNode, tmin: f32, t_far: f32) -> f32 {
@@ -30,17 +30,9 @@ fn order(ta: ptr<function, f32>, ia: ptr<function, u32>, tb: ptr<function, f32>,
 // The same signature as traverse_single: from node `cur_in` (when `alive_in`), then the stack.
 fn traverse_wide(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: vec2<u32>, alive_in: bool, best: ptr<function, Hit>) {
     var cur = cur_in;
-    var alive = alive_in;
-    if !alive {
-        alive = pop_node(stack, &cur, (*best).t);
-    }
+    var alive = alive_in || pop_node(stack, &cur, (*best).t);
     var iterations = 0u;
-    while alive {
-        iterations += 1u;
-        if iterations > params.iteration_cap {
-            report_error(STATUS_ITERATION_CAP);
-            return;
-        }
+    while alive && !iteration_capped(&iterations) {
         if cur.y == 0u {
             /*stat node*/ /*stat boxes(4u)*/
             let base = cur.x;

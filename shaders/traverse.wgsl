@@ -120,18 +120,9 @@ fn pop_node(stack: ptr<function, RayStack>, cur: ptr<function, vec2<u32>>, best_
 // the far limit; prim INVALID_PRIM while nothing was hit).
 fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: vec2<u32>, alive_in: bool, best: ptr<function, Hit>) {
     var cur = cur_in;
-    var alive = alive_in;
-    if !alive {
-        alive = pop_node(stack, &cur, (*best).t);
-    }
+    var alive = alive_in || pop_node(stack, &cur, (*best).t);
     var iterations = 0u;
-    while alive {
-        // Bound the loop: a corrupt BVH (a cycle) ends in an error flag, not a hang.
-        iterations += 1u;
-        if iterations > params.iteration_cap {
-            report_error(STATUS_ITERATION_CAP);
-            return;
-        }
+    while alive && !iteration_capped(&iterations) {
         var pop = false;
         if cur.y == 0u {
             // Inner node: test both children, go to the nearer, push the farther.

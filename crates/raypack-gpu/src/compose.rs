@@ -136,9 +136,10 @@ const TRACE_INSTANCED: (&str, &str) = shader!("trace_instanced.wgsl");
 const TRACE_CWBVH: (&str, &str) = shader!("trace_cwbvh.wgsl");
 const REDUCE_TEST: (&str, &str) = shader!("reduce_test.wgsl");
 const TRAVERSE_ALPHA: (&str, &str) = shader!("traverse_alpha.wgsl");
+const TRACE_ENTRY: (&str, &str) = shader!("trace_entry.wgsl");
 
 /// Every WGSL file composition reads (for `build.rs`'s `rerun-if-changed`).
-pub const SHADER_FILES: [&str; 18] = [
+pub const SHADER_FILES: [&str; 19] = [
     TYPES.0,
     OVERRIDES.0,
     RAY_BOX.0,
@@ -157,6 +158,7 @@ pub const SHADER_FILES: [&str; 18] = [
     TRACE_CWBVH.0,
     REDUCE_TEST.0,
     TRAVERSE_ALPHA.0,
+    TRACE_ENTRY.0,
 ];
 
 /// The generated constants every variant starts with.
@@ -388,17 +390,25 @@ pub fn compose(v: &ShaderVariant) -> Composed {
         }
         ShaderKernel::TraceWide => {
             c.push(TRACE_WIDE.0, TRACE_WIDE.1);
-            // trace_single's root test and entry point over the wide traversal (the
-            // replacements keep every line where it was, so `locate` stays exact).
-            let single = TRACE_SINGLE
-                .1
-                .replace("traverse_single(", "traverse_wide(")
-                .replace("fn trace_single(", "fn trace_wide(");
+            // trace_single's root test over the wide traversal (the replacement keeps every
+            // line where it was, so `locate` stays exact).
+            let single = TRACE_SINGLE.1.replace("traverse_single(", "traverse_wide(");
             c.push(TRACE_SINGLE.0, &single);
         }
         ShaderKernel::TraceInstanced => c.push(TRACE_INSTANCED.0, TRACE_INSTANCED.1),
         ShaderKernel::TraceCwbvh => c.push(TRACE_CWBVH.0, TRACE_CWBVH.1),
         ShaderKernel::ReduceTest => {}
+    }
+    if !matches!(
+        v.kernel,
+        ShaderKernel::TraceSubgroup | ShaderKernel::TracePacket | ShaderKernel::ReduceTest
+    ) {
+        // One ray per invocation: the shared entry point, named after the kernel.
+        let entry = format!("fn {}(", v.kernel.entry_point());
+        c.push(
+            TRACE_ENTRY.0,
+            &TRACE_ENTRY.1.replace("fn trace_entry(", &entry),
+        );
     }
     c
 }
