@@ -127,13 +127,13 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
+/// How many of `hits` hit, and the sum of their `t`.
 pub(crate) fn stats(hits: &[Hit]) -> (u64, f64) {
     hits.iter()
         .filter(|h| h.is_hit())
         .fold((0, 0.0), |(n, s), h| (n + 1, s + f64::from(h.t)))
 }
 
-/// A `--kernel` entry: a kernel name and its `+` suffixes.
 /// Occlusion answers as hits (`t = 0` where occluded), as `TimedRun` holds them.
 pub(crate) fn occlusion_hits(bits: &[bool]) -> Vec<Hit> {
     bits.iter()
@@ -152,6 +152,7 @@ pub(crate) fn occlusion_hits(bits: &[bool]) -> Vec<Hit> {
         .collect()
 }
 
+/// A `--kernel` entry: a kernel name and its `+` suffixes.
 pub(crate) fn kernel_spec(spec: &str, ctx: &GpuContext, packet_size: u32) -> Result<TraceConfig> {
     let mut parts = spec.split('+');
     let base = parts.next().unwrap_or_default();
