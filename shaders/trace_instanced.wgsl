@@ -87,28 +87,11 @@ fn trace_top(ray: Ray, pre: RayPre, root: BvhNode) -> InstanceHit {
     while alive && !iteration_capped(&iterations) {
         var pop = false;
         if cur.y == 0u {
-            /*stat node*/ /*stat boxes(2u)*/
-            let l = load_node(cur.x);
-            let r = load_node(cur.x + 1u);
-            let tl = child_box(pre, l, ray.tmin, best.hit.t);
-            let tr = child_box(pre, r, ray.tmin, best.hit.t);
-            let hit_l = tl != f32_inf();
-            let hit_r = tr != f32_inf();
-            if hit_l && hit_r {
-                if top.sp >= STACK_SIZE {
-                    report_error(STATUS_STACK_OVERFLOW);
-                    return best;
-                }
-                let left_first = tl <= tr;
-                stack_push(&top, select(cur.x, cur.x + 1u, left_first), select(tl, tr, left_first));
-                cur = select(vec2<u32>(r.left_or_first, r.count), vec2<u32>(l.left_or_first, l.count), left_first);
-            } else if hit_l {
-                cur = vec2<u32>(l.left_or_first, l.count);
-            } else if hit_r {
-                cur = vec2<u32>(r.left_or_first, r.count);
-            } else {
-                pop = true;
+            let step = inner_step(ray, pre, &top, &cur, best.hit.t);
+            if step == STEP_OVERFLOW {
+                return best;
             }
+            pop = step == STEP_POP;
         }
         if !pop && cur.y != 0u {
             /*stat node*/

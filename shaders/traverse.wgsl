@@ -116,6 +116,41 @@ fn pop_node(stack: ptr<function, RayStack>, cur: ptr<function, vec2<u32>>, best_
     return false;
 }
 
+// What `inner_step` leaves the loop to do.
+const STEP_DESCEND: u32 = 0u;
+const STEP_POP: u32 = 1u;
+const STEP_OVERFLOW: u32 = 2u;
+
+// Inner node `cur`: tests both children against `t_far`, goes to the nearer (into `cur`) and
+// pushes the farther. STEP_POP when neither is hit; STEP_OVERFLOW, with the error reported,
+// when the stack is full.
+fn inner_step(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur: ptr<function, vec2<u32>>, t_far: f32) -> u32 {
+    /*stat node*/ /*stat boxes(2u)*/
+    let c = (*cur).x;
+    let l = load_node(c);
+    let r = load_node(c + 1u);
+    let tl = child_box(pre, l, ray.tmin, t_far);
+    let tr = child_box(pre, r, ray.tmin, t_far);
+    let hit_l = tl != f32_inf();
+    let hit_r = tr != f32_inf();
+    if hit_l && hit_r {
+        if (*stack).sp >= STACK_SIZE {
+            report_error(STATUS_STACK_OVERFLOW);
+            return STEP_OVERFLOW;
+        }
+        let left_first = tl <= tr;
+        stack_push(stack, select(c, c + 1u, left_first), select(tl, tr, left_first));
+        *cur = select(vec2<u32>(r.left_or_first, r.count), vec2<u32>(l.left_or_first, l.count), left_first);
+    } else if hit_l {
+        *cur = vec2<u32>(l.left_or_first, l.count);
+    } else if hit_r {
+        *cur = vec2<u32>(r.left_or_first, r.count);
+    } else {
+        return STEP_POP;
+    }
+    return STEP_DESCEND;
+}
+
 // Traverses from node `cur_in` (when `alive`) and then the stack, improving `best` (its t is
 // the far limit; prim INVALID_PRIM while nothing was hit).
 fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in: vec2<u32>, alive_in: bool, best: ptr<function, Hit>) {
@@ -125,30 +160,11 @@ fn traverse_single(ray: Ray, pre: RayPre, stack: ptr<function, RayStack>, cur_in
     while alive && !iteration_capped(&iterations) {
         var pop = false;
         if cur.y == 0u {
-            // Inner node: test both children, go to the nearer, push the farther.
-            /*stat node*/ /*stat boxes(2u)*/
-            let l = load_node(cur.x);
-            let r = load_node(cur.x + 1u);
-            let tl = child_box(pre, l, ray.tmin, (*best).t);
-            let tr = child_box(pre, r, ray.tmin, (*best).t);
-            let hit_l = tl != f32_inf();
-            let hit_r = tr != f32_inf();
-            if hit_l && hit_r {
-                let sp = (*stack).sp;
-                if sp >= STACK_SIZE {
-                    report_error(STATUS_STACK_OVERFLOW);
-                    return;
-                }
-                let left_first = tl <= tr;
-                stack_push(stack, select(cur.x, cur.x + 1u, left_first), select(tl, tr, left_first));
-                cur = select(vec2<u32>(r.left_or_first, r.count), vec2<u32>(l.left_or_first, l.count), left_first);
-            } else if hit_l {
-                cur = vec2<u32>(l.left_or_first, l.count);
-            } else if hit_r {
-                cur = vec2<u32>(r.left_or_first, r.count);
-            } else {
-                pop = true;
+            let step = inner_step(ray, pre, stack, &cur, (*best).t);
+            if step == STEP_OVERFLOW {
+                return;
             }
+            pop = step == STEP_POP;
         }
         if !pop && cur.y != 0u {
             /*stat node*/
