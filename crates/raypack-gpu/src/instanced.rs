@@ -25,8 +25,8 @@ use raypack_bvh::traverse::{TraceOptions, intersect_instances, occluded_instance
 use raypack_bvh::{Bvh, BvhNode, GpuTriangle, INVALID_PRIM, Ray};
 
 use crate::compose::{STACK_SIZES, traverse_stack};
-use crate::instanced_dispatch::InstancedGpu;
-use crate::{GpuContext, GpuError, GpuScene, Query, Result, SceneOptions};
+use crate::instanced_dispatch::{InstancedGpu, InstancedIo};
+use crate::{GpuContext, GpuError, GpuScene, Result, SceneOptions};
 
 /// One instance as the kernel reads it: two 32-byte node slots.
 ///
@@ -274,7 +274,7 @@ impl InstancedAccel {
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
         let g = self.gpu("intersect_into")?;
-        g.encode_checked(Query::Closest, rays, hits, Some(instances), count, encoder)
+        g.encode_checked(InstancedIo::closest(rays, hits, instances, count), encoder)
     }
 
     /// Records any-hit traversal of `count` rays into the bitset `bits` (`STORAGE |
@@ -287,7 +287,7 @@ impl InstancedAccel {
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
         let g = self.gpu("occluded_into")?;
-        g.encode_checked(Query::Any, rays, bits, None, count, encoder)
+        g.encode_checked(InstancedIo::any(rays, bits, count), encoder)
     }
 
     /// Waits for submitted work and reads the kernel's status, as [`Accel::finish`]

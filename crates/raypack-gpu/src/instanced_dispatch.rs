@@ -23,6 +23,45 @@ use crate::{
 /// Group 0 of `trace_instanced`: the tracer's six bindings and the instance ids.
 const GROUP0: [u32; 7] = [0, 1, 2, 3, 4, 5, 6];
 
+/// One dispatch's buffers: `count` rays from `rays`, their answers in `out` (16-byte hits for
+/// [`Query::Closest`], the occlusion bitset for [`Query::Any`]) and, for closest hits, the
+/// instance of each hit in `instances` (a `u32` per ray).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct InstancedIo<'a> {
+    pub(crate) query: Query,
+    pub(crate) rays: &'a wgpu::Buffer,
+    pub(crate) out: &'a wgpu::Buffer,
+    pub(crate) instances: Option<&'a wgpu::Buffer>,
+    pub(crate) count: u32,
+}
+
+impl<'a> InstancedIo<'a> {
+    pub(crate) fn closest(
+        rays: &'a wgpu::Buffer,
+        hits: &'a wgpu::Buffer,
+        instances: &'a wgpu::Buffer,
+        count: u32,
+    ) -> Self {
+        Self {
+            query: Query::Closest,
+            rays,
+            out: hits,
+            instances: Some(instances),
+            count,
+        }
+    }
+
+    pub(crate) fn any(rays: &'a wgpu::Buffer, bits: &'a wgpu::Buffer, count: u32) -> Self {
+        Self {
+            query: Query::Any,
+            rays,
+            out: bits,
+            instances: None,
+            count,
+        }
+    }
+}
+
 #[derive(Debug)]
 pub(crate) struct InstancedGpu {
     pub(crate) ctx: GpuContext,
@@ -219,19 +258,21 @@ impl InstancedGpu {
         Ok(pipeline)
     }
 
-    /// Records one dispatch over `count` rays (with `timestamps` written at the pass's start
-    /// and end, when given).
-    #[expect(clippy::too_many_arguments, reason = "one dispatch's every input")]
+    /// Records the dispatch `io` (with `timestamps` written at the pass's start and end, when
+    /// given).
     pub(crate) fn encode(
         &self,
-        query: Query,
-        rays: &wgpu::Buffer,
-        out: &wgpu::Buffer,
-        instances: Option<&wgpu::Buffer>,
-        count: u32,
+        io: InstancedIo<'_>,
         encoder: &mut wgpu::CommandEncoder,
         timestamps: Option<&wgpu::QuerySet>,
     ) -> Result<()> {
+        let InstancedIo {
+            query,
+            rays,
+            out,
+            instances,
+            count,
+        } = io;
         let pipeline = self.pipeline(query)?;
         let params = TraceParams::for_scene(&self.scene, count);
         let groups = u64::from(count).div_ceil(u64::from(self.config.workgroup_size));
@@ -283,24 +324,20 @@ impl InstancedGpu {
         Ok(())
     }
 
-    /// [`InstancedGpu::encode`] of `query` over the caller's buffers, each checked first:
-    /// `count` rays, their answers `out` and, for closest hits, the `instances` ids.
+    /// [`InstancedGpu::encode`] of the caller's buffers, each checked first (and the occlusion
+    /// bitset cleared).
     pub(crate) fn encode_checked(
         &self,
-        query: Query,
-        rays: &wgpu::Buffer,
-        out: &wgpu::Buffer,
-        instances: Option<&wgpu::Buffer>,
-        count: u32,
+        io: InstancedIo<'_>,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<()> {
-        Tracer::check_rays(rays, count)?;
-        Tracer::check_out(query, out, u64::from(count), encoder)?;
-        if let Some(ids) = instances {
-            let storage = wgpu::BufferUsages::STORAGE;
-            Tracer::check_buffer("instances", ids, u64::from(count) * 4, storage)?;
+        let n = u64::from(io.count);
+        Tracer::check_rays(io.rays, io.count)?;
+        Tracer::check_out(io.query, io.out, n, encoder)?;
+        if let Some(ids) = io.instances {
+            Tracer::check_buffer("instances", ids, n * 4, wgpu::BufferUsages::STORAGE)?;
         }
-        self.encode(query, rays, out, instances, count, encoder, None)
+        self.encode(io, encoder, None)
     }
 
     pub(crate) fn buffer(
@@ -346,7 +383,8 @@ impl InstancedGpu {
             let hb = self.buffer("raypack hits", n * 16, None);
             let ib = self.buffer("raypack instances", n * 4, None);
             let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-            self.encode_checked(Query::Closest, &rb, &hb, Some(&ib), n as u32, &mut enc)?;
+            let io = InstancedIo::closest(&rb, &hb, &ib, n as u32);
+            self.encode_checked(io, &mut enc)?;
             self.ctx.submit(enc.finish())?;
             let hits: Vec<Hit> = bytemuck::pod_collect_to_vec(&self.ctx.read_buffer(&hb, n * 16)?);
             let inst: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ctx.read_buffer(&ib, n * 4)?);
@@ -365,7 +403,7 @@ impl InstancedGpu {
             let rb = self.buffer("raypack rays", 0, Some(bytemuck::cast_slice(chunk)));
             let bb = self.buffer("raypack bits", words, None);
             let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-            self.encode_checked(Query::Any, &rb, &bb, None, n as u32, &mut enc)?;
+            self.encode_checked(InstancedIo::any(&rb, &bb, n as u32), &mut enc)?;
             self.ctx.submit(enc.finish())?;
             let data = self.ctx.read_buffer(&bb, words.next_multiple_of(4))?;
             self.finish()?;

@@ -4,6 +4,7 @@
 
 use raypack_bvh::{Hit, Ray};
 
+use crate::instanced_dispatch::InstancedIo;
 use crate::tracer::{occlusion_hits, time_dispatch};
 use crate::{GpuError, InstancedAccel, Query, Result, TimedRun};
 
@@ -39,16 +40,16 @@ impl InstancedAccel {
         let ib = g.buffer("raypack instances", n * 4, None);
         let (runs, median_ms, source) =
             time_dispatch(&g.ctx, warmup, repeats, |enc, timed, qs| {
-                let instances = match query {
-                    Query::Closest => Some(&ib),
+                let io = match query {
+                    Query::Closest => InstancedIo::closest(&rb, &out, &ib, n as u32),
                     Query::Any => {
                         if timed {
                             enc.clear_buffer(&out, 0, None);
                         }
-                        None
+                        InstancedIo::any(&rb, &out, n as u32)
                     }
                 };
-                g.encode(query, &rb, &out, instances, n as u32, enc, qs)
+                g.encode(io, enc, qs)
             })?;
         g.finish()?;
         let data = g.ctx.read_buffer(&out, bytes.next_multiple_of(4).max(4))?;
