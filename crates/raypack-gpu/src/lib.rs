@@ -99,7 +99,9 @@ pub use requirements::{
     DeviceRequirements, OPTIONAL_FEATURES, REQUIRED_FEATURES, REQUIRED_LIMITS, RequiredLimit,
 };
 pub use scene::{GpuScene, SceneOptions, SceneSource, SceneUpdate, write_buffer_par};
-pub use tracer::{CountedAnswers, TimedRun, TimedWork, TimingSource, Tracer, WARMUP_MIN};
+pub use tracer::{
+    CountedAnswers, TimedRun, TimedWork, TimingSource, Tracer, WARMUP_MIN, occlusion_as_hits,
+};
 
 pub use raypack_bvh::traverse::{TraceOptions, TriangleTest};
 

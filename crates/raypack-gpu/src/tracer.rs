@@ -14,7 +14,7 @@ use wgpu::util::DeviceExt as _;
 
 pub(crate) use pipeline::{compute_pipeline, overrides, own_spirv, passthrough_module};
 pub use stats::CountedAnswers;
-pub use timing::{TimedRun, TimedWork, TimingSource, WARMUP_MIN};
+pub use timing::{TimedRun, TimedWork, TimingSource, WARMUP_MIN, occlusion_as_hits};
 pub(crate) use timing::{occlusion_hits, time_dispatch};
 
 use crate::compose::{

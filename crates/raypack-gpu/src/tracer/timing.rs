@@ -201,12 +201,19 @@ pub(crate) fn time_dispatch(
     Ok((runs, median_ms, source))
 }
 
-/// The first `count` bits of an occlusion bitset as the timed runs report them: a hit with
-/// `t = 0` per occluded ray, [`Hit::MISS`] otherwise.
+/// The first `count` bits of an occlusion bitset as the timed runs report them
+/// ([`occlusion_as_hits`]).
 pub(crate) fn occlusion_hits(words: &[u32], count: usize) -> Vec<Hit> {
-    (0..count)
-        .map(|i| {
-            if words[i / 32] >> (i % 32) & 1 == 1 {
+    occlusion_as_hits(crate::accel::occlusion_bools(words, count))
+}
+
+/// Occlusion answers as a [`TimedRun`] holds them: a hit with `t = 0` per occluded ray,
+/// [`Hit::MISS`] otherwise.
+pub fn occlusion_as_hits(occluded: impl IntoIterator<Item = bool>) -> Vec<Hit> {
+    occluded
+        .into_iter()
+        .map(|b| {
+            if b {
                 Hit {
                     t: 0.0,
                     prim: 0,
