@@ -63,6 +63,22 @@ pub enum Query {
     Any,
 }
 
+impl Query {
+    /// The hits and bits bindings (3 and 4 of group 0) of a dispatch answering into `out`: the
+    /// binding this query does not write gets its stand-in.
+    pub(crate) fn outputs<'a>(
+        self,
+        out: &'a wgpu::Buffer,
+        unused_hits: &'a wgpu::Buffer,
+        unused_bits: &'a wgpu::Buffer,
+    ) -> (&'a wgpu::Buffer, &'a wgpu::Buffer) {
+        match self {
+            Query::Closest => (out, unused_bits),
+            Query::Any => (unused_hits, out),
+        }
+    }
+}
+
 /// Everything that selects a kernel variant.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct TraceConfig {

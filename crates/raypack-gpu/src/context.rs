@@ -321,6 +321,17 @@ impl GpuContext {
         Ok(out)
     }
 
+    /// A uniform buffer holding `value` (one dispatch's parameters).
+    pub(crate) fn uniform<T: bytemuck::Pod>(&self, label: &str, value: &T) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt as _;
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::bytes_of(value),
+                usage: wgpu::BufferUsages::UNIFORM,
+            })
+    }
+
     /// Submits `cmd`, turning any error wgpu reports for it into [`GpuError::Wgpu`].
     pub(crate) fn submit(&self, cmd: wgpu::CommandBuffer) -> Result<()> {
         self.scoped("queue submit", || {

@@ -280,15 +280,8 @@ impl InstancedGpu {
         let (gx, gy) = crate::tracer::grid(groups, limits.max_compute_workgroups_per_dimension)?;
         let device = &self.ctx.device;
         self.ctx.scoped("instanced dispatch", || {
-            let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("raypack instanced params"),
-                contents: bytemuck::bytes_of(&params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-            let (hits, bits) = match query {
-                Query::Closest => (out, &self.dummy),
-                Query::Any => (&self.dummy, out),
-            };
+            let params_buf = self.ctx.uniform("raypack instanced params", &params);
+            let (hits, bits) = query.outputs(out, &self.dummy, &self.dummy);
             let buffers = [
                 &params_buf,
                 &self.dummy_uniform,

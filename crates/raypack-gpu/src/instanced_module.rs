@@ -19,7 +19,6 @@
 //! ([`InstancedAccel::set_transforms`]) keeps a module current unless a rebuild deepens the top
 //! level past its stack: [`InstancedModule::is_current`] says when to regenerate it.
 
-use wgpu::util::DeviceExt as _;
 
 use crate::accel_module::{
     ModuleKey, module_accessors, module_bind_group, module_layout, module_source,
@@ -94,14 +93,7 @@ impl InstancedAccel {
         // The node and triangle counts never change after the upload (the top level has its
         // slots reserved), so the parameters are written once per bind group.
         let p = TraceParams::for_scene(&g.scene, 0);
-        let params = g
-            .ctx
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("raypack instanced module parameters"),
-                contents: bytemuck::bytes_of(&p),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
+        let params = g.ctx.uniform("raypack instanced module parameters", &p);
         let bg = module_bind_group(
             &g.ctx,
             &g.scene,

@@ -287,22 +287,9 @@ impl Tracer {
         let params = TraceParams::for_scene(scene, ray_count);
         let device = &self.ctx.device;
         self.ctx.scoped("dispatch", || {
-            let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("raypack params"),
-                contents: bytemuck::bytes_of(&params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-            let camera_buf = camera.map(|c| {
-                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("raypack camera"),
-                    contents: bytemuck::bytes_of(&c),
-                    usage: wgpu::BufferUsages::UNIFORM,
-                })
-            });
-            let (hits, bits) = match query {
-                Query::Closest => (out, &self.dummy_bits),
-                Query::Any => (&self.dummy_hits, out),
-            };
+            let params_buf = self.ctx.uniform("raypack params", &params);
+            let camera_buf = camera.map(|c| self.ctx.uniform("raypack camera", &c));
+            let (hits, bits) = query.outputs(out, &self.dummy_hits, &self.dummy_bits);
             let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("raypack dispatch"),
                 layout: &self.group0,
