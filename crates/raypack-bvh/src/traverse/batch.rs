@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use super::{LeafOrder, OriginalOrder, RayStats, TraceOptions, TriSource, Triangles};
+use super::{LeafOrder, OriginalOrder, RayStats, TriSource, Triangles};
 use crate::{Hit, Ray, TraceStats};
 
 /// Rays per rayon task in the batched queries.
@@ -43,57 +43,43 @@ where
     (out, stats)
 }
 
-/// A tree whose traversal reports each ray's own work counters (the GPU counting kernels'
-/// numbers).
-pub(super) trait PerRayTrace: Sync {
-    /// The traversal stack.
-    type Stack: Copy + Send + Sync;
-    /// An empty stack.
-    const EMPTY: Self::Stack;
-    /// `prim_indices`: leaf slot → original triangle index.
-    fn prim_indices(&self) -> &[u32];
-    /// One ray's closest hit (with `ANY`, the first hit found) and counters.
-    fn trace_counted<S: TriSource, const ANY: bool>(
-        &self,
-        src: &S,
-        ray: &Ray,
-        opts: &TraceOptions,
-        stack: &mut Self::Stack,
-    ) -> (Hit, RayStats);
+/// One rayon task's per-ray traversal: a tree, the precision mode and a stack of its own.
+pub(super) trait Walker {
+    /// One ray's closest hit (with `ANY`, the first hit found) and its work counters, the GPU
+    /// counting kernels' numbers.
+    fn trace<S: TriSource, const ANY: bool>(&mut self, src: &S, ray: &Ray) -> (Hit, RayStats);
 }
 
-/// Each ray's answer and counters through `tree` ([`PerRayTrace::trace_counted`]) on `tris`.
-pub(super) fn per_ray<T: PerRayTrace>(
-    tree: &T,
+/// Each ray's answer and counters on `tris` (original-order ones reached through
+/// `prim_indices`), by a [`Walker`] from `walker` per task.
+pub(super) fn per_ray<W: Walker>(
+    walker: impl Fn() -> W + Sync,
+    prim_indices: &[u32],
     tris: Triangles<'_>,
     rays: &[Ray],
-    opts: &TraceOptions,
     any_hit: bool,
 ) -> (Vec<Hit>, Vec<RayStats>) {
-    fn run<T: PerRayTrace, S: TriSource, const ANY: bool>(
-        tree: &T,
+    fn run<W: Walker, S: TriSource, const ANY: bool>(
+        walker: &(impl Fn() -> W + Sync),
         src: &S,
         rays: &[Ray],
-        opts: &TraceOptions,
     ) -> (Vec<Hit>, Vec<RayStats>) {
         rays.par_chunks(RAY_CHUNK)
             .flat_map_iter(|chunk| {
-                let mut stack = T::EMPTY;
+                let mut w = walker();
                 chunk
                     .iter()
-                    .map(|ray| tree.trace_counted::<S, ANY>(src, ray, opts, &mut stack))
+                    .map(|ray| w.trace::<S, ANY>(src, ray))
                     .collect::<Vec<_>>()
             })
             .unzip()
     }
-    let original = |tris| OriginalOrder {
-        tris,
-        prim_indices: tree.prim_indices(),
-    };
+    let original = |tris| OriginalOrder { tris, prim_indices };
+    let w = &walker;
     match (tris, any_hit) {
-        (Triangles::Original(t), false) => run::<T, _, false>(tree, &original(t), rays, opts),
-        (Triangles::Original(t), true) => run::<T, _, true>(tree, &original(t), rays, opts),
-        (Triangles::LeafOrdered(t), false) => run::<T, _, false>(tree, &LeafOrder(t), rays, opts),
-        (Triangles::LeafOrdered(t), true) => run::<T, _, true>(tree, &LeafOrder(t), rays, opts),
+        (Triangles::Original(t), false) => run::<W, _, false>(w, &original(t), rays),
+        (Triangles::Original(t), true) => run::<W, _, true>(w, &original(t), rays),
+        (Triangles::LeafOrdered(t), false) => run::<W, _, false>(w, &LeafOrder(t), rays),
+        (Triangles::LeafOrdered(t), true) => run::<W, _, true>(w, &LeafOrder(t), rays),
     }
 }

@@ -14,7 +14,7 @@
 
 use glam::Vec3;
 
-use super::batch::{PerRayTrace, per_ray};
+use super::batch::{Walker, per_ray};
 use super::ray_box::{RayData, ray_box};
 use super::ray_tri::ray_tri;
 use super::{RayStats, TraceOptions, TriSource, Triangles};
@@ -149,25 +149,26 @@ pub fn intersect_cwbvh_per_ray<'t>(
     opts: &TraceOptions,
     any_hit: bool,
 ) -> (Vec<Hit>, Vec<RayStats>) {
-    per_ray(cw, tris.into(), rays, opts, any_hit)
+    let walker = || CwWalker {
+        cw,
+        opts,
+        stack: [[0; 2]; TRAVERSE_STACK_SIZE],
+    };
+    per_ray(walker, &cw.prim_indices, tris.into(), rays, any_hit)
 }
 
-impl PerRayTrace for CwBvh {
-    type Stack = [[u32; 2]; TRAVERSE_STACK_SIZE];
-    const EMPTY: Self::Stack = [[0; 2]; TRAVERSE_STACK_SIZE];
-    fn prim_indices(&self) -> &[u32] {
-        &self.prim_indices
-    }
+/// [`intersect_cwbvh_per_ray`]'s traversal state.
+struct CwWalker<'a> {
+    cw: &'a CwBvh,
+    opts: &'a TraceOptions,
+    stack: [[u32; 2]; TRAVERSE_STACK_SIZE],
+}
+
+impl Walker for CwWalker<'_> {
     #[inline(always)]
-    fn trace_counted<S: TriSource, const ANY: bool>(
-        &self,
-        src: &S,
-        ray: &Ray,
-        opts: &TraceOptions,
-        stack: &mut Self::Stack,
-    ) -> (Hit, RayStats) {
+    fn trace<S: TriSource, const ANY: bool>(&mut self, src: &S, ray: &Ray) -> (Hit, RayStats) {
         let mut s = RayStats::default();
-        let h = trace::<S, ANY>(self, src, ray, opts, stack, &mut s);
+        let h = trace::<S, ANY>(self.cw, src, ray, self.opts, &mut self.stack, &mut s);
         (h, s)
     }
 }

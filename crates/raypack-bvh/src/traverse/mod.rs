@@ -55,7 +55,7 @@ mod ray_tri;
 mod walk;
 
 pub use batch::RAY_CHUNK;
-use batch::{PerRayTrace, chunked, per_ray};
+use batch::{Walker, chunked, per_ray};
 pub use cwbvh::{intersect_cwbvh, intersect_cwbvh_per_ray};
 pub use filter::{HitFilter, intersect_filtered};
 pub use instanced::{intersect_instances, occluded_instances};
@@ -465,28 +465,30 @@ pub fn intersect_per_ray<'t>(
     opts: &TraceOptions,
     any_hit: bool,
 ) -> (Vec<Hit>, Vec<RayStats>) {
-    per_ray(bvh, tris.into(), rays, opts, any_hit)
+    let walker = || BvhWalker {
+        bvh,
+        opts,
+        stack: EMPTY_STACK,
+    };
+    per_ray(walker, &bvh.prim_indices, tris.into(), rays, any_hit)
 }
 
-impl PerRayTrace for Bvh {
-    type Stack = Stack;
-    const EMPTY: Stack = EMPTY_STACK;
-    fn prim_indices(&self) -> &[u32] {
-        &self.prim_indices
-    }
+/// [`intersect_per_ray`]'s traversal state.
+struct BvhWalker<'a> {
+    bvh: &'a Bvh,
+    opts: &'a TraceOptions,
+    stack: Stack,
+}
+
+impl Walker for BvhWalker<'_> {
     #[inline(always)]
-    fn trace_counted<S: TriSource, const ANY: bool>(
-        &self,
-        src: &S,
-        ray: &Ray,
-        opts: &TraceOptions,
-        stack: &mut Stack,
-    ) -> (Hit, RayStats) {
+    fn trace<S: TriSource, const ANY: bool>(&mut self, src: &S, ray: &Ray) -> (Hit, RayStats) {
+        let (bvh, opts, stack) = (self.bvh, self.opts, &mut self.stack);
         let mut stats = TraceStats::default();
         let h = if ANY {
-            trace::<CountedAny, S>(self, src, ray, opts, stack, &mut stats)
+            trace::<CountedAny, S>(bvh, src, ray, opts, stack, &mut stats)
         } else {
-            trace::<Counted, S>(self, src, ray, opts, stack, &mut stats)
+            trace::<Counted, S>(bvh, src, ray, opts, stack, &mut stats)
         };
         (h, RayStats::from_trace(&stats))
     }
