@@ -114,9 +114,7 @@ pub(crate) fn top_region(s: &InstancedBvh, roots: &[u32], out: &mut [BvhNode]) {
         }
         out[k] = n;
     }
-    for slot in s.top.nodes.len()..cap {
-        out[slot] = BvhNode::zeroed();
-    }
+    out[s.top.nodes.len()..cap].fill(BvhNode::zeroed());
     for (k, &i) in s.top.prim_indices.iter().enumerate() {
         let rec = GpuInstance {
             world_to_object: s.inverse(i as usize).rows,
