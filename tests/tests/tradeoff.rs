@@ -141,7 +141,7 @@ fn check_files(r: &Report, tag: &str) {
             x.value
         );
     }
-    assert!(md.contains("## Legend") && md.contains(&r.device));
+    assert!(md.contains("## Legend") && md.contains(&r.head.device));
     let png = image::open(&files.png).expect("png").to_rgb8();
     assert_eq!(png.width(), 1000);
     assert!(png.pixels().filter(|p| p.0 != [255, 255, 255]).count() > 10_000);
@@ -159,7 +159,7 @@ fn check_files(r: &Report, tag: &str) {
 #[test]
 fn cpu_quick_report() {
     let r = quick(SCENE, Backend::Cpu);
-    assert_eq!(r.backend, "cpu");
+    assert_eq!(r.head.backend, "cpu");
     assert!(r.primary_rays == 48 * 48 && r.secondary_rays > 0);
     check_rows(&r, &["cpu reference"]);
     check_front(&r);
@@ -192,7 +192,7 @@ fn gpu_quick_report() {
         panic!("no GPU adapter ({e}); install lavapipe or set RAYPACK_GPU_TESTS=off")
     });
     let r = quick(SCENE, Backend::Gpu(&ctx));
-    assert_eq!(r.backend, "gpu");
+    assert_eq!(r.head.backend, "gpu");
     let kernels: Vec<&str> = tradeoff::kernels(Some(&ctx))
         .iter()
         .map(|(n, _)| *n)
