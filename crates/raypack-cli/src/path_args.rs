@@ -10,7 +10,7 @@ use glam::Vec3;
 use raypack::gpu::GpuContext;
 use raypack::path::PathOptions;
 use raypack::path::tonemap::{Curve, ToneMap};
-use raypack::scene::Environment;
+use raypack::scene::{Environment, Scene};
 use raypack::{GpuRenderer, Image, Prepared, RenderOptions, Shading};
 
 use crate::common;
@@ -39,9 +39,10 @@ pub struct PathArgs {
     pub seed: u32,
     /// Path tracing: the environment, a constant radiance R,G,B (linear) or an
     /// equirectangular map FILE.hdr or FILE.exr (top row up, centre column along -Z),
-    /// importance-sampled as a light.
-    #[arg(long, value_parser = parse_env, default_value = "0,0,0", allow_hyphen_values = true)]
-    pub env: EnvArg,
+    /// importance-sampled as a light [default: 0,0,0, or 1,1,1 (a uniform white sky) for a
+    /// scene that has no emitters, lights or environment of its own].
+    #[arg(long, value_parser = parse_env, allow_hyphen_values = true)]
+    pub env: Option<EnvArg>,
     /// PNG: exposure in stops, applied before the tone curve.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub exposure: f32,
@@ -74,12 +75,15 @@ impl Default for PathArgs {
             spp: None,
             max_bounces: PathOptions::default().max_bounces,
             seed: 0,
-            env: EnvArg::Constant(Vec3::ZERO),
+            env: None,
             exposure: 0.0,
             tonemap: None,
         }
     }
 }
+
+/// The environment radiance of a scene without emitters when `--env` is not given.
+pub const DEFAULT_SKY: Vec3 = Vec3::ONE;
 
 /// Samples per pixel of the default image where no GPU renders it: 512² at 48 spp took
 /// 9.7 s on the 2-core CI machine (18.2 s of CPU time, 2026-12-17), inside the 15 s the
@@ -121,17 +125,31 @@ impl PathArgs {
             max_bounces: self.max_bounces,
             seed: self.seed,
             env: match self.env {
-                EnvArg::Constant(c) => c,
-                EnvArg::Map(_) => Vec3::ZERO,
+                Some(EnvArg::Constant(c)) => c,
+                Some(EnvArg::Map(_)) | None => Vec3::ZERO,
             },
         };
+    }
+
+    /// Without `--env`, lights a scene that has no emitters of its own with [`DEFAULT_SKY`]
+    /// (in `opts.path.env`), so that a bare mesh's first image is not black; Blender's and
+    /// Cycles' default world lights an empty scene for the same reason.
+    pub fn light_bare_scene(&self, scene: &Scene, opts: &mut RenderOptions) {
+        if self.env.is_none() && opts.shading == Shading::Path && !scene.has_emitters() {
+            log::warn!(
+                "{}: no emitters, lights or environment: lit by a uniform white sky \
+                 (--env 1,1,1); --env 0,0,0 leaves it unlit",
+                scene.name
+            );
+            opts.path.env = DEFAULT_SKY;
+        }
     }
 
     /// The environment map `--env FILE` names, read (a clear error when it cannot be).
     pub fn environment(&self) -> Result<Option<(Environment, PathBuf)>> {
         match &self.env {
-            EnvArg::Constant(_) => Ok(None),
-            EnvArg::Map(path) => {
+            Some(EnvArg::Constant(_)) | None => Ok(None),
+            Some(EnvArg::Map(path)) => {
                 let env = Environment::load(path).with_context(|| {
                     format!("--env {}: cannot read the environment map", path.display())
                 })?;

@@ -206,6 +206,7 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
         scene.source.push(file);
     }
     raypack::output::check_not_input(&args.output, &scene.source)?;
+    args.path.light_bare_scene(&scene, &mut opts);
     let prepared = Prepared::new(scene, &BuildConfig::balanced());
     let t0 = Instant::now();
     let image = match &gpu {

@@ -195,3 +195,43 @@ fn info_splits_gpu_bytes_and_models_only_present_attributes() {
     assert!(total > 48.0 && total < 48.0 + 2.0 * 32.0, "{line}");
     assert!(out.contains("(none: flat shading)"), "{out}");
 }
+
+/// The mean of a PNG's RGB channels, 0–255.
+fn mean_rgb(path: &std::path::Path) -> f64 {
+    let img = image::open(path).expect("decode png").to_rgb8();
+    let sum: u64 = img.as_raw().iter().map(|&v| u64::from(v)).sum();
+    sum as f64 / img.as_raw().len() as f64
+}
+
+#[test]
+fn a_mesh_without_emitters_is_lit_by_the_default_sky() {
+    let dir = temp("sky");
+    let render = |extra: &[&str], out: &str| {
+        let mut a = vec![
+            "render",
+            "gen:sphere:subdiv=3",
+            "--backend",
+            "cpu",
+            "--size",
+            "24x24",
+            "--spp",
+            "2",
+            "-o",
+            out,
+        ];
+        a.extend_from_slice(extra);
+        let o = raypack(&dir, &a);
+        assert!(o.status.success(), "stderr: {}", stderr(&o));
+        o
+    };
+    let lit = render(&[], "lit.png");
+    assert!(
+        stderr(&lit).contains("--env 1,1,1"),
+        "no warning: {}",
+        stderr(&lit)
+    );
+    let dark = render(&["--env", "0,0,0"], "dark.png");
+    assert!(!stderr(&dark).contains("white sky"));
+    assert!(mean_rgb(&dir.join("lit.png")) > 100.0);
+    assert_eq!(mean_rgb(&dir.join("dark.png")), 0.0);
+}

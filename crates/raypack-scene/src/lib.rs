@@ -124,6 +124,27 @@ impl Scene {
         self.indices.len()
     }
 
+    /// Whether anything in the scene emits light for a path tracer: a material with a
+    /// non-zero emission factor that some triangle uses, a punctual light
+    /// that is not a [`Light::stand_in`], or an environment map.
+    pub fn has_emitters(&self) -> bool {
+        let emits = |m: &Material| m.emission.max_element() > 0.0;
+        let used_emitter = match &self.material_ids {
+            Some(ids) if !self.materials.is_empty() => {
+                let last = self.materials.len() - 1;
+                let emissive: Vec<bool> = self.materials.iter().map(emits).collect();
+                ids.iter().any(|&i| emissive[(i as usize).min(last)])
+            }
+            _ => self.materials.first().is_some_and(emits),
+        };
+        used_emitter
+            || self.environment.is_some()
+            || self
+                .lights
+                .iter()
+                .any(|l| !l.stand_in && l.color.max_element() > 0.0)
+    }
+
     /// The three world-space vertices of triangle `i`.
     #[inline]
     pub fn triangle(&self, i: usize) -> [Vec3; 3] {

@@ -81,6 +81,7 @@ impl Viewer {
         let mut opts = args.render_args().render_options()?;
         opts.ao_samples = args.ao_samples;
         args.path.configure(&mut opts, true, true);
+        args.path.light_bare_scene(&prepared.scene, &mut opts);
         let mut camera = Controller::for_scene(&prepared, &opts.camera);
         if let Some(i) = args.camera {
             // `prepare` checked the index.
@@ -212,11 +213,9 @@ impl Viewer {
                 self.acc.cap, path.max_bounces, path.seed
             );
             match &path.env {
-                EnvArg::Constant(c) if *c != glam::Vec3::ZERO => {
-                    cmd += &format!(" --env {},{},{}", c.x, c.y, c.z);
-                }
-                EnvArg::Constant(_) => {}
-                EnvArg::Map(file) => cmd += &format!(" --env {}", file.display()),
+                Some(EnvArg::Constant(c)) => cmd += &format!(" --env {},{},{}", c.x, c.y, c.z),
+                Some(EnvArg::Map(file)) => cmd += &format!(" --env {}", file.display()),
+                None => {}
             }
         } else if shading(s.shading) == Shading::Ao {
             cmd += &format!(" --ao-samples {}", self.args.ao_samples);
