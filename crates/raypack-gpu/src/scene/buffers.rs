@@ -19,6 +19,19 @@ pub(super) fn chunk_limit(ctx: &GpuContext, max_chunk_bytes: Option<u64>) -> u64
     max_chunk_bytes.map_or(adapter_chunk, |b| b.min(adapter_chunk))
 }
 
+/// The name of the limit `chunk_limit` (from [`chunk_limit`]) is: the adapter's binding or
+/// buffer size, or the chunk size the caller asked for.
+pub(super) fn limit_name(ctx: &GpuContext, chunk_limit: u64) -> &'static str {
+    let limits = ctx.device.limits();
+    if chunk_limit == limits.max_storage_buffer_binding_size {
+        "max_storage_buffer_binding_size"
+    } else if chunk_limit == limits.max_buffer_size {
+        "max_buffer_size"
+    } else {
+        "SceneOptions::max_chunk_bytes"
+    }
+}
+
 /// The shared positions of the indexed layout (`None` for a soup), checked to fit their one
 /// binding.
 pub(super) fn vertex_bytes<'a>(
@@ -35,7 +48,7 @@ pub(super) fn vertex_bytes<'a>(
             adapter: ctx.info.name.clone(),
             what: "vertex positions (one binding in the indexed layout)",
             bytes: v.len() as u64,
-            limit: "max_storage_buffer_binding_size",
+            limit: limit_name(ctx, chunk_limit),
             limit_bytes: chunk_limit,
             max_bindings: 1,
         });
@@ -182,7 +195,7 @@ pub(super) fn plan_chunks(
             adapter: ctx.info.name.clone(),
             what,
             bytes: (count * elem) as u64,
-            limit: "max_storage_buffer_binding_size",
+            limit: limit_name(ctx, chunk_limit),
             limit_bytes: chunk_limit,
             max_bindings,
         });

@@ -7,8 +7,8 @@ use raypack_bvh::{Bvh, BvhNode, GpuTriangle, WideBvh};
 use wgpu::util::DeviceExt as _;
 
 use super::buffers::{
-    alloc_chunks, plan_chunks, same_topology, scene_bind_group, write_buffer_par, write_chunks,
-    write_triangles_filled,
+    alloc_chunks, limit_name, plan_chunks, same_topology, scene_bind_group, write_buffer_par,
+    write_chunks, write_triangles_filled,
 };
 use super::check::checked_tree;
 use super::{GpuScene, SceneSource, SceneUpdate};
@@ -233,7 +233,7 @@ impl GpuScene {
                     adapter: ctx.info.name.clone(),
                     what: "vertex positions (one binding in the indexed layout)",
                     bytes: v.len() as u64,
-                    limit: "max_storage_buffer_binding_size",
+                    limit: limit_name(ctx, self.chunk_limit),
                     limit_bytes: self.chunk_limit,
                     max_bindings: 1,
                 });
