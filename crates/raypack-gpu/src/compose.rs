@@ -136,10 +136,11 @@ const TRACE_INSTANCED: (&str, &str) = shader!("trace_instanced.wgsl");
 const TRACE_CWBVH: (&str, &str) = shader!("trace_cwbvh.wgsl");
 const REDUCE_TEST: (&str, &str) = shader!("reduce_test.wgsl");
 const TRAVERSE_ALPHA: (&str, &str) = shader!("traverse_alpha.wgsl");
+const TEXTURE_BILINEAR: (&str, &str) = shader!("texture_bilinear.wgsl");
 const TRACE_ENTRY: (&str, &str) = shader!("trace_entry.wgsl");
 
 /// Every WGSL file composition reads (for `build.rs`'s `rerun-if-changed`).
-pub const SHADER_FILES: [&str; 19] = [
+pub const SHADER_FILES: [&str; 20] = [
     TYPES.0,
     OVERRIDES.0,
     RAY_BOX.0,
@@ -158,6 +159,7 @@ pub const SHADER_FILES: [&str; 19] = [
     TRACE_CWBVH.0,
     REDUCE_TEST.0,
     TRAVERSE_ALPHA.0,
+    TEXTURE_BILINEAR.0,
     TRACE_ENTRY.0,
 ];
 
@@ -377,6 +379,7 @@ pub fn compose(v: &ShaderVariant) -> Composed {
         };
         c.push(TRAVERSE.0, &masked);
         c.push(TRAVERSE_ALPHA.0, TRAVERSE_ALPHA.1);
+        c.push(TEXTURE_BILINEAR.0, TEXTURE_BILINEAR.1);
     } else if v.kernel.on_traverse() {
         c.push(TRAVERSE.0, TRAVERSE.1);
     }

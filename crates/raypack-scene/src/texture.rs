@@ -1,7 +1,7 @@
 //! Textures: RGBA8 images decoded with `image` (PNG, JPEG), sampled bilinearly at full
 //! resolution with glTF's wrap modes, sRGB-decoded per texel before filtering (as a GPU's
-//! `*Srgb` formats do, so that filtering happens in linear light). The GPU path tracer's
-//! `shaders/path_texture.wgsl` is the twin of [`Texture::sample`].
+//! `*Srgb` formats do, so that filtering happens in linear light). The GPU kernels'
+//! `shaders/texture_bilinear.wgsl` is the twin of [`Texture::sample`].
 
 use glam::{Vec2, Vec4};
 

@@ -1,9 +1,9 @@
 //! WGSL composition of the path tracer's kernels: generated constants (from their Rust
 //! homes), then `types.wgsl`, `ray_offset.wgsl`, `hemisphere.wgsl`, `path_common.wgsl`, one
 //! of `shade_normals_{flat,smooth}.wgsl`, `path_sampling.wgsl`, `path_lights.wgsl`, the
-//! three stages, `path_bsdf.wgsl`, one of `path_{untextured,texture}.wgsl` and one of
-//! `path_env{_constant,}.wgsl` ([`PathVariant`]: a scene binds only what it has). One module;
-//! each entry point's pipeline binds only what it uses.
+//! three stages, `path_bsdf.wgsl`, `path_untextured.wgsl` or `path_texture.wgsl` with
+//! `texture_bilinear.wgsl`, and one of `path_env{_constant,}.wgsl` ([`PathVariant`]: a scene
+//! binds only what it has). One module; each entry point's pipeline binds only what it uses.
 
 use std::fmt::Write as _;
 
@@ -58,6 +58,10 @@ const TEXTURED: (&str, &str) = (
     "shaders/path_texture.wgsl",
     include_str!("../../../../shaders/path_texture.wgsl"),
 );
+const TEXTURE_BILINEAR: (&str, &str) = (
+    "shaders/texture_bilinear.wgsl",
+    include_str!("../../../../shaders/texture_bilinear.wgsl"),
+);
 const ENV_CONSTANT: (&str, &str) = (
     "shaders/path_env_constant.wgsl",
     include_str!("../../../../shaders/path_env_constant.wgsl"),
@@ -108,6 +112,9 @@ fn modules(variant: PathVariant) -> Vec<(&'static str, &'static str)> {
     };
     v.push((BSDF.1, BSDF.0));
     v.push(pick(variant.textured, TEXTURED, UNTEXTURED));
+    if variant.textured {
+        v.push((TEXTURE_BILINEAR.1, TEXTURE_BILINEAR.0));
+    }
     v.push(pick(variant.env_map, ENV_MAP, ENV_CONSTANT));
     v
 }

@@ -1,6 +1,6 @@
 //! The path tracer's materials: the table both backends read, and for textured scenes the
 //! per-triangle UVs and the textures packed into one buffer of RGBA8 words (sampled in the
-//! shader by `shaders/path_texture.wgsl`, the twin of `raypack_scene::Texture::sample`).
+//! shader by `shaders/texture_bilinear.wgsl`, the twin of `raypack_scene::Texture::sample`).
 //! Packed words rather than a texture array: the kernels are compute shaders that already
 //! filter by hand, so the CPU reference and the GPU filter the same texels the same way, and
 //! textures of any size share one binding. An untextured scene uploads none of it and its
