@@ -36,16 +36,6 @@ struct PathState {
     rays: u32,
 }
 
-// Twin of `raypack::path::PathPixel` (48 bytes): one pixel's sums.
-struct PathPixel {
-    color: vec3<f32>,
-    depth: f32,
-    albedo: vec3<f32>,
-    pad0: f32,
-    normal: vec3<f32>,
-    pad1: f32,
-}
-
 // Twin of `raypack::path::material::PathMaterial` (64 bytes).
 struct Material {
     base_color: vec3<f32>,

@@ -1,16 +1,8 @@
 // The viewer's present pass (`raypack view`): one full-screen triangle whose fragments read
 // the per-pixel sums of the path tracer (or a whole shaded image), take the mean, tone-map it
 // as `raypack render` writes a PNG (exposure, curve, then the sRGB transfer function), and
-// write the target: the window's surface texture or an offscreen texture.
-
-struct PathPixel {
-    color: vec3<f32>,
-    depth: f32,
-    albedo: vec3<f32>,
-    pad0: f32,
-    normal: vec3<f32>,
-    pad1: f32,
-}
+// write the target: the window's surface texture or an offscreen texture. `PathPixel`:
+// path_pixel.wgsl, composed after this module.
 
 struct Display {
     // Size of the traced image.

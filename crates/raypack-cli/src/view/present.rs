@@ -10,7 +10,11 @@ use raypack::path::tonemap::{Curve, ToneMap};
 
 use super::trace::Shown;
 
-pub const SHADER: &str = include_str!("../../../../shaders/view_present.wgsl");
+/// `shaders/view_present.wgsl`, then the `PathPixel` it reads (`shaders/path_pixel.wgsl`).
+pub const SHADER: &str = concat!(
+    include_str!("../../../../shaders/view_present.wgsl"),
+    include_str!("../../../../shaders/path_pixel.wgsl"),
+);
 
 /// The formats the present pass writes, in order of preference: 8-bit, so that a screenshot
 /// is the bytes on screen; linear first, so that the shader encodes sRGB exactly as

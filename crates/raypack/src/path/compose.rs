@@ -1,9 +1,10 @@
 //! WGSL composition of the path tracer's kernels: generated constants (from their Rust
 //! homes), then `types.wgsl`, `ray_offset.wgsl`, `hemisphere.wgsl`, `path_common.wgsl`, one
 //! of `shade_normals_{flat,smooth}.wgsl`, `path_sampling.wgsl`, `path_lights.wgsl`, the
-//! three stages, `path_bsdf.wgsl`, `path_untextured.wgsl` or `path_texture.wgsl` with
-//! `texture_bilinear.wgsl`, and one of `path_env{_constant,}.wgsl` ([`PathVariant`]: a scene
-//! binds only what it has). One module; each entry point's pipeline binds only what it uses.
+//! three stages, `path_pixel.wgsl`, `path_bsdf.wgsl`, `path_untextured.wgsl` or
+//! `path_texture.wgsl` with `texture_bilinear.wgsl`, and one of `path_env{_constant,}.wgsl`
+//! ([`PathVariant`]: a scene binds only what it has). One module; each entry point's pipeline
+//! binds only what it uses.
 
 use std::fmt::Write as _;
 
@@ -72,21 +73,23 @@ const ENV_MAP: (&str, &str) = (
 );
 
 /// The path tracer's own WGSL files, in composition order.
-pub const FILES: [&str; 6] = [
+pub const FILES: [&str; 7] = [
     "shaders/path_common.wgsl",
     "shaders/path_sampling.wgsl",
     "shaders/path_lights.wgsl",
     "shaders/path_raygen.wgsl",
     "shaders/path_shade.wgsl",
     "shaders/path_accumulate.wgsl",
+    "shaders/path_pixel.wgsl",
 ];
-const SOURCES: [&str; 6] = [
+const SOURCES: [&str; 7] = [
     include_str!("../../../../shaders/path_common.wgsl"),
     include_str!("../../../../shaders/path_sampling.wgsl"),
     include_str!("../../../../shaders/path_lights.wgsl"),
     include_str!("../../../../shaders/path_raygen.wgsl"),
     include_str!("../../../../shaders/path_shade.wgsl"),
     include_str!("../../../../shaders/path_accumulate.wgsl"),
+    include_str!("../../../../shaders/path_pixel.wgsl"),
 ];
 
 /// Every module after the generated constants, with its file.
