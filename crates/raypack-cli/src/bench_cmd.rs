@@ -13,6 +13,7 @@ use raypack::bvh::traverse::{TraceOptions, intersect};
 use raypack::bvh::{Hit, Ray};
 use raypack::gpu::{
     GpuContext, GpuScene, Kernel, Query, Reduction, SceneOptions, TimedWork, TraceConfig, Tracer,
+    occlusion_as_hits,
 };
 use raypack::gpu_render::GpuRenderer;
 use raypack::render::{RenderOptions, Shading, ShadingLight};
@@ -132,24 +133,6 @@ pub(crate) fn stats(hits: &[Hit]) -> (u64, f64) {
     hits.iter()
         .filter(|h| h.is_hit())
         .fold((0, 0.0), |(n, s), h| (n + 1, s + f64::from(h.t)))
-}
-
-/// Occlusion answers as hits (`t = 0` where occluded), as `TimedRun` holds them.
-pub(crate) fn occlusion_hits(bits: &[bool]) -> Vec<Hit> {
-    bits.iter()
-        .map(|&b| {
-            if b {
-                Hit {
-                    t: 0.0,
-                    prim: 0,
-                    u: 0.0,
-                    v: 0.0,
-                }
-            } else {
-                Hit::MISS
-            }
-        })
-        .collect()
 }
 
 /// A `--kernel` entry: a kernel name and its `+` suffixes.
@@ -370,7 +353,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         let reference: Vec<Hit> = match (ray_type.as_str(), query) {
             ("primary", _) => primary_ref.clone(),
             (_, Query::Closest) => intersect(&p.bvh, &p.tris, rays, &opts),
-            (_, Query::Any) => occlusion_hits(&intersect(
+            (_, Query::Any) => occlusion_as_hits(intersect(
                 &p.bvh,
                 &p.tris,
                 rays,

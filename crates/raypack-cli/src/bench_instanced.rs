@@ -17,7 +17,7 @@ use raypack::bvh::traverse::{AnyHit, TraceOptions, intersect, intersect_instance
 use raypack::bvh::{Hit, Ray};
 use raypack::gpu::{
     GpuContext, InstancedAccel, InstancedDesc, Query, SceneOptions, TimedRun, TimedWork,
-    TraceConfig, Tracer,
+    TraceConfig, Tracer, occlusion_as_hits,
 };
 use raypack::render::{AO_RADIUS, ShadingLight, cosine_direction, hash2, shadow_ray, surface};
 use raypack::scene::Scene;
@@ -26,7 +26,7 @@ use raypack::scene::rng::SplitMix64;
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 use serde::Serialize;
 
-use crate::bench_cmd::{BenchArgs, max_mismatch_rate, occlusion_hits, precision_name};
+use crate::bench_cmd::{BenchArgs, max_mismatch_rate, precision_name};
 use crate::bench_report::{RayRun, ReportHead, mismatches};
 use crate::common;
 
@@ -324,7 +324,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         let reference: Vec<Hit> = match (ray_type.as_str(), query) {
             ("primary", _) => primary_ref.clone(),
             (_, Query::Closest) => intersect(&p.bvh, &p.tris, rays, &opts),
-            (_, Query::Any) => occlusion_hits(&intersect(&p.bvh, &p.tris, rays, &AnyHit(opts))),
+            (_, Query::Any) => occlusion_as_hits(intersect(&p.bvh, &p.tris, rays, &AnyHit(opts))),
         };
         bar.set_message(format!("flattened / {ray_type}"));
         let run = tracer.trace_timed(
