@@ -137,7 +137,7 @@ impl Transform3x4 {
     }
 
     /// The box of `b` transformed, computed in f64 from its corners, widened by the rounding
-    /// error an f32 transform of a point can make ([`TRANSFORM_ERROR`]) and rounded outward to
+    /// error an f32 transform of a point can make (`TRANSFORM_ERROR`) and rounded outward to
     /// f32: it holds every point of `b`'s image and every f32-transformed point of `b`.
     pub fn transform_box(&self, b: &Aabb) -> Aabb {
         if b.is_empty() {

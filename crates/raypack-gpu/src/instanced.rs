@@ -288,8 +288,8 @@ impl InstancedAccel {
         g.encode_checked(InstancedIo::any(rays, bits, count), encoder)
     }
 
-    /// Waits for submitted work and reads the kernel's status, as [`Accel::finish`]
-    /// (crate::Accel::finish) does; always `Ok` on the CPU.
+    /// Waits for submitted work and reads the kernel's status, as
+    /// [`Accel::finish`](crate::Accel::finish) does; always `Ok` on the CPU.
     pub fn finish(&self) -> Result<()> {
         match &self.gpu {
             None => Ok(()),
