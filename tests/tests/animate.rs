@@ -76,11 +76,11 @@ fn gpu_hits_after_refit_and_rebuild_equal_cpu_reference() {
             TraceConfig::packet(Reduction::Workgroup, 64),
         ),
     ] {
-        let tracer = Tracer::new(&ctx, kernel).expect("tracer");
+        let tracer = Tracer::new(ctx, kernel).expect("tracer");
         let mut updater = BvhUpdater::new(policy, &tris0, build);
-        let mut scene = GpuScene::new(&ctx, updater.bvh(), &updater.bvh().gpu_triangles(&tris0))
+        let mut scene = GpuScene::new(ctx, updater.bvh(), &updater.bvh().gpu_triangles(&tris0))
             .expect("scene");
-        let stale = GpuScene::new(&ctx, updater.bvh(), &updater.bvh().gpu_triangles(&tris0))
+        let stale = GpuScene::new(ctx, updater.bvh(), &updater.bvh().gpu_triangles(&tris0))
             .expect("scene");
         for t in [0.0, 0.5 * duration, duration] {
             let what = format!("{policy:?} {:?} t={t}", kernel.kernel);
@@ -96,7 +96,7 @@ fn gpu_hits_after_refit_and_rebuild_equal_cpu_reference() {
             bvh.validate(&triangle_boxes(&tris))
                 .unwrap_or_else(|e| panic!("{what}: invalid tree: {e}"));
             let up = scene
-                .update(&ctx, bvh, &bvh.gpu_triangles(&tris))
+                .update(ctx, bvh, &bvh.gpu_triangles(&tris))
                 .expect("GPU scene update");
             if policy == UpdatePolicy::Refit {
                 assert_eq!(
@@ -157,13 +157,13 @@ fn a_tree_that_outgrows_the_buffers_recreates_them() {
         fine.nodes.len(),
         coarse.nodes.len()
     );
-    let mut scene = GpuScene::new(&ctx, &coarse, &coarse.gpu_triangles(&tris)).expect("scene");
+    let mut scene = GpuScene::new(ctx, &coarse, &coarse.gpu_triangles(&tris)).expect("scene");
     let up = scene
-        .update(&ctx, &fine, &fine.gpu_triangles(&tris))
+        .update(ctx, &fine, &fine.gpu_triangles(&tris))
         .expect("update");
     assert_eq!(up, SceneUpdate::Recreated);
     assert!(scene.capacity().0 >= fine.nodes.len());
-    let tracer = Tracer::new(&ctx, TraceConfig::default()).expect("tracer");
+    let tracer = Tracer::new(ctx, TraceConfig::default()).expect("tracer");
     let cam = PinholeCamera::for_scene(&posed, &CameraOverrides::default());
     let rays = rays(&cam, &tris);
     let bad = check_frame("recreated", &tracer, &scene, &fine, &tris, &rays);
@@ -173,7 +173,7 @@ fn a_tree_that_outgrows_the_buffers_recreates_them() {
     );
     // And back to the smaller tree: in place (capacity suffices), still exact.
     let up = scene
-        .update(&ctx, &coarse, &coarse.gpu_triangles(&tris))
+        .update(ctx, &coarse, &coarse.gpu_triangles(&tris))
         .expect("update");
     assert_eq!(up, SceneUpdate::InPlace);
     let bad = check_frame("shrunk", &tracer, &scene, &coarse, &tris, &rays);
@@ -190,7 +190,7 @@ fn renderer_update_renders_what_a_fresh_renderer_renders() {
     let config = BuildConfig::balanced();
     let mut p = Prepared::new(anim.scene(), &config);
     let mut r = GpuRenderer::new(
-        &ctx,
+        ctx,
         &p,
         raypack::gpu::Kernel::Single,
         TraceOptions::default(),
@@ -209,7 +209,7 @@ fn renderer_update_renders_what_a_fresh_renderer_renders() {
     r.update(&p).expect("renderer update");
     let updated = r.render(&p, &opts).expect("render");
     let fresh = GpuRenderer::new(
-        &ctx,
+        ctx,
         &p,
         raypack::gpu::Kernel::Single,
         TraceOptions::default(),

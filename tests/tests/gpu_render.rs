@@ -56,7 +56,7 @@ fn gpu_images_match_cpu_reference() {
         let p = Prepared::new(scene, &BuildConfig::balanced());
         for kernel in [Kernel::Single, Kernel::Packet] {
             let r =
-                GpuRenderer::new(&ctx, &p, kernel, TraceOptions::default()).expect("GPU renderer");
+                GpuRenderer::new(ctx, &p, kernel, TraceOptions::default()).expect("GPU renderer");
             for shading in [Shading::EyeLight, Shading::Lambert, Shading::Ao] {
                 let opts = RenderOptions {
                     width: 64,

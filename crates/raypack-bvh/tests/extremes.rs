@@ -270,7 +270,7 @@ fn axis_parallel_in_plane_and_grazing_rays_agree_with_f64() {
             // Möller–Trumbore divides by det ≈ rounding noise for rays in the plane: measured.
             println!("{}", o.describe(&case, &reference, &bad));
         } else {
-            failures += &format!("{}", o.describe(&case, &reference, &bad));
+            failures += &o.describe(&case, &reference, &bad).to_string();
         }
     }
     assert!(

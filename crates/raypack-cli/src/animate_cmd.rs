@@ -437,7 +437,7 @@ impl Wall {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+#[expect(clippy::too_many_arguments)]
 fn print_summary(
     anim: &AnimatedScene,
     index: usize,

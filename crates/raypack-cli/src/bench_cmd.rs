@@ -422,7 +422,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
                     width: w,
                     height: h,
                     shading: mode,
-                    camera: overrides.clone(),
+                    camera: overrides,
                     trace: opts,
                     ..RenderOptions::default()
                 };

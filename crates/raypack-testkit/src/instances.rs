@@ -21,7 +21,7 @@ pub fn random_transform(rng: &mut Rng, spread: f32) -> Transform3x4 {
         rng.range(0.5, 2.0),
         rng.range(0.5, 2.0),
     );
-    if rng.next_u64() % 8 == 0 {
+    if rng.next_u64().is_multiple_of(8) {
         scale.x = -scale.x;
     }
     let t = rng.vec3(-spread, spread);

@@ -89,7 +89,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // The kernel's own data: camera, AO parameters, a normal per triangle, the image.
     let b = accel.bvh().bounds();
-    let (lo, hi) = (glam::Vec3::from(b.min), glam::Vec3::from(b.max));
+    let (lo, hi) = (b.min, b.max);
     let diag = (hi - lo).length();
     // In front of the box's open side (-z), looking in.
     let c = (lo + hi) * 0.5;

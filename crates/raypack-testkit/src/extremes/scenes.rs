@@ -201,7 +201,7 @@ pub fn axis_parallel_case(n: usize, seed: u64) -> Case {
         // Origin: each coordinate a vertex coordinate (3/4 of the time) or random.
         let mut o = [0.0f32; 3];
         for (k, ok) in o.iter_mut().enumerate() {
-            *ok = if rng.next_u64() % 4 != 0 {
+            *ok = if !rng.next_u64().is_multiple_of(4) {
                 pick(&mut rng, k)
             } else {
                 rng.range(-3.0, 7.0)

@@ -120,7 +120,7 @@ pub fn upload(ctx: &GpuContext, p: &Prepared, scene: &mut GpuScene) -> Result<()
     let Some(mask) = AlphaMask::new(p) else {
         return Ok(());
     };
-    let max = u64::from(ctx.device().limits().max_storage_buffer_binding_size);
+    let max = ctx.device().limits().max_storage_buffer_binding_size;
     let texels = pack_textures(&mask.slots, &p.scene.textures, max).ok_or_else(|| {
         GpuError::InvalidConfig {
             reason: format!(

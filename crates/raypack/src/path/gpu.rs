@@ -114,7 +114,7 @@ impl PathKernels {
             }
             .into());
         }
-        let max_binding = u64::from(limits.max_storage_buffer_binding_size);
+        let max_binding = limits.max_storage_buffer_binding_size;
         let lights_info = table.info();
         let textures = if variant.textured {
             let packed = pack_textures(&table.texture_slots, &p.scene.textures, max_binding)
