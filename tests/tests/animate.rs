@@ -78,10 +78,10 @@ fn gpu_hits_after_refit_and_rebuild_equal_cpu_reference() {
     ] {
         let tracer = Tracer::new(ctx, kernel).expect("tracer");
         let mut updater = BvhUpdater::new(policy, &tris0, build);
-        let mut scene = GpuScene::new(ctx, updater.bvh(), &updater.bvh().gpu_triangles(&tris0))
-            .expect("scene");
-        let stale = GpuScene::new(ctx, updater.bvh(), &updater.bvh().gpu_triangles(&tris0))
-            .expect("scene");
+        let mut scene =
+            GpuScene::new(ctx, updater.bvh(), &updater.bvh().gpu_triangles(&tris0)).expect("scene");
+        let stale =
+            GpuScene::new(ctx, updater.bvh(), &updater.bvh().gpu_triangles(&tris0)).expect("scene");
         for t in [0.0, 0.5 * duration, duration] {
             let what = format!("{policy:?} {:?} t={t}", kernel.kernel);
             anim.pose_at(index, t, &mut posed);

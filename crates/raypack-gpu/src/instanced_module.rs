@@ -19,7 +19,6 @@
 //! ([`InstancedAccel::set_transforms`]) keeps a module current unless a rebuild deepens the top
 //! level past its stack: [`InstancedModule::is_current`] says when to regenerate it.
 
-
 use crate::accel_module::{
     ModuleKey, module_accessors, module_bind_group, module_layout, module_source,
 };

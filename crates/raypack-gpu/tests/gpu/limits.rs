@@ -180,7 +180,10 @@ fn too_large_scene_names_the_limit() {
     };
     let msg = e.to_string();
     // The limit that bound is the one asked for, not the adapter's.
-    assert!(msg.contains("SceneOptions::max_chunk_bytes allows 1024 bytes"), "{msg}");
+    assert!(
+        msg.contains("SceneOptions::max_chunk_bytes allows 1024 bytes"),
+        "{msg}"
+    );
     assert!(matches!(e, GpuError::SceneTooLarge { .. }));
     let scene = GpuScene::new(ctx, &s.bvh, &s.gpu_tris).expect("upload");
     let bpt = scene.bytes_per_triangle();
