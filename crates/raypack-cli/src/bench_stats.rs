@@ -5,36 +5,8 @@
 use raypack::bvh::traverse::{self, TraceOptions};
 use raypack::bvh::{Bvh, Ray, RayStats};
 use raypack::gpu::{GpuScene, Query, Tracer};
-use serde::Serialize;
 
-/// Per-ray work of one kernel on one ray set.
-#[derive(Serialize, Debug, Clone, Copy, PartialEq)]
-pub struct RayWork {
-    pub nodes_mean: f64,
-    pub nodes_max: u32,
-    pub boxes_mean: f64,
-    pub tris_mean: f64,
-    pub tris_max: u32,
-    pub stack_mean: f64,
-    pub stack_max: u32,
-}
-
-impl RayWork {
-    pub fn of(stats: &[RayStats]) -> Self {
-        let n = stats.len().max(1) as f64;
-        let mean = |f: fn(&RayStats) -> u32| stats.iter().map(|s| f64::from(f(s))).sum::<f64>() / n;
-        let max = |f: fn(&RayStats) -> u32| stats.iter().map(f).max().unwrap_or(0);
-        Self {
-            nodes_mean: mean(|s| s.nodes),
-            nodes_max: max(|s| s.nodes),
-            boxes_mean: mean(|s| s.boxes),
-            tris_mean: mean(|s| s.tris),
-            tris_max: max(|s| s.tris),
-            stack_mean: mean(|s| s.max_stack),
-            stack_max: max(|s| s.max_stack),
-        }
-    }
-}
+pub use raypack::stats::RayWork;
 
 /// The counting run of `tracer` on `rays`, and how many rays count differently from `cpu`.
 pub fn count(

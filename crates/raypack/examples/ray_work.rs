@@ -5,9 +5,9 @@
 //! `cargo run --release -p raypack --example ray_work -- SCENE [SIZE]`, e.g.
 //! `gen:copies:src=stanford-bunny.obj,tris=50000000 1024`.
 
-use raypack::bvh::RayStats;
 use raypack::bvh::build::BuildConfig;
 use raypack::bvh::traverse::{self, TraceOptions};
+use raypack::stats::RayWork;
 use raypack::{CameraOverrides, PinholeCamera, Prepared};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -24,8 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .rays();
     let (hits, stats) =
         traverse::intersect_per_ray(&p.bvh, &p.tris, &rays, &TraceOptions::default(), false);
-    let n = stats.len().max(1) as f64;
-    let mean = |f: fn(&RayStats) -> u32| stats.iter().map(|s| f64::from(f(s))).sum::<f64>() / n;
+    let w = RayWork::of(&stats);
     println!(
         "{spec}: {} triangles, {} nodes; {} rays, {} hit; per ray: nodes {:.1}, boxes {:.1}, \
          triangles {:.2}, stack {:.1}",
@@ -33,10 +32,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         p.bvh.nodes.len(),
         rays.len(),
         hits.iter().filter(|h| h.is_hit()).count(),
-        mean(|s| s.nodes),
-        mean(|s| s.boxes),
-        mean(|s| s.tris),
-        mean(|s| s.max_stack),
+        w.nodes_mean,
+        w.boxes_mean,
+        w.tris_mean,
+        w.stack_mean,
     );
     Ok(())
 }
