@@ -133,7 +133,7 @@ fn trace_cw_from_root(ray: Ray, pre: RayPre) -> Hit {
     return best;
 }
 
-fn trace_cw_ray(ray: Ray) -> Hit {
+fn trace_ray(ray: Ray) -> Hit {
     if params.node_count <= 1u || !ray_valid(ray) {
         return miss_hit();
     }
@@ -152,5 +152,5 @@ fn trace_cw_ray(ray: Ray) -> Hit {
 
 // The entry point's work (shaders/trace_entry.wgsl).
 fn trace_slot(slot: RaySlot) {
-    store_result(slot.index, trace_cw_ray(slot.ray));
+    store_result(slot.index, trace_ray(slot.ray));
 }

@@ -14,8 +14,8 @@
 
 use glam::Vec3;
 use raypack_bvh::build::{BuildConfig, build_triangles};
-use raypack_bvh::traverse::{self, AnyHit, TraceOptions};
-use raypack_bvh::{Bvh, Hit, Ray, WideBvh};
+use raypack_bvh::traverse::{self, AnyHit, TraceOptions, intersect_cwbvh_per_ray};
+use raypack_bvh::{Bvh, CwBvh, Hit, INVALID_PRIM, Ray, WideBvh};
 
 use crate::{
     GpuContext, GpuError, GpuScene, Kernel, Result, SceneOptions, SceneSource, SceneUpdate,
@@ -47,15 +47,23 @@ pub enum Layout {
     Indexed,
     /// A 4-wide tree collapsed from the binary one, 48-byte triangles ([`Kernel::Wide`]).
     Wide,
+    /// A compressed 8-wide BVH (80-byte nodes, 8-bit child boxes; Ylitie et al. 2017)
+    /// collapsed from the binary one, 48-byte triangles in its order ([`Kernel::Cwbvh`]): the
+    /// fewest node bytes per incoherent ray (benches/NOTES.md).
+    Cwbvh,
+    /// [`Layout::Cwbvh`] over shared positions and 16-byte index records: ~33 GPU bytes a
+    /// triangle, the smallest layout.
+    CwbvhIndexed,
 }
 
 impl Layout {
-    /// The kernel that traces this layout: [`Kernel::Wide`] for [`Layout::Wide`], else
-    /// [`Kernel::Single`]. A [`Tracer`] of another kernel refuses the scene with an error that
+    /// The kernel that traces this layout: [`Kernel::Wide`] for [`Layout::Wide`],
+    /// [`Kernel::Cwbvh`] for the compressed ones, else [`Kernel::Single`]. A [`Tracer`] of another kernel refuses the scene with an error that
     /// names both.
     pub fn kernel(self) -> Kernel {
         match self {
             Self::Wide => Kernel::Wide,
+            Self::Cwbvh | Self::CwbvhIndexed => Kernel::Cwbvh,
             Self::Triangles | Self::Indexed => Kernel::Single,
         }
     }
@@ -110,6 +118,9 @@ pub struct Accel {
     indices: Option<Vec<[u32; 3]>>,
     positions: Vec<[f32; 3]>,
     bvh: Bvh,
+    /// The compressed layouts' tree, collapsed from `bvh` after every build and refit; the CPU
+    /// queries traverse it too, so that they equal the GPU's.
+    cw: Option<CwBvh>,
     backend: Backend,
 }
 
@@ -137,6 +148,7 @@ impl Accel {
     ) -> Result<Self> {
         let (tris, indices, positions) = flatten(geometry)?;
         let mut a = Self {
+            cw: collapse(desc.layout, &bvh, &tris),
             desc: desc.clone(),
             tris,
             indices,
@@ -154,6 +166,7 @@ impl Accel {
         let (tris, indices, positions) = flatten(geometry)?;
         let bvh = build_triangles(&tris, &desc.build);
         Ok(Self {
+            cw: collapse(desc.layout, &bvh, &tris),
             desc: desc.clone(),
             tris,
             indices,
@@ -167,6 +180,7 @@ impl Accel {
         let scene = with_source(
             self.desc.layout,
             &self.bvh,
+            self.cw.as_ref(),
             &self.tris,
             self.indices.as_deref(),
             &self.positions,
@@ -209,6 +223,7 @@ impl Accel {
     pub fn refit(&mut self, positions: &[[f32; 3]]) -> Result<SceneUpdate> {
         self.set_positions(positions)?;
         self.bvh.refit_par(&self.tris);
+        self.cw = collapse(self.desc.layout, &self.bvh, &self.tris);
         self.sync()
     }
 
@@ -217,6 +232,7 @@ impl Accel {
     /// regenerate the user module then ([`AccelModule::is_current`](crate::AccelModule::is_current)).
     pub fn rebuild(&mut self) -> Result<SceneUpdate> {
         self.bvh = build_triangles(&self.tris, &self.desc.build);
+        self.cw = collapse(self.desc.layout, &self.bvh, &self.tris);
         self.sync()
     }
 
@@ -255,6 +271,7 @@ impl Accel {
         let kind = with_source(
             self.desc.layout,
             &self.bvh,
+            self.cw.as_ref(),
             &self.tris,
             self.indices.as_deref(),
             &self.positions,
@@ -267,12 +284,12 @@ impl Accel {
     /// Closest hit of every ray; hit `i` is for `rays[i]`.
     pub fn intersect(&self, rays: &[Ray]) -> Result<Vec<Hit>> {
         match &self.backend {
-            Backend::Cpu => Ok(traverse::intersect(
-                &self.bvh,
-                &self.tris,
-                rays,
-                &self.desc.options,
-            )),
+            Backend::Cpu => Ok(match &self.cw {
+                Some(cw) => {
+                    intersect_cwbvh_per_ray(cw, &self.tris, rays, &self.desc.options, false).0
+                }
+                None => traverse::intersect(&self.bvh, &self.tris, rays, &self.desc.options),
+            }),
             Backend::Gpu(g) => {
                 g.take_pending();
                 g.tracer.intersect(&g.scene, rays)
@@ -283,12 +300,16 @@ impl Accel {
     /// Whether anything lies on each ray in `(tmin, tmax)` (shadow and visibility rays).
     pub fn occluded(&self, rays: &[Ray]) -> Result<Vec<bool>> {
         match &self.backend {
-            Backend::Cpu => Ok(traverse::intersect(
-                &self.bvh,
-                &self.tris,
-                rays,
-                &AnyHit(self.desc.options),
-            )),
+            Backend::Cpu => Ok(match &self.cw {
+                Some(cw) => intersect_cwbvh_per_ray(cw, &self.tris, rays, &self.desc.options, true)
+                    .0
+                    .iter()
+                    .map(|h| h.prim != INVALID_PRIM)
+                    .collect(),
+                None => {
+                    traverse::intersect(&self.bvh, &self.tris, rays, &AnyHit(self.desc.options))
+                }
+            }),
             Backend::Gpu(g) => {
                 g.take_pending();
                 let words = g.tracer.occluded(&g.scene, rays)?;
@@ -361,9 +382,15 @@ impl Accel {
         }
     }
 
-    /// The binary tree (the wide layout's is collapsed from it).
+    /// The binary tree (the wide and compressed layouts' are collapsed from it).
     pub fn bvh(&self) -> &Bvh {
         &self.bvh
+    }
+
+    /// The compressed tree of [`Layout::Cwbvh`] and [`Layout::CwbvhIndexed`]; `None` in the
+    /// other layouts.
+    pub fn cwbvh(&self) -> Option<&CwBvh> {
+        self.cw.as_ref()
     }
 
     pub fn layout(&self) -> Layout {
@@ -432,6 +459,7 @@ pub(crate) fn occlusion_bools(words: &[u32], count: usize) -> Vec<bool> {
 fn with_source<R>(
     layout: Layout,
     bvh: &Bvh,
+    cw: Option<&CwBvh>,
     tris: &[[Vec3; 3]],
     indices: Option<&[[u32; 3]]>,
     positions: &[[f32; 3]],
@@ -443,27 +471,50 @@ fn with_source<R>(
             tris: &bvh.gpu_triangles(tris),
         }),
         Layout::Indexed => {
-            let flat: Vec<[u32; 3]>;
-            let indices = match indices {
-                Some(i) => i,
-                None => {
-                    flat = (0..tris.len() as u32)
-                        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
-                        .collect();
-                    &flat
-                }
-            };
+            let flat = flat_indices(indices, tris.len());
             f(SceneSource::Indexed {
                 bvh,
                 positions,
-                indices,
+                indices: flat.as_deref().or(indices).unwrap_or_default(),
             })
         }
         Layout::Wide => f(SceneSource::Wide {
             wide: &WideBvh::from_binary(bvh),
             tris: &bvh.gpu_triangles(tris),
         }),
+        Layout::Cwbvh | Layout::CwbvhIndexed => {
+            let cw = cw.expect("a compressed layout's accel keeps its CWBVH");
+            match layout {
+                Layout::Cwbvh => f(SceneSource::Cwbvh {
+                    cw,
+                    tris: &cw.gpu_triangles(tris),
+                }),
+                _ => {
+                    let flat = flat_indices(indices, tris.len());
+                    f(SceneSource::CwbvhIndexed {
+                        cw,
+                        positions,
+                        indices: flat.as_deref().or(indices).unwrap_or_default(),
+                    })
+                }
+            }
+        }
     }
+}
+
+/// The compressed tree of `layout`, collapsed from `bvh` over the original-order `tris`.
+fn collapse(layout: Layout, bvh: &Bvh, tris: &[[Vec3; 3]]) -> Option<CwBvh> {
+    matches!(layout, Layout::Cwbvh | Layout::CwbvhIndexed).then(|| CwBvh::from_binary(bvh, tris))
+}
+
+/// A flat geometry's indices (`3 t + k` for vertex `k` of triangle `t`) when `indices` is
+/// `None`.
+fn flat_indices(indices: Option<&[[u32; 3]]>, n: usize) -> Option<Vec<[u32; 3]>> {
+    indices.is_none().then(|| {
+        (0..n as u32)
+            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect()
+    })
 }
 
 type Flat = (Vec<[Vec3; 3]>, Option<Vec<[u32; 3]>>, Vec<[f32; 3]>);

@@ -156,6 +156,7 @@ impl Accel {
         let g = self.gpu("wgsl_module")?;
         let kernel = match self.layout() {
             Layout::Wide => ShaderKernel::TraceWide,
+            Layout::Cwbvh | Layout::CwbvhIndexed => ShaderKernel::TraceCwbvh,
             Layout::Triangles | Layout::Indexed => ShaderKernel::TraceSingle,
         };
         Ok(ModuleKey {

@@ -1,5 +1,5 @@
-//! A BVH and its leaf-ordered triangles uploaded to the GPU: the three layouts (48-byte
-//! triangles, indexed, 4-wide), the scene's shape that picks the kernels' variant, and its
+//! A BVH and its leaf-ordered triangles uploaded to the GPU: the layouts (48-byte triangles,
+//! indexed, 4-wide, compressed 8-wide), the scene's shape that picks the kernels' variant, and its
 //! sizes. Buffers: `buffers.rs`; the structure check: `check.rs`; updates: `update.rs`.
 
 mod buffers;
@@ -8,7 +8,7 @@ mod cwbvh;
 mod update;
 
 use raypack_bvh::wide::WIDTH;
-use raypack_bvh::{Bvh, BvhNode, GpuTriangle, WideBvh};
+use raypack_bvh::{Bvh, BvhNode, CwBvh, GpuTriangle, WideBvh};
 use wgpu::util::DeviceExt as _;
 
 pub use buffers::write_buffer_par;
@@ -181,6 +181,19 @@ pub enum SceneSource<'a> {
         wide: &'a WideBvh,
         tris: &'a [GpuTriangle],
     },
+    /// A compressed 8-wide BVH ([`CwBvh`], 80-byte nodes) and its triangles in its own order
+    /// ([`CwBvh::gpu_triangles`]), for [`Kernel::Cwbvh`](crate::Kernel::Cwbvh).
+    Cwbvh {
+        cw: &'a CwBvh,
+        tris: &'a [GpuTriangle],
+    },
+    /// A compressed 8-wide BVH over shared `positions` and original-order `indices` (the
+    /// smallest layout: ~33 GPU bytes a triangle).
+    CwbvhIndexed {
+        cw: &'a CwBvh,
+        positions: &'a [[f32; 3]],
+        indices: &'a [[u32; 3]],
+    },
 }
 
 impl SceneSource<'_> {
@@ -189,6 +202,8 @@ impl SceneSource<'_> {
             Self::Triangles { .. } => Layout::Triangles,
             Self::Indexed { .. } => Layout::Indexed,
             Self::Wide { .. } => Layout::Wide,
+            Self::Cwbvh { .. } => Layout::Cwbvh,
+            Self::CwbvhIndexed { .. } => Layout::CwbvhIndexed,
         }
     }
 }
@@ -217,6 +232,12 @@ impl GpuScene {
                 };
                 Self::upload_tree(ctx, &tree, true, TriangleData::Soup(tris), opts)
             }
+            SceneSource::Cwbvh { cw, tris } => Self::new_cwbvh(ctx, cw, tris, opts),
+            SceneSource::CwbvhIndexed {
+                cw,
+                positions,
+                indices,
+            } => Self::new_cwbvh_indexed(ctx, cw, positions, indices, opts),
         }
     }
 
@@ -505,13 +526,13 @@ impl GpuScene {
         }
     }
 
-    /// The layout it was uploaded in ([`SceneSource::layout`]). A CWBVH scene
-    /// ([`GpuScene::new_cwbvh`]) is not one of [`Layout`]'s yet: it reports the layout of its
-    /// triangles, and [`GpuScene::is_cwbvh`] tells it apart.
+    /// The layout it was uploaded in ([`SceneSource::layout`]).
     pub fn layout(&self) -> Layout {
-        match (self.wide, self.is_indexed()) {
-            (true, _) => Layout::Wide,
-            (_, true) => Layout::Indexed,
+        match (self.cwbvh, self.wide, self.is_indexed()) {
+            (true, _, false) => Layout::Cwbvh,
+            (true, _, true) => Layout::CwbvhIndexed,
+            (_, true, _) => Layout::Wide,
+            (_, _, true) => Layout::Indexed,
             _ => Layout::Triangles,
         }
     }

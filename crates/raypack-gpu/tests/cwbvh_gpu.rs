@@ -1,13 +1,14 @@
 //! The compressed wide BVH on the GPU (`trace_cwbvh`) against its CPU reference on the bunny:
 //! closest and any hits in standard, watertight and robust (watertight and robust: every hit
 //! bit-identical), 48-byte and indexed triangles, the counting variant ray for ray, and a
-//! CWBVH scene refused by the binary kernels.
+//! CWBVH scene refused by the binary kernels and their updates, and updated in place by its own.
 
 use raypack_bvh::compare::compare_hits;
 use raypack_bvh::traverse::{TraceOptions, intersect_cwbvh_per_ray};
 use raypack_bvh::{BuildConfig, CwBvh, Hit, build_triangles};
 use raypack_gpu::{
-    CountedAnswers, GpuError, GpuScene, Kernel, Query, SceneOptions, TraceConfig, Tracer,
+    CountedAnswers, GpuContext, GpuError, GpuScene, Kernel, Query, SceneOptions, SceneSource,
+    SceneUpdate, TraceConfig, Tracer,
 };
 use raypack_testkit::gpu::gpu;
 use raypack_testkit::{Rng, bounds, camera_rays, random_rays};
@@ -92,11 +93,54 @@ fn cwbvh_kernel_matches_its_cpu_reference() {
         cwt.intersect(&binary, &rays[..4]),
         Err(GpuError::InvalidConfig { .. })
     ));
-    // A corrupt tree is an upload error.
+    // A CWBVH scene takes only its own updates, and a corrupt update leaves it as it was.
+    let mut up = GpuScene::new_cwbvh(ctx, &cw, &cw.gpu_triangles(&tris), &opts).expect("upload");
+    let e = up.update(ctx, &bvh, &bvh.gpu_triangles(&tris)).unwrap_err();
+    assert!(e.to_string().contains("the scene is a CWBVH scene"), "{e}");
+    let indexed_source = SceneSource::CwbvhIndexed {
+        cw: &cw,
+        positions: &positions,
+        indices: &indices,
+    };
+    assert!(up.update_from(ctx, indexed_source).is_err());
     let mut bad = cw.clone();
+    bad.nodes[0].child_base = bad.nodes.len() as u32;
+    let bad_tris = cw.gpu_triangles(&tris);
+    let corrupt = SceneSource::Cwbvh {
+        cw: &bad,
+        tris: &bad_tris,
+    };
+    assert!(matches!(
+        up.update_from(ctx, corrupt),
+        Err(GpuError::CorruptBvh { .. })
+    ));
+    let same = SceneSource::Cwbvh {
+        cw: &cw,
+        tris: &bad_tris,
+    };
+    assert_eq!(
+        up.update_from(ctx, same).expect("update"),
+        SceneUpdate::InPlace
+    );
+    assert_eq!(
+        bits_of(&cw_hits(ctx, &up, &rays)),
+        bits_of(&cw_hits(ctx, &soup, &rays)),
+        "an in-place update traces as the upload it repeats"
+    );
+    // A corrupt tree is an upload error.
+
     bad.nodes[0].child_base = bad.nodes.len() as u32;
     assert!(matches!(
         GpuScene::new_cwbvh(ctx, &bad, &cw.gpu_triangles(&tris), &opts),
         Err(GpuError::CorruptBvh { .. })
     ));
+}
+
+fn cw_hits(ctx: &GpuContext, scene: &GpuScene, rays: &[raypack_bvh::Ray]) -> Vec<Hit> {
+    let t = Tracer::new(ctx, TraceConfig::for_kernel(Kernel::Cwbvh, ctx)).expect("tracer");
+    t.intersect(scene, rays).expect("trace")
+}
+
+fn bits_of(hits: &[Hit]) -> Vec<(u32, u32)> {
+    hits.iter().map(|h| (h.prim, h.t.to_bits())).collect()
 }

@@ -7,12 +7,18 @@ use raypack_bvh::compare::compare_hits;
 use raypack_bvh::{Bvh, Hit, Ray};
 use raypack_gpu::{
     Accel, AccelDesc, AccelModule, Geometry, GpuContext, GpuError, Layout, SceneOptions,
-    TraceOptions, occlusion_words,
+    SceneUpdate, TraceOptions, occlusion_words,
 };
 use raypack_testkit::{Rng, bounds, camera_rays, random_rays, soup};
 use wgpu::util::DeviceExt as _;
 
-const LAYOUTS: [Layout; 3] = [Layout::Triangles, Layout::Indexed, Layout::Wide];
+const LAYOUTS: [Layout; 5] = [
+    Layout::Triangles,
+    Layout::Indexed,
+    Layout::Wide,
+    Layout::Cwbvh,
+    Layout::CwbvhIndexed,
+];
 
 /// A soup as an indexed mesh (each triangle's three vertices in a row).
 fn mesh(n: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
@@ -82,14 +88,32 @@ fn every_layout_agrees_with_the_cpu_through_refit_and_rebuild() {
         let mut gpu = Accel::new(ctx, geometry(&p, &i), &desc).expect("gpu accel");
         let mut cpu = Accel::new_cpu(geometry(&p, &i), &desc).expect("cpu accel");
         assert_agree(&gpu, &cpu, &tris_of(&p, &i), &rays, &format!("{layout:?}"));
+        // The compressed layouts' CPU traversal (their own tree) equals the binary tree's.
+        let binary = Accel::new_cpu(geometry(&p, &i), &AccelDesc::default()).expect("binary");
+        let cmp = compare_hits(
+            &rays,
+            &cpu.intersect(&rays).expect("cpu"),
+            &binary.intersect(&rays).expect("binary"),
+            &tris_of(&p, &i),
+        );
+        assert!(cmp.ok(), "{layout:?} against the binary tree: {cmp:?}");
+        let cw_nodes = gpu.cwbvh().map(|c| c.nodes.len());
         // Every vertex moves: a refit keeps the topology, the boxes follow.
         let moved: Vec<[f32; 3]> = p
             .iter()
             .enumerate()
             .map(|(k, v)| [v[0] + 0.02 * (k % 7) as f32, v[1] * 0.9, v[2]])
             .collect();
-        gpu.refit(&moved).expect("gpu refit");
+        let kind = gpu.refit(&moved).expect("gpu refit");
         cpu.refit(&moved).expect("cpu refit");
+        // A compressed tree is written in place unless the new collapse has more nodes.
+        if let (Some(before), Some(after)) = (cw_nodes, gpu.cwbvh().map(|c| c.nodes.len())) {
+            assert_eq!(
+                kind == SceneUpdate::InPlace,
+                after <= before,
+                "{layout:?} refit: {before} -> {after} nodes, {kind:?}"
+            );
+        }
         let t = tris_of(&moved, &i);
         assert_agree(&gpu, &cpu, &t, &rays, &format!("{layout:?} refitted"));
         gpu.rebuild().expect("gpu rebuild");
@@ -224,9 +248,12 @@ fn the_wgsl_module_in_a_callers_kernel_gives_the_batch_hits_bit_for_bit() {
         (Layout::Triangles, TraceOptions::standard(), None),
         (Layout::Indexed, TraceOptions::watertight(), None),
         (Layout::Wide, TraceOptions::robust(), None),
+        (Layout::Cwbvh, TraceOptions::standard(), None),
+        (Layout::CwbvhIndexed, TraceOptions::robust(), None),
         // Arrays split over several bindings (the chunk loaders).
         (Layout::Triangles, TraceOptions::standard(), Some(6144)),
         (Layout::Wide, TraceOptions::standard(), Some(6144)),
+        (Layout::Cwbvh, TraceOptions::watertight(), Some(6400)),
     ];
     for (layout, options, chunk) in cases {
         let desc = AccelDesc {

@@ -13,13 +13,15 @@ use super::buffers::{
 use super::check::checked_tree;
 use super::{GpuScene, SceneSource, SceneUpdate};
 use crate::compose::{STACK_SIZES, traverse_stack};
-use crate::{GpuContext, GpuError, Result};
+use crate::{GpuContext, GpuError, Layout, Result};
 
 impl GpuScene {
     /// Brings the scene up to date in the layout `source` gives, which must be the one it was
     /// uploaded in ([`GpuScene::layout`]): [`update`](Self::update),
-    /// [`update_indexed`](Self::update_indexed) or [`update_wide`](Self::update_wide), whose
-    /// docs say what is kept and what recreated.
+    /// [`update_indexed`](Self::update_indexed), [`update_wide`](Self::update_wide) or, for the
+    /// compressed layouts, `update_cwbvh` (in place when the records, triangles and stack fit
+    /// the current buffers, else uploaded afresh), whose docs say what is kept and what
+    /// recreated.
     pub fn update_from(
         &mut self,
         ctx: &GpuContext,
@@ -33,6 +35,9 @@ impl GpuScene {
                 indices,
             } => self.update_indexed(ctx, bvh, positions, indices),
             SceneSource::Wide { wide, tris } => self.update_wide(ctx, wide, tris),
+            SceneSource::Cwbvh { .. } | SceneSource::CwbvhIndexed { .. } => {
+                self.update_cwbvh(ctx, source)
+            }
         }
     }
 
@@ -66,7 +71,7 @@ impl GpuScene {
         bvh: &Bvh,
         tris: &[GpuTriangle],
     ) -> Result<SceneUpdate> {
-        self.refuse_layout(false, false)?;
+        self.refuse_layout(Layout::Triangles)?;
         self.update_soup(ctx, &bvh.nodes, 2, tris)
     }
 
@@ -78,7 +83,7 @@ impl GpuScene {
         wide: &WideBvh,
         tris: &[GpuTriangle],
     ) -> Result<SceneUpdate> {
-        self.refuse_layout(true, false)?;
+        self.refuse_layout(Layout::Wide)?;
         self.update_soup(ctx, &wide.nodes, WIDTH, tris)
     }
 
@@ -111,7 +116,7 @@ impl GpuScene {
         positions: &[[f32; 3]],
         indices: &[[u32; 3]],
     ) -> Result<SceneUpdate> {
-        self.refuse_layout(false, true)?;
+        self.refuse_layout(Layout::Indexed)?;
         let quads = super::leaf_quads(bvh, positions.len(), indices)?;
         let quad_bytes: &[u8] = bytemuck::cast_slice(&quads);
         let tris = Tris {
@@ -129,18 +134,23 @@ impl GpuScene {
     }
 
     /// An error unless the scene has the layout an update call is for.
-    fn refuse_layout(&self, wide: bool, indexed: bool) -> Result<()> {
-        let name = |w: bool, i: bool| match (w, i) {
-            (true, _) => "a 4-wide scene (update_wide)",
-            (_, true) => "an indexed scene (update_indexed)",
-            _ => "a 48-byte triangle scene (update, update_filled)",
+    pub(super) fn refuse_layout(&self, want: Layout) -> Result<()> {
+        let name = |l: Layout| match l {
+            Layout::Wide => "a 4-wide scene (update_wide)",
+            Layout::Indexed => "an indexed scene (update_indexed)",
+            Layout::Triangles => "a 48-byte triangle scene (update, update_filled)",
+            Layout::Cwbvh => "a CWBVH scene (update_from with SceneSource::Cwbvh)",
+            Layout::CwbvhIndexed => {
+                "an indexed CWBVH scene (update_from with SceneSource::CwbvhIndexed)"
+            }
         };
-        if self.wide != wide || self.is_indexed() != indexed {
+        let have = self.layout();
+        if have != want {
             return Err(GpuError::InvalidConfig {
                 reason: format!(
                     "this update is for {}, but the scene is {}",
-                    name(wide, indexed),
-                    name(self.wide, self.is_indexed())
+                    name(want),
+                    name(have)
                 ),
             });
         }
@@ -173,7 +183,7 @@ impl GpuScene {
         tri_count: usize,
         fill: &(dyn Fn(usize, &mut [GpuTriangle]) + Sync),
     ) -> Result<SceneUpdate> {
-        self.refuse_layout(false, false)?;
+        self.refuse_layout(Layout::Triangles)?;
         let tris = Tris {
             count: tri_count,
             elem: size_of::<GpuTriangle>(),
