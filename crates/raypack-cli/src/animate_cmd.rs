@@ -9,6 +9,7 @@ use raypack::animate::{
 };
 use raypack::bvh::build::BuildConfig;
 use raypack::bvh::refit::{UpdateKind, UpdatePolicy};
+use raypack::path::tonemap::{Curve, ToneMap};
 use raypack::scene::AnimatedScene;
 use raypack::{CameraOverrides, RenderOptions, Shading};
 use raypack_lab::animate_plot::comparison_panels;
@@ -59,9 +60,9 @@ pub struct AnimateArgs {
     /// animated scene: e.g. 17 copies of brain_stem are 1.05M triangles).
     #[arg(long, default_value_t = 1)]
     pub copies: usize,
-    /// Seed of the copies' phases.
+    /// Seed of the copies' phases (--seed is the path tracer's sampler).
     #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    pub phase_seed: u64,
     /// Run the same frames three times: refit, rebuild and auto (the --update threshold when
     /// it is auto, else 0.2); frames go to OUTPUT/refit/, OUTPUT/rebuild/, OUTPUT/auto/, the
     /// JSON holds all three runs and their comparison (SAH drift of refit vs rebuild).
@@ -96,6 +97,8 @@ pub struct AnimateArgs {
     pub instanced: bool,
     #[command(flatten)]
     pub split: crate::shard::ShardArgs,
+    #[command(flatten)]
+    pub path: crate::path_args::PathArgs,
 }
 
 /// What happened to the rendered frames, for the summary and the JSON.
@@ -225,7 +228,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             .with_context(|| format!("cannot create output folder {}", args.output.display()))?;
     }
     if args.copies > 1 {
-        anim = anim.copies(args.copies, args.seed);
+        anim = anim.copies(args.copies, args.phase_seed);
     }
     let duration = anim.duration(index);
     let frames = match (args.frames, args.seconds) {
@@ -235,7 +238,7 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
     };
 
     let ctx = args.device.context()?;
-    let base = AnimateOptions {
+    let mut base = AnimateOptions {
         animation: index,
         fps: args.fps,
         frames,
@@ -262,6 +265,18 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         only: None,
         rebuild_every: args.split.rebuild_every,
     };
+    args.path.configure(&mut base.render, true, ctx.is_some());
+    if let Some((env, _file)) = args.path.environment()? {
+        anim.environment = Some(env);
+    }
+    args.path.light_bare_scene(&anim.scene(), &mut base.render);
+    // PNG frames are tone-mapped as `render`'s are; the identity (clamp, no exposure) is skipped.
+    let tone = args.path.tone_map(base.render.shading);
+    let identity = ToneMap {
+        exposure: 0.0,
+        curve: Curve::Clamp,
+    };
+    let tone = (tone != identity).then_some(tone);
     let png_threads = args.png_threads.unwrap_or_else(default_png_threads);
     let written = write_mode(args, png_threads);
     let backend = if args.no_render {
@@ -309,6 +324,8 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
         let writer = PngWriter::new(png_threads, 2 * png_threads, inputs.clone());
         let t_loop = std::time::Instant::now();
         let sink = |i, image: &raypack::Image| {
+            let mapped = tone.map(|t| t.apply(image));
+            let image = mapped.as_ref().unwrap_or(image);
             writer.submit(image, crate::shard::frame_path(&folder, i))?;
             bar.inc(1);
             Ok(())

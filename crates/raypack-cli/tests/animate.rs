@@ -384,3 +384,55 @@ fn animate_no_write_and_async_rebuild() {
     );
     assert_user_error(&o, "--png-threads");
 }
+
+/// `--shading path` on a textured, light-less glTF: frames lit by the default sky, with the
+/// truck's texture colours (its blue and green logo) and the path tracer's tone curve.
+#[test]
+fn animate_path_traces_textured_frames_under_the_default_sky() {
+    let dir = temp("path");
+    let truck = scene("cesium_milk_truck/CesiumMilkTruck.gltf");
+    let common = [
+        "animate",
+        truck.as_str(),
+        "--shading",
+        "path",
+        "--spp",
+        "4",
+        "--size",
+        "96",
+        "--frames",
+        "1",
+        "--backend",
+        "cpu",
+        "-o",
+    ];
+    let colourful = |out: &Path, extra: &[&str]| {
+        let mut args = common.to_vec();
+        let out_s = out.to_string_lossy().into_owned();
+        args.push(&out_s);
+        args.extend_from_slice(extra);
+        let o = raypack(&dir, false, &args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let img = image::open(out.join("0000.png")).expect("png").to_rgb8();
+        let lit = img.pixels().filter(|p| p.0.iter().any(|&c| c > 40)).count();
+        let saturated = img
+            .pixels()
+            .filter(|p| {
+                let [r, g, b] = p.0.map(i32::from);
+                b.max(g) - r > 60
+            })
+            .count();
+        (lit, saturated)
+    };
+    let (lit, saturated) = colourful(&dir.join("sky"), &[]);
+    assert!(
+        lit > 96 * 96 / 2,
+        "{lit} lit pixels: the default sky lights the frame"
+    );
+    assert!(
+        saturated > 30,
+        "{saturated} blue or green pixels: the logo's texture"
+    );
+    let (lit, _) = colourful(&dir.join("dark"), &["--env", "0,0,0"]);
+    assert_eq!(lit, 0, "--env 0,0,0 leaves a light-less scene unlit");
+}

@@ -27,7 +27,7 @@ fn material_name(m: &gltf::Material<'_>) -> String {
     )
 }
 
-/// A material's factors (its textures left out): what [`crate::gltf_mesh::materials`] reads.
+/// A material's factors, its textures left out ([`materials`] adds them).
 pub fn factors(m: &gltf::Material<'_>) -> Material {
     let pbr = m.pbr_metallic_roughness();
     let [r, g, b, a] = pbr.base_color_factor();

@@ -1,5 +1,5 @@
 //! The one glTF mesh reader: each triangle primitive of a mesh in its local space (positions,
-//! normals, `TEXCOORD_0`, triangles, material), the materials, and the checked accessor reads
+//! normals, `TEXCOORD_0`, triangles, material) and the checked accessor reads
 //! both loaders build on. The static loader ([`crate::gltf_load`]) places what it reads in
 //! world space; the animation loader ([`crate::anim`]) adds morph targets and skin influences.
 //!
@@ -17,8 +17,8 @@ use glam::{Vec2, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 
+use crate::SceneError;
 use crate::gltf_file::GltfFile;
-use crate::{Material, SceneError};
 
 /// One primitive's data in its mesh's local space, as triangles.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -200,14 +200,6 @@ fn assemble_triangles(mode: Mode, order: &[u32]) -> Vec<[u32; 3]> {
             .collect(),
         _ => Vec::new(),
     }
-}
-
-/// The document's materials without their textures ([`crate::gltf_material::factors`]);
-/// [`crate::gltf_material::materials`] reads the textures too.
-pub fn materials(doc: &gltf::Document) -> Vec<Material> {
-    doc.materials()
-        .map(|m| crate::gltf_material::factors(&m))
-        .collect()
 }
 
 /// Checks an accessor before `gltf`'s reader uses it: `dims` with one of the component

@@ -326,3 +326,33 @@ fn animated_morph_cube_by_hand() {
         }
     }
 }
+
+#[test]
+fn animated_scenes_keep_their_textures_and_uvs() {
+    let dir = shared_scenes_dir();
+    for file in [
+        "cesium_milk_truck/CesiumMilkTruck.gltf",
+        "cesium_man/CesiumMan.gltf",
+        "fox/Fox.glb",
+    ] {
+        let anim = AnimatedScene::load(dir.join(file)).expect("loads");
+        let still = raypack_scene::gltf_load::load(&dir.join(file)).expect("loads");
+        let s = anim.scene();
+        assert!(!s.textures.is_empty(), "{file}: no textures");
+        assert_eq!(s.textures, still.textures, "{file}: textures");
+        let uvs = s.uvs.as_ref().expect("uvs");
+        assert_eq!(uvs.len(), s.positions.len(), "{file}");
+        // Both loaders place primitives in the same order: the same uv per vertex and the
+        // same material per triangle (the rest pose's texture lookups).
+        assert_eq!(Some(uvs), still.uvs.as_ref(), "{file}: uvs");
+        let name = |ids: &Option<Vec<u32>>, mats: &[raypack_scene::Material]| -> Vec<String> {
+            let ids = ids.as_ref().expect("material ids");
+            ids.iter().map(|&i| mats[i as usize].name.clone()).collect()
+        };
+        assert_eq!(
+            name(&s.material_ids, &s.materials),
+            name(&still.material_ids, &still.materials),
+            "{file}: materials"
+        );
+    }
+}

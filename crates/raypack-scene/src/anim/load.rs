@@ -10,7 +10,7 @@ use super::{
     Result, Sampler, Skin, TargetPath, Trs,
 };
 use crate::gltf_file::GltfFile;
-use crate::gltf_mesh::{self, check_accessor, read_floats, read_items};
+use crate::gltf_mesh::{check_accessor, read_floats, read_items};
 use crate::{Material, SceneError};
 
 /// Reads one opened file into an [`AnimatedScene`].
@@ -40,7 +40,7 @@ impl Loader<'_> {
         let nodes = self.nodes()?;
         let order = self.order(&nodes)?;
         // Every primitive has a material: the file's, or the default one appended here.
-        let mut materials = gltf_mesh::materials(doc);
+        let (mut materials, textures) = crate::gltf_material::materials(self.file);
         materials.push(Material::default());
         let default_material = (materials.len() - 1) as u32;
         let meshes = doc
@@ -110,6 +110,8 @@ impl Loader<'_> {
             animations,
             instances,
             materials,
+            textures,
+            environment: None,
             placements: vec![Placement {
                 phase: 0.0,
                 transform: Mat4::IDENTITY,

@@ -50,6 +50,7 @@ impl Loader<'_> {
             prims.push(Primitive {
                 positions: data.positions,
                 normals: data.normals,
+                uvs: data.uvs,
                 triangles: data.triangles,
                 targets,
                 influences,

@@ -49,10 +49,10 @@ mod sample;
 
 use std::path::{Path, PathBuf};
 
-use glam::{Mat4, Quat, Vec3};
+use glam::{Mat4, Quat, Vec2, Vec3};
 
 use crate::rng::SplitMix64;
-use crate::{Material, Scene, SceneError};
+use crate::{Environment, Material, Scene, SceneError, Texture};
 
 /// A translation, rotation and scale: a node's local transform in glTF's `T · R · S` order.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -114,6 +114,8 @@ pub struct MorphTarget {
 pub struct Primitive {
     pub positions: Vec<Vec3>,
     pub normals: Option<Vec<Vec3>>,
+    /// `TEXCOORD_0`, when the primitive has it (texture coordinates do not animate).
+    pub uvs: Option<Vec<Vec2>>,
     /// Triangles indexing `positions` (strips and fans already expanded).
     pub triangles: Vec<[u32; 3]>,
     pub targets: Vec<MorphTarget>,
@@ -225,6 +227,11 @@ pub struct AnimatedScene {
     pub animations: Vec<Animation>,
     pub instances: Vec<MeshInstance>,
     pub materials: Vec<Material>,
+    /// The images the materials sample, decoded once (empty for an untextured file).
+    pub textures: Vec<Texture>,
+    /// The radiance of rays that leave the scene, when the caller gives an image for it (glTF
+    /// has none); every [`AnimatedScene::scene`] carries it.
+    pub environment: Option<Environment>,
     pub placements: Vec<Placement>,
     vertices_per_copy: usize,
     triangles_per_copy: usize,
@@ -234,7 +241,8 @@ pub struct AnimatedScene {
 type Result<T> = std::result::Result<T, SceneError>;
 
 impl AnimatedScene {
-    /// Load a `.gltf` or `.glb` with its buffers (images are not decoded).
+    /// Load a `.gltf` or `.glb` with its buffers and the images its materials use (PNG and
+    /// JPEG, decoded once; one that cannot be read is a warning and leaves its textures out).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let file = crate::gltf_file::open(path.as_ref())?;
         load::Loader { file: &file }.load()
@@ -319,12 +327,35 @@ impl AnimatedScene {
         }
         s.material_ids = Some(ids);
         s.materials = self.materials.clone();
+        s.textures = self.textures.clone();
+        s.environment = self.environment.clone();
+        s.uvs = self.uvs();
         s.positions = vec![Vec3::ZERO; self.vertex_count()];
         if self.has_normals {
             s.normals = Some(vec![Vec3::Z; self.vertex_count()]);
         }
         self.pose_at(usize::MAX, 0.0, &mut s);
         s
+    }
+
+    /// Every vertex's `TEXCOORD_0` in the flat scene's order, `(0, 0)` for the vertices of a
+    /// primitive without them; `None` when no primitive has any.
+    fn uvs(&self) -> Option<Vec<Vec2>> {
+        let prim = |inst: &MeshInstance| &self.meshes[inst.mesh].primitives[inst.primitive];
+        if self.instances.iter().all(|i| prim(i).uvs.is_none()) {
+            return None;
+        }
+        let mut uvs = Vec::with_capacity(self.vertex_count());
+        for _ in &self.placements {
+            for inst in &self.instances {
+                let p = prim(inst);
+                match &p.uvs {
+                    Some(uv) => uvs.extend_from_slice(uv),
+                    None => uvs.extend(std::iter::repeat_n(Vec2::ZERO, p.positions.len())),
+                }
+            }
+        }
+        Some(uvs)
     }
 
     /// A scene of `n` copies of this one on a square grid (spaced by the rest bounds), each
