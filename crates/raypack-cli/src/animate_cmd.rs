@@ -205,6 +205,13 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
             bail!("--plot {} must end in .png", p.display());
         }
     }
+    if args.instanced && args.shading != ShadingArg::Eyelight {
+        bail!(
+            "--instanced renders eye-light shading only; --shading {} needs the flattened \
+             scene (leave out --instanced)",
+            format!("{:?}", args.shading).to_lowercase()
+        );
+    }
     let writes = !(args.no_render || args.no_write);
     args.split.check(args.async_rebuild, writes)?;
     if writes {

@@ -256,6 +256,19 @@ fn animate_bad_inputs_give_clear_errors() {
         &run(&["animate", &rigged, "-o", out, "--update", "sometimes"]),
         "update policy",
     );
+    let truck = scene("cesium_milk_truck/CesiumMilkTruck.gltf");
+    assert_user_error(
+        &run(&[
+            "animate",
+            &truck,
+            "-o",
+            out,
+            "--instanced",
+            "--shading",
+            "path",
+        ]),
+        "--instanced renders eye-light shading only; --shading path",
+    );
     assert_user_error(
         &run(&["animate", &rigged, "-o", out, "--fps", "0"]),
         "--fps",
