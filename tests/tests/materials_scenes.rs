@@ -4,8 +4,9 @@
 //!   (about half the shadow is lit, at the floor's unshadowed radiance), and the camera sees
 //!   the floor through them; the same quad made opaque casts a solid shadow and hides the
 //!   floor, so the test fails a traversal without the filter in either query;
-//! - the GPU (the masked variant of the single kernel) traces the same holes, pixel for pixel;
-//!   a kernel without the filter refuses a masked scene rather than ignore its mask;
+//! - the GPU (the masked variants of the single and subgroup kernels) traces the same holes,
+//!   pixel for pixel; a kernel without the filter refuses a masked scene rather than ignore
+//!   its mask;
 //! - an OBJ's `map_Kd` (a PNG written here) shows the right way up (OBJ's v grows upwards);
 //! - CesiumMilkTruck (PNG), CesiumMan (JPEG) and Fox (PNG inside the GLB) render with their
 //!   textures: one sample per pixel shows more base colours than the same scene without its
@@ -201,13 +202,34 @@ fn the_gpu_traces_alpha_masks_as_the_cpu_does() {
     let p = masked_quad(true);
     let lit = 0.5 / std::f32::consts::PI * (-LIGHT_TRAVEL.normalize().y);
     let o = options(32, 16, 1, 0.0, looking_down(Vec3::new(0.5, 0.9, 0.0), 90.0));
-    let r = GpuRenderer::new(ctx, &p, Kernel::Single, TraceOptions::default()).expect("renderer");
-    let g = r.render(&p, &o).expect("GPU render of a masked scene");
     let c = raypack::render_cpu(&p, &o).expect("CPU render");
-    let (gf, cf) = (lit_fraction(&g, lit).0, lit_fraction(&c, lit).0);
+    for kernel in [Kernel::Single, Kernel::Subgroup] {
+        if kernel == Kernel::Subgroup && !ctx.has_subgroups() {
+            continue;
+        }
+        masked_render_matches(ctx, &p, &o, &c, kernel, lit);
+    }
+    // Kernels without the filter refuse a masked scene rather than ignore its mask.
+    let err = GpuRenderer::new(ctx, &p, Kernel::Plain, TraceOptions::default())
+        .and_then(|r| r.render(&p, &o))
+        .expect_err("the plain kernel has no alpha filter");
+    assert!(err.to_string().contains("alpha"), "{err}");
+}
+
+fn masked_render_matches(
+    ctx: &raypack::gpu::GpuContext,
+    p: &Prepared,
+    o: &RenderOptions,
+    c: &Image,
+    kernel: Kernel,
+    lit: f32,
+) {
+    let r = GpuRenderer::new(ctx, p, kernel, TraceOptions::default()).expect("renderer");
+    let g = r.render(p, o).expect("GPU render of a masked scene");
+    let (gf, cf) = (lit_fraction(&g, lit).0, lit_fraction(c, lit).0);
     assert!(
         (0.3..0.7).contains(&gf),
-        "GPU: {:.0} % of the shadow is lit",
+        "GPU {kernel:?}: {:.0} % of the shadow is lit",
         100.0 * gf
     );
     // Pixel for pixel, lit or dark alike (the hole edges may round differently).
@@ -219,13 +241,8 @@ fn the_gpu_traces_alpha_masks_as_the_cpu_does() {
         .count();
     assert!(
         differ <= g.color.len() / 50,
-        "{differ} pixels differ; lit {gf} vs {cf}"
+        "{kernel:?}: {differ} pixels differ; lit {gf} vs {cf}"
     );
-    // Kernels without the filter refuse a masked scene rather than ignore its mask.
-    let err = GpuRenderer::new(ctx, &p, Kernel::Plain, TraceOptions::default())
-        .and_then(|r| r.render(&p, &o))
-        .expect_err("the plain kernel has no alpha filter");
-    assert!(err.to_string().contains("alpha"), "{err}");
 }
 
 /// Distinct base colours (quantised to 1/64) of the pixels that hit something.

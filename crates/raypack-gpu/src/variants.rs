@@ -138,11 +138,12 @@ impl ShaderKernel {
         }
     }
 
-    /// Whether a masked variant exists: `trace_single` (the default kernel, the path tracer's)
-    /// takes alpha-masked scenes; the other kernels refuse them.
+    /// Whether a masked variant exists: the two kernels the path tracer and the viewer trace
+    /// with (`trace_single`, `trace_subgroup`; both run the leaf test of `traverse.wgsl`) take
+    /// alpha-masked scenes; the other kernels refuse them.
     pub fn masks(self) -> &'static [bool] {
         match self {
-            ShaderKernel::TraceSingle => &[false, true],
+            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup => &[false, true],
             _ => &[false],
         }
     }

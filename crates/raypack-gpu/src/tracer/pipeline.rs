@@ -82,7 +82,7 @@ impl Tracer {
         if variant.alpha_mask && (stats || !variant.kernel.masks().contains(&true)) {
             return Err(GpuError::InvalidConfig {
                 reason: format!(
-                    "an alpha-masked scene is traced by the single kernel only, without \
+                    "an alpha-masked scene is traced by the single and subgroup kernels only, without \
                      counters (not {:?}{})",
                     self.config.kernel,
                     if stats { ", counting" } else { "" }
