@@ -134,7 +134,6 @@ fn user_kernel(
     module: &AccelModule,
     rays: &[Ray],
 ) -> (Vec<Hit>, Vec<bool>) {
-    let device = ctx.device();
     let src = format!(
         "{}\n{}",
         "@group(0) @binding(0) var<storage, read> rays_in: array<RpRay>;
@@ -149,86 +148,18 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
 }",
         module.source()
     );
-    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("user kernel"),
-        source: wgpu::ShaderSource::Wgsl(src.into()),
-    });
-    let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
-    let own = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: None,
-        entries: &[storage(0, true), storage(1, false), storage(2, false)],
-    });
-    let mut groups: Vec<Option<&wgpu::BindGroupLayout>> = vec![None; module.group() as usize + 1];
-    groups[0] = Some(&own);
-    groups[module.group() as usize] = Some(module.bind_group_layout());
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: None,
-        bind_group_layouts: &groups,
-        immediate_size: 0,
-    });
-    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("user kernel"),
-        layout: Some(&layout),
-        module: &shader,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    let n = rays.len() as u64;
-    let ray_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(rays),
-        usage: wgpu::BufferUsages::STORAGE,
-    });
-    let out = |size| {
-        device.create_buffer(&wgpu::BufferDescriptor {
-            label: None,
-            size,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        })
-    };
-    let (hits, occ) = (out(n * 16), out(n * 4));
-    let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &own,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: ray_buf.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: hits.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: occ.as_entire_binding(),
-            },
-        ],
-    });
     let accel_bg = accel.bind_group(module).expect("accel bind group");
-    let mut enc = device.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &bg, &[]);
-        pass.set_bind_group(module.group(), &accel_bg, &[]);
-        pass.dispatch_workgroups(n.div_ceil(64) as u32, 1, 1);
-    }
-    ctx.queue().submit([enc.finish()]);
-    let h: Vec<Hit> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(&hits, n * 16).expect("read"));
-    let o: Vec<u32> = bytemuck::pod_collect_to_vec(&ctx.read_buffer(&occ, n * 4).expect("read"));
-    (h, o.into_iter().map(|b| b == 1).collect())
+    let out = raypack_testkit::gpu::run_user_kernel(
+        ctx,
+        &src,
+        module.group(),
+        module.bind_group_layout(),
+        &accel_bg,
+        rays,
+        &[4, 1],
+    );
+    let h: Vec<Hit> = bytemuck::cast_slice(&out[0]).to_vec();
+    (h, out[1].iter().map(|&b| b == 1).collect())
 }
 
 fn bits(hits: &[Hit]) -> Vec<[u32; 4]> {

@@ -11,7 +11,6 @@ use raypack_bvh::{Hit, Ray};
 use raypack_gpu::{GpuContext, InstancedAccel, InstancedDesc, InstancedModule, SceneOptions};
 use raypack_testkit::instances::{from_scene, scattered, secondary_rays, shared_instanced};
 use raypack_testkit::{camera_rays, icosphere};
-use wgpu::util::DeviceExt as _;
 
 /// Words the caller's kernel writes per ray: t, prim, u, v, instance, and the closest hit
 /// without its instance (t, prim, u, v), then occluded.
@@ -45,78 +44,18 @@ fn user_kernel(
     module: &InstancedModule,
     rays: &[Ray],
 ) -> Vec<u32> {
-    let device = ctx.device();
-    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("instanced user kernel"),
-        source: wgpu::ShaderSource::Wgsl(format!("{KERNEL}\n{}", module.source()).into()),
-    });
-    let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
-    let own = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: None,
-        entries: &[storage(0, true), storage(1, false)],
-    });
-    let mut groups: Vec<Option<&wgpu::BindGroupLayout>> = vec![None; module.group() as usize + 1];
-    groups[0] = Some(&own);
-    groups[module.group() as usize] = Some(module.bind_group_layout());
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: None,
-        bind_group_layouts: &groups,
-        immediate_size: 0,
-    });
-    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("instanced user kernel"),
-        layout: Some(&layout),
-        module: &shader,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    let n = rays.len() as u64;
-    let ray_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(rays),
-        usage: wgpu::BufferUsages::STORAGE,
-    });
-    let out = device.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size: n * WORDS * 4,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &own,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: ray_buf.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: out.as_entire_binding(),
-            },
-        ],
-    });
     let accel_bg = accel.bind_group(module).expect("accel bind group");
-    let mut enc = device.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &bg, &[]);
-        pass.set_bind_group(module.group(), &accel_bg, &[]);
-        pass.dispatch_workgroups(n.div_ceil(64) as u32, 1, 1);
-    }
-    ctx.queue().submit([enc.finish()]);
-    bytemuck::pod_collect_to_vec(&ctx.read_buffer(&out, n * WORDS * 4).expect("read"))
+    let source = format!("{KERNEL}\n{}", module.source());
+    raypack_testkit::gpu::run_user_kernel(
+        ctx,
+        &source,
+        module.group(),
+        module.bind_group_layout(),
+        &accel_bg,
+        rays,
+        &[WORDS],
+    )
+    .remove(0)
 }
 
 fn hit_bits(h: &Hit) -> [u32; 4] {
