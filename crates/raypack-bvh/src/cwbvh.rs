@@ -16,11 +16,11 @@
 //! the highest bit is taken first.
 //!
 //! # Build
-//! The greedy collapse of [`crate::wide`] to eight children (the inner child of largest
-//! surface area opened first), binary leaves of more than three triangles split in halves of
-//! their leaf order; slot assignment by the paper's octant costs, greedily (smallest cost
-//! first). The SAH-optimal collapse of the paper is not implemented; [`CwBvh::sah_cost`] gives
-//! the greedy tree's cost. Refit: [`crate::Bvh`]'s refit followed by [`CwBvh::from_binary`]
+//! The paper's SAH-optimal collapse of the binary tree (`cwbvh_collapse.rs`: leaves of at
+//! most three triangles, binary leaves of more cut in halves of their leaf order); slot
+//! assignment by the paper's octant costs, greedily (smallest cost first). [`CwBvh::sah_cost`]
+//! gives the tree's cost. The greedy collapse it replaced (largest child opened first) moved
+//! 4–8 % more bytes per ray (benches/NOTES.md). Refit: [`crate::Bvh`]'s refit followed by [`CwBvh::from_binary`]
 //! (requantising is the collapse itself; benches/NOTES.md has both timed).
 
 use bytemuck::{Pod, Zeroable};
@@ -122,93 +122,12 @@ pub struct CwBvh {
     pub bounds: Aabb,
 }
 
-/// A child of a node under construction: a binary node, or a run of leaf-ordered triangles.
+/// A child of a node under construction: a leaf's run of leaf-ordered triangles, or a part of
+/// the plan that becomes an inner node.
 #[derive(Clone, Copy, Debug)]
 enum Item {
-    Node(u32),
     Range { first: u32, count: u32 },
-}
-
-struct Builder<'a> {
-    bvh: &'a Bvh,
-    prim_boxes: &'a [Aabb],
-    /// `(first, count)` of each binary subtree's triangles (contiguous in leaf order).
-    ranges: Vec<(u32, u32)>,
-}
-
-impl Builder<'_> {
-    /// A binary leaf, or a subtree of at most [`CW_MAX_LEAF`] triangles, becomes its range of
-    /// triangles (one leaf child instead of a node of tiny leaves).
-    fn item(&self, node: u32) -> Item {
-        let (first, count) = self.ranges[node as usize];
-        if self.bvh.nodes[node as usize].is_leaf() || count <= CW_MAX_LEAF {
-            Item::Range { first, count }
-        } else {
-            Item::Node(node)
-        }
-    }
-
-    fn bounds(&self, it: Item) -> Aabb {
-        match it {
-            Item::Node(i) => self.bvh.nodes[i as usize].aabb(),
-            Item::Range { first, count } => (first..first + count)
-                .map(|k| self.prim_boxes[self.bvh.prim_indices[k as usize] as usize])
-                .filter(|b| b.min.is_finite() && b.max.is_finite())
-                .fold(Aabb::EMPTY, Aabb::union),
-        }
-    }
-
-    fn is_leaf(it: Item) -> bool {
-        matches!(it, Item::Range { count, .. } if count <= CW_MAX_LEAF)
-    }
-
-    /// The two halves of an item that is not a leaf child.
-    fn split(&self, it: Item) -> [Item; 2] {
-        match it {
-            Item::Node(i) => {
-                let f = self.bvh.nodes[i as usize].left_or_first;
-                [self.item(f), self.item(f + 1)]
-            }
-            Item::Range { first, count } => {
-                let h = count / 2;
-                [
-                    Item::Range { first, count: h },
-                    Item::Range {
-                        first: first + h,
-                        count: count - h,
-                    },
-                ]
-            }
-        }
-    }
-
-    /// The children of the node made from `it`: its halves, then repeatedly the non-leaf
-    /// child of largest area replaced by its halves, up to eight.
-    fn collapse(&self, it: Item) -> Vec<(Item, Aabb)> {
-        let mut kids: Vec<(Item, Aabb)> = if Self::is_leaf(it) {
-            vec![(it, self.bounds(it))]
-        } else {
-            self.split(it)
-                .into_iter()
-                .map(|c| (c, self.bounds(c)))
-                .collect()
-        };
-        while kids.len() < CW_WIDTH {
-            let widest = kids
-                .iter()
-                .enumerate()
-                .filter(|(_, (c, _))| !Self::is_leaf(*c))
-                .map(|(k, (_, b))| (k, b.half_area()))
-                .fold(None::<(usize, f32)>, |best, (k, a)| match best {
-                    Some((_, ba)) if ba >= a => best,
-                    _ => Some((k, a)),
-                });
-            let Some((k, _)) = widest else { break };
-            let halves = self.split(kids[k].0).map(|c| (c, self.bounds(c)));
-            kids.splice(k..=k, halves);
-        }
-        kids
-    }
+    Part(u32),
 }
 
 /// Slot of each child: the paper's cost `dot(child centre − node centre, octant direction)`
@@ -296,28 +215,24 @@ impl CwBvh {
         if bvh.nodes.is_empty() {
             return Self::default();
         }
-        // Children follow their parents (Bvh::validate), so one reverse pass sums subtrees.
-        let mut ranges = vec![(0u32, 0u32); bvh.nodes.len()];
-        for (i, n) in bvh.nodes.iter().enumerate().rev() {
-            ranges[i] = if n.is_leaf() {
-                (n.left_or_first, n.count)
-            } else {
-                let (l, r) = (n.left_or_first as usize, n.left_or_first as usize + 1);
-                let first = ranges[l].0.min(ranges[r].0);
-                (first, ranges[l].1 + ranges[r].1)
+        let plan = collapse::Plan::new(bvh, prim_boxes);
+        let kids_of = |p: u32| -> Vec<(Item, Aabb)> {
+            let item = |c| match c {
+                collapse::Child::Leaf(q) => {
+                    let part = &plan.parts[q as usize];
+                    let (first, count) = (part.first, part.count);
+                    (Item::Range { first, count }, part.bounds)
+                }
+                collapse::Child::Inner(q) => (Item::Part(q), plan.parts[q as usize].bounds),
             };
-        }
-        let b = Builder {
-            bvh,
-            prim_boxes,
-            ranges,
+            plan.children(p).into_iter().map(item).collect()
         };
         let mut nodes = vec![CwNode::zeroed()];
         let mut prims: Vec<u32> = Vec::with_capacity(bvh.prim_indices.len());
         // Breadth first: a node's inner children are allocated together, in slot order.
-        let mut queue = std::collections::VecDeque::from([(b.item(0), 0usize)]);
-        while let Some((it, at)) = queue.pop_front() {
-            let kids = b.collapse(it);
+        let mut queue = std::collections::VecDeque::from([(0u32, 0usize)]);
+        while let Some((part, at)) = queue.pop_front() {
+            let kids = kids_of(part);
             let bounds = kids.iter().fold(Aabb::EMPTY, |u, (_, k)| u.union(*k));
             let slots = assign_slots(&kids, &bounds);
             let mut by_slot: [Option<usize>; CW_WIDTH] = [None; CW_WIDTH];
@@ -343,17 +258,18 @@ impl CwBvh {
                 let (child, cb) = kids[k];
                 quantise(&mut n, s, &cb);
                 match child {
-                    Item::Range { first, count } if count <= CW_MAX_LEAF => {
+                    Item::Range { first, count } => {
+                        debug_assert!(count <= CW_MAX_LEAF, "the plan's leaves hold at most 3");
                         let offset = prims.len() as u32 - n.tri_base;
                         prims.extend_from_slice(
                             &bvh.prim_indices[first as usize..(first + count) as usize],
                         );
                         n.meta[s] = (((1u32 << count) - 1) << 5 | offset) as u8;
                     }
-                    _ => {
+                    Item::Part(q) => {
                         n.imask |= 1 << s;
                         n.meta[s] = inner_meta(s);
-                        queue.push_back((child, nodes.len()));
+                        queue.push_back((q, nodes.len()));
                         nodes.push(CwNode::zeroed());
                     }
                 }
@@ -415,6 +331,9 @@ fn node_box(n: &CwNode) -> Aabb {
 
 #[path = "cwbvh_validate.rs"]
 mod validate;
+
+#[path = "cwbvh_collapse.rs"]
+mod collapse;
 
 pub use validate::{CwBvhError, CwBvhStats};
 
