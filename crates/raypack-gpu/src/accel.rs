@@ -51,7 +51,7 @@ pub enum Layout {
     /// collapsed from the binary one, 48-byte triangles in its order ([`Kernel::Cwbvh`]): the
     /// fewest node bytes per incoherent ray (benches/NOTES.md).
     Cwbvh,
-    /// [`Layout::Cwbvh`] over shared positions and 16-byte index records: ~33 GPU bytes a
+    /// [`Layout::Cwbvh`] over shared positions and 16-byte index records: ~30 GPU bytes a
     /// triangle, the smallest layout.
     CwbvhIndexed,
 }

@@ -188,7 +188,7 @@ pub enum SceneSource<'a> {
         tris: &'a [GpuTriangle],
     },
     /// A compressed 8-wide BVH over shared `positions` and original-order `indices` (the
-    /// smallest layout: ~33 GPU bytes a triangle).
+    /// smallest layout: ~30 GPU bytes a triangle on a mesh sharing its vertices).
     CwbvhIndexed {
         cw: &'a CwBvh,
         positions: &'a [[f32; 3]],
