@@ -50,7 +50,7 @@ pub(super) struct Plan {
     /// The slots the first half takes when the part is an inner node (all eight shared).
     inner_split: Vec<u8>,
     /// The collapsed tree's cost (with the root an inner node), for the tests.
-    #[cfg_attr(not(test), allow(dead_code))]
+    #[cfg_attr(not(test), expect(dead_code))]
     root_cost: f64,
 }
 

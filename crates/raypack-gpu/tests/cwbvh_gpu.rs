@@ -95,7 +95,9 @@ fn cwbvh_kernel_matches_its_cpu_reference() {
     ));
     // A CWBVH scene takes only its own updates, and a corrupt update leaves it as it was.
     let mut up = GpuScene::new_cwbvh(ctx, &cw, &cw.gpu_triangles(&tris), &opts).expect("upload");
-    let e = up.update(ctx, &bvh, &bvh.gpu_triangles(&tris)).unwrap_err();
+    let e = up
+        .update(ctx, &bvh, &bvh.gpu_triangles(&tris))
+        .expect_err("a 48-byte update of a CWBVH scene");
     assert!(e.to_string().contains("the scene is a CWBVH scene"), "{e}");
     let indexed_source = SceneSource::CwbvhIndexed {
         cw: &cw,
