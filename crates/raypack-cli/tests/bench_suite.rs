@@ -5,26 +5,13 @@
 //!
 //! A missing adapter fails the suite test unless `RAYPACK_GPU_TESTS=off`, which skips it.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output};
 use std::time::Instant;
 
 use serde_json::Value;
 
 mod common;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .expect("workspace root")
-}
-
-/// The shared scenes folder; the suite needs at least the bunny (a missing one fails the test).
-fn scenes() -> PathBuf {
-    raypack_testkit::shared_scene("stanford_bunny/stanford-bunny.obj");
-    raypack_testkit::shared_scenes_dir()
-}
 
 fn text(o: &Output) -> String {
     format!(
@@ -91,31 +78,15 @@ fn paper_quick_suite_runs_and_its_tables_are_its_records() {
         eprintln!("RAYPACK_GPU_TESTS=off: skipping the paper suite (it traces on the GPU)");
         return;
     }
-    let root = root();
+    let root = common::root();
     let dir = common::temp("bench-suite");
     let (readme, results) = (dir.join("README.md"), dir.join("RESULTS.md"));
     std::fs::copy(root.join("README.md"), &readme).expect("copy README.md");
     std::fs::copy(root.join("benches/RESULTS.md"), &results).expect("copy RESULTS.md");
     let out = dir.join("results");
     let t0 = Instant::now();
-    let o = Command::new("bash")
-        .arg(root.join("benches/run.sh"))
-        .args([
-            "--suite",
-            "paper",
-            "--quick",
-            "--bin",
-            env!("CARGO_BIN_EXE_raypack"),
-        ])
-        .arg("--out")
-        .arg(&out)
-        .arg("--scenes")
-        .arg(scenes())
-        .arg("--docs")
-        .arg(format!("{},{}", readme.display(), results.display()))
-        .current_dir(&root)
-        .output()
-        .expect("run bash benches/run.sh");
+    let docs = format!("{},{}", readme.display(), results.display());
+    let o = common::bench_suite("paper", &out, &docs);
     let secs = t0.elapsed().as_secs_f64();
     eprintln!("benches/run.sh --suite paper --quick: {secs:.1} s");
     assert!(o.status.success(), "run.sh failed: {}", text(&o));
@@ -207,7 +178,7 @@ fn paper_quick_suite_runs_and_its_tables_are_its_records() {
 
 #[test]
 fn committed_tables_are_what_their_records_give() {
-    let root = root();
+    let root = common::root();
     let o = Command::new("python3")
         .arg(root.join("benches/summarize.py"))
         .arg("check")

@@ -5,19 +5,9 @@
 //!
 //! A missing adapter fails the suite test unless `RAYPACK_GPU_TESTS=off`, which skips it.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
 use serde_json::Value;
 
 mod common;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .expect("workspace root")
-}
 
 #[test]
 fn path_quick_suite_records_equal_ray_counts_per_kernel() {
@@ -25,30 +15,12 @@ fn path_quick_suite_records_equal_ray_counts_per_kernel() {
         eprintln!("RAYPACK_GPU_TESTS=off: skipping the path suite (it traces on the GPU)");
         return;
     }
-    raypack_testkit::shared_scene("stanford_bunny/stanford-bunny.obj");
-    let root = root();
+    let root = common::root();
     let dir = common::temp("path-suite");
     let results = dir.join("RESULTS.md");
     std::fs::copy(root.join("benches/RESULTS.md"), &results).expect("copy RESULTS.md");
     let out = dir.join("results");
-    let o = Command::new("bash")
-        .arg(root.join("benches/run.sh"))
-        .args([
-            "--suite",
-            "path",
-            "--quick",
-            "--bin",
-            env!("CARGO_BIN_EXE_raypack"),
-        ])
-        .arg("--out")
-        .arg(&out)
-        .arg("--scenes")
-        .arg(raypack_testkit::shared_scenes_dir())
-        .arg("--docs")
-        .arg(&results)
-        .current_dir(&root)
-        .output()
-        .expect("run bash benches/run.sh");
+    let o = common::bench_suite("path", &out, &results.to_string_lossy());
     assert!(o.status.success(), "run.sh failed: {}", common::stderr(&o));
     let run = std::fs::read_dir(&out)
         .expect("results folder")

@@ -3,7 +3,7 @@
 
 #![allow(dead_code, reason = "each test binary uses a different subset")]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// Runs `raypack ARGS` in `dir` on the CPU backend (`RAYPACK_GPU=off`).
@@ -43,4 +43,37 @@ pub fn assert_user_error(o: &Output, needle: &str) {
         "stderr should mention '{needle}': {err}"
     );
     assert!(!err.contains("panicked"), "panic: {err}");
+}
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .expect("workspace root")
+}
+
+/// Runs `benches/run.sh --suite SUITE --quick` with this binary on the shared scenes, its
+/// records in `out` and its tables regenerated in `docs` (comma-separated).
+pub fn bench_suite(suite: &str, out: &Path, docs: &str) -> Output {
+    raypack_testkit::shared_scene("stanford_bunny/stanford-bunny.obj");
+    let root = root();
+    Command::new("bash")
+        .arg(root.join("benches/run.sh"))
+        .args([
+            "--suite",
+            suite,
+            "--quick",
+            "--bin",
+            env!("CARGO_BIN_EXE_raypack"),
+        ])
+        .arg("--out")
+        .arg(out)
+        .arg("--scenes")
+        .arg(raypack_testkit::shared_scenes_dir())
+        .arg("--docs")
+        .arg(docs)
+        .current_dir(&root)
+        .output()
+        .expect("run bash benches/run.sh")
 }
