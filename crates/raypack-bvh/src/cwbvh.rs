@@ -20,8 +20,9 @@
 //! most three triangles, binary leaves of more cut in halves of their leaf order); slot
 //! assignment by the paper's octant costs, greedily (smallest cost first). [`CwBvh::sah_cost`]
 //! gives the tree's cost. The greedy collapse it replaced (largest child opened first) moved
-//! 4–8 % more bytes per ray (benches/NOTES.md). Refit: [`crate::Bvh`]'s refit followed by [`CwBvh::from_binary`]
-//! (requantising is the collapse itself; benches/NOTES.md has both timed).
+//! 4–8 % more bytes per ray (benches/NOTES.md). Refit: [`crate::Bvh`]'s refit followed by
+//! [`CwBvh::from_binary`] (requantising is the collapse itself; benches/NOTES.md has both
+//! timed).
 
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;

@@ -58,8 +58,8 @@ pub enum Layout {
 
 impl Layout {
     /// The kernel that traces this layout: [`Kernel::Wide`] for [`Layout::Wide`],
-    /// [`Kernel::Cwbvh`] for the compressed ones, else [`Kernel::Single`]. A [`Tracer`] of another kernel refuses the scene with an error that
-    /// names both.
+    /// [`Kernel::Cwbvh`] for the compressed ones, else [`Kernel::Single`]. A [`Tracer`] of
+    /// another kernel refuses the scene with an error that names both.
     pub fn kernel(self) -> Kernel {
         match self {
             Self::Wide => Kernel::Wide,
