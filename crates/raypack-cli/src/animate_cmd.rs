@@ -276,7 +276,9 @@ pub fn run(args: &AnimateArgs) -> Result<i32> {
     if let Some((env, _file)) = args.path.environment()? {
         anim.environment = Some(env);
     }
-    args.path.light_bare_scene(&anim.scene(), &mut base.render);
+    if base.render.shading == Shading::Path {
+        args.path.light_bare_scene(&anim.scene(), &mut base.render);
+    }
     // PNG frames are tone-mapped as `render`'s are; the identity (clamp, no exposure) is skipped.
     let tone = args.path.tone_map(base.render.shading);
     let identity = ToneMap {
