@@ -20,9 +20,9 @@
 //! most three triangles, binary leaves of more cut in halves of their leaf order); slot
 //! assignment by the paper's octant costs, greedily (smallest cost first). [`CwBvh::sah_cost`]
 //! gives the tree's cost. The greedy collapse it replaced (largest child opened first) moved
-//! 4–8 % more bytes per ray (benches/NOTES.md). Refit: [`crate::Bvh`]'s refit followed by
-//! [`CwBvh::from_binary`] (requantising is the collapse itself; benches/NOTES.md has both
-//! timed).
+//! 4–8 % more bytes per ray (benches/NOTES.md). Refit: [`CwBvh::refit`] recomputes the exact
+//! boxes bottom up and quantises them again over the same topology; after large motion,
+//! rebuild the binary tree and collapse again (benches/NOTES.md times both).
 
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
@@ -180,6 +180,19 @@ fn axis_exponent(lo: f32, hi: f32) -> u8 {
     (k + EXP_BIAS) as u8
 }
 
+/// The quantisation grid of a node whose children span `bounds`: origin and exponents.
+fn set_frame(n: &mut CwNode, bounds: &Aabb) {
+    if bounds.is_empty() {
+        n.origin = [0.0; 3];
+        n.exp = [EXP_BIAS as u8; 3];
+    } else {
+        n.origin = bounds.min.to_array();
+        for a in 0..3 {
+            n.exp[a] = axis_exponent(bounds.min[a], bounds.max[a]);
+        }
+    }
+}
+
 /// Quantises the children boxes of `node` (whose origin and exponents are set) outwards.
 fn quantise(node: &mut CwNode, slot: usize, b: &Aabb) {
     for a in 0..3 {
@@ -241,14 +254,7 @@ impl CwBvh {
                 by_slot[s] = Some(k);
             }
             let mut n = CwNode::zeroed();
-            if bounds.is_empty() {
-                n.exp = [EXP_BIAS as u8; 3];
-            } else {
-                n.origin = bounds.min.to_array();
-                for a in 0..3 {
-                    n.exp[a] = axis_exponent(bounds.min[a], bounds.max[a]);
-                }
-            }
+            set_frame(&mut n, &bounds);
             n.child_base = nodes.len() as u32;
             n.tri_base = prims.len() as u32;
             for (s, k) in by_slot.iter().enumerate() {
@@ -284,6 +290,43 @@ impl CwBvh {
             nodes,
             prim_indices: prims,
             bounds: bvh.bounds(),
+        }
+    }
+
+    /// Moves the tree to new vertex positions without changing its topology: every node's
+    /// exact child boxes are recomputed bottom up from `tris` (original order, the tree's
+    /// triangles at their new positions) and quantised again on a new grid; slots, leaves and
+    /// indices stay. Much cheaper than collapsing again (benches/NOTES.md); the tree's quality
+    /// drifts with the motion as a binary refit's does, so rebuild after large motion.
+    pub fn refit(&mut self, tris: &[[Vec3; 3]]) {
+        let mut exact = vec![Aabb::EMPTY; self.nodes.len()];
+        // Breadth first: every node's children come after it.
+        for i in (0..self.nodes.len()).rev() {
+            let mut n = self.nodes[i];
+            let mut kids = [Aabb::EMPTY; CW_WIDTH];
+            for (s, kid) in kids.iter_mut().enumerate() {
+                if n.is_inner(s) {
+                    *kid = exact[n.child_index(s) as usize];
+                } else if n.meta[s] != 0 {
+                    let (offset, count) = n.leaf(s);
+                    let first = (n.tri_base + offset) as usize;
+                    *kid = self.prim_indices[first..first + count as usize]
+                        .iter()
+                        .map(|&p| Aabb::from_points(&tris[p as usize]))
+                        .filter(|b| b.min.is_finite() && b.max.is_finite())
+                        .fold(Aabb::EMPTY, Aabb::union);
+                }
+            }
+            let bounds = kids.iter().fold(Aabb::EMPTY, |u, k| u.union(*k));
+            set_frame(&mut n, &bounds);
+            for (s, kid) in kids.iter().enumerate() {
+                quantise(&mut n, s, kid);
+            }
+            self.nodes[i] = n;
+            exact[i] = bounds;
+        }
+        if let Some(root) = exact.first() {
+            self.bounds = *root;
         }
     }
 

@@ -159,3 +159,38 @@ fn quantisation_is_conservative_at_any_scale() {
         assert_eq!(c.mismatches, 0, "scale {scale}");
     }
 }
+
+/// An in-place refit: at the build's positions it reproduces the built tree bit for bit; after
+/// every vertex moves, the tree validates around the new boxes and traces as the binary tree
+/// refitted to the same positions (robust: every hit the same).
+#[test]
+fn refit_in_place_requantises_around_the_moved_triangles() {
+    let tris = soup(3000, 0.1, &mut Rng::new(41));
+    let (mut bvh, cw) = built(&tris);
+    let mut same = cw.clone();
+    same.refit(&tris);
+    assert_eq!(same, cw, "a refit at the built positions changes nothing");
+    let moved: Vec<[Vec3; 3]> = tris
+        .iter()
+        .enumerate()
+        .map(|(i, t)| t.map(|v| v * 1.3 + Vec3::new(0.01 * (i % 13) as f32, -0.2, 0.05 * v.x)))
+        .collect();
+    let mut cw = cw;
+    cw.refit(&moved);
+    cw.validate(&boxes_of(&moved))
+        .unwrap_or_else(|e| panic!("refitted: {e}"));
+    assert_eq!(cw.bounds, bounds(&moved));
+    bvh.refit(&moved);
+    let b: Aabb = bounds(&moved);
+    let mut rays = camera_rays(b, 40, 40);
+    rays.extend(random_rays(b, 3000, &mut Rng::new(42)));
+    let opts = TraceOptions::robust();
+    let c = compare_hits(
+        &rays,
+        &intersect_cwbvh(&cw, &moved, &rays, &opts),
+        &intersect(&bvh, &moved, &rays, &opts),
+        &moved,
+    );
+    assert!(c.hits_a > rays.len() / 20, "{c:?}");
+    assert_eq!(c.mismatches, 0, "{:?}", c.first_mismatches);
+}

@@ -64,6 +64,8 @@ struct LayoutsReport {
     cwbvh_collapse_ms: f64,
     cwbvh_validate_ms: f64,
     binary_refit_ms: f64,
+    /// [`CwBvh::refit`] at the same positions (requantising over the same topology).
+    cwbvh_refit_ms: f64,
     cwbvh_children_per_node: f64,
     cwbvh_tris_per_leaf: f64,
     cwbvh_sah_cost: f64,
@@ -94,6 +96,10 @@ pub fn run(args: &BvhArgs) -> Result<i32> {
     let t0 = Instant::now();
     refitted.refit_par(&p.tris);
     let refit_ms = ms(t0);
+    let mut cw_refitted = cw.clone();
+    let t0 = Instant::now();
+    cw_refitted.refit(&p.tris);
+    let cw_refit_ms = ms(t0);
 
     let opts = TraceOptions::default();
     let (w, h) = (args.layout_size, args.layout_size);
@@ -136,6 +142,7 @@ pub fn run(args: &BvhArgs) -> Result<i32> {
         cwbvh_collapse_ms: cw_ms,
         cwbvh_validate_ms: validate_ms,
         binary_refit_ms: refit_ms,
+        cwbvh_refit_ms: cw_refit_ms,
         cwbvh_children_per_node: stats.children_per_node,
         cwbvh_tris_per_leaf: stats.tris_per_leaf,
         cwbvh_sah_cost: cw.sah_cost(),
@@ -149,14 +156,15 @@ pub fn run(args: &BvhArgs) -> Result<i32> {
     }
     println!(
         "{} — {} triangles; binary build {:.1} ms, 4-wide collapse {:.1} ms, CWBVH collapse \
-         {:.1} ms (validate {:.1} ms), binary refit {:.1} ms",
+         {:.1} ms (validate {:.1} ms), binary refit {:.1} ms, CWBVH refit {:.1} ms",
         report.scene,
         report.triangles,
         report.binary_build_ms,
         wide_ms,
         cw_ms,
         validate_ms,
-        refit_ms
+        refit_ms,
+        cw_refit_ms
     );
     println!(
         "CWBVH: {:.2} children/node, {:.2} tris/leaf, SAH {:.1} (binary {:.1}), {:.1} B/tri with \

@@ -118,8 +118,8 @@ pub struct Accel {
     indices: Option<Vec<[u32; 3]>>,
     positions: Vec<[f32; 3]>,
     bvh: Bvh,
-    /// The compressed layouts' tree, collapsed from `bvh` after every build and refit; the CPU
-    /// queries traverse it too, so that they equal the GPU's.
+    /// The compressed layouts' tree, collapsed from `bvh` at every build and refitted in place
+    /// with it; the CPU queries traverse it too, so that they equal the GPU's.
     cw: Option<CwBvh>,
     backend: Backend,
 }
@@ -223,7 +223,10 @@ impl Accel {
     pub fn refit(&mut self, positions: &[[f32; 3]]) -> Result<SceneUpdate> {
         self.set_positions(positions)?;
         self.bvh.refit_par(&self.tris);
-        self.cw = collapse(self.desc.layout, &self.bvh, &self.tris);
+        // The compressed tree keeps its topology too: requantised in place, not collapsed again.
+        if let Some(cw) = &mut self.cw {
+            cw.refit(&self.tris);
+        }
         self.sync()
     }
 

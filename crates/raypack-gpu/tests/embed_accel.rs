@@ -106,13 +106,10 @@ fn every_layout_agrees_with_the_cpu_through_refit_and_rebuild() {
             .collect();
         let kind = gpu.refit(&moved).expect("gpu refit");
         cpu.refit(&moved).expect("cpu refit");
-        // A compressed tree is written in place unless the new collapse has more nodes.
+        // A compressed tree is refitted over its own topology and written in place.
         if let (Some(before), Some(after)) = (cw_nodes, gpu.cwbvh().map(|c| c.nodes.len())) {
-            assert_eq!(
-                kind == SceneUpdate::InPlace,
-                after <= before,
-                "{layout:?} refit: {before} -> {after} nodes, {kind:?}"
-            );
+            assert_eq!(before, after, "{layout:?}: a refit keeps the nodes");
+            assert_eq!(kind, SceneUpdate::InPlace, "{layout:?} refit");
         }
         let t = tris_of(&moved, &i);
         assert_agree(&gpu, &cpu, &t, &rays, &format!("{layout:?} refitted"));
