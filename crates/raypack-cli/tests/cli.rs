@@ -121,6 +121,40 @@ fn bvh_compare_json_has_every_builder() {
     }
 }
 
+/// `bvh --layouts --json` on the bunny: every layout's closest hits equal the binary tree's,
+/// the compressed tree with indexed triangles stays within 45 bytes a triangle, and the
+/// CWBVH collapse, validation and refit are timed.
+#[test]
+fn bvh_layouts_json_keeps_every_hit_and_the_memory_bound() {
+    let dir = temp("layouts");
+    let bunny = raypack_testkit::shared_scene("stanford_bunny/stanford-bunny.obj");
+    let bunny = bunny.to_string_lossy();
+    let o = raypack(
+        &dir,
+        &["bvh", &bunny, "--layouts", "--layout-size", "24", "--json"],
+    );
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("valid JSON");
+    let b = v["cwbvh_indexed_bytes_per_tri"]
+        .as_f64()
+        .expect("bytes per triangle");
+    assert!(
+        b > 16.0 && b <= 45.0,
+        "CWBVH + indexed triangles: {b} B/triangle"
+    );
+    for k in ["cwbvh_collapse_ms", "cwbvh_validate_ms", "cwbvh_refit_ms"] {
+        assert!(v[k].as_f64().is_some_and(|t| t > 0.0), "{k} in {v}");
+    }
+    let sets = v["sets"].as_array().expect("ray sets");
+    assert_eq!(sets.len(), 3, "camera, random and diffuse rays");
+    for set in sets {
+        for l in set["layouts"].as_array().expect("layouts") {
+            assert_eq!(l["differs_from_binary"], 0, "{l}");
+            assert!(l["bytes_per_ray"].as_f64().is_some_and(|b| b > 0.0), "{l}");
+        }
+    }
+}
+
 #[test]
 fn verify_passes_on_a_generated_scene() {
     let dir = temp("verify");
