@@ -299,31 +299,52 @@ impl CwBvh {
     /// indices stay. Much cheaper than collapsing again (benches/NOTES.md); the tree's quality
     /// drifts with the motion as a binary refit's does, so rebuild after large motion.
     pub fn refit(&mut self, tris: &[[Vec3; 3]]) {
-        let mut exact = vec![Aabb::EMPTY; self.nodes.len()];
-        // Breadth first: every node's children come after it.
-        for i in (0..self.nodes.len()).rev() {
-            let mut n = self.nodes[i];
-            let mut kids = [Aabb::EMPTY; CW_WIDTH];
-            for (s, kid) in kids.iter_mut().enumerate() {
-                if n.is_inner(s) {
-                    *kid = exact[n.child_index(s) as usize];
-                } else if n.meta[s] != 0 {
-                    let (offset, count) = n.leaf(s);
-                    let first = (n.tri_base + offset) as usize;
-                    *kid = self.prim_indices[first..first + count as usize]
-                        .iter()
-                        .map(|&p| Aabb::from_points(&tris[p as usize]))
-                        .filter(|b| b.min.is_finite() && b.max.is_finite())
-                        .fold(Aabb::EMPTY, Aabb::union);
-                }
-            }
-            let bounds = kids.iter().fold(Aabb::EMPTY, |u, k| u.union(*k));
-            set_frame(&mut n, &bounds);
-            for (s, kid) in kids.iter().enumerate() {
-                quantise(&mut n, s, kid);
-            }
-            self.nodes[i] = n;
-            exact[i] = bounds;
+        use rayon::prelude::*;
+        let n = self.nodes.len();
+        // Breadth first, each level's nodes are contiguous and its children form the next
+        // level: the levels, deepest first, each refitted in parallel.
+        let mut ends = Vec::new();
+        let (mut lo, mut hi) = (0usize, n.min(1));
+        while lo < hi {
+            ends.push((lo, hi));
+            let next = self.nodes[lo..hi]
+                .iter()
+                .filter(|m| m.imask != 0)
+                .map(|m| (m.child_base + m.imask.count_ones()) as usize)
+                .max()
+                .unwrap_or(hi);
+            (lo, hi) = (hi, next.max(hi));
+        }
+        let mut exact = vec![Aabb::EMPTY; n];
+        let prims = &self.prim_indices;
+        for &(lo, hi) in ends.iter().rev() {
+            let (upper, below) = exact.split_at_mut(hi);
+            self.nodes[lo..hi]
+                .par_iter_mut()
+                .zip(&mut upper[lo..])
+                .with_min_len(256)
+                .for_each(|(m, out)| {
+                    let mut kids = [Aabb::EMPTY; CW_WIDTH];
+                    for (s, kid) in kids.iter_mut().enumerate() {
+                        if m.is_inner(s) {
+                            *kid = below[m.child_index(s) as usize - hi];
+                        } else if m.meta[s] != 0 {
+                            let (offset, count) = m.leaf(s);
+                            let first = (m.tri_base + offset) as usize;
+                            *kid = prims[first..first + count as usize]
+                                .iter()
+                                .map(|&p| Aabb::from_points(&tris[p as usize]))
+                                .filter(|b| b.min.is_finite() && b.max.is_finite())
+                                .fold(Aabb::EMPTY, Aabb::union);
+                        }
+                    }
+                    let bounds = kids.iter().fold(Aabb::EMPTY, |u, k| u.union(*k));
+                    set_frame(m, &bounds);
+                    for (s, kid) in kids.iter().enumerate() {
+                        quantise(m, s, kid);
+                    }
+                    *out = bounds;
+                });
         }
         if let Some(root) = exact.first() {
             self.bounds = *root;
