@@ -59,9 +59,9 @@ pub struct GpuScene {
     /// Nodes and triangles the current buffers can hold without being recreated.
     pub(crate) node_capacity: usize,
     pub(crate) tri_capacity: usize,
-    /// `(left_or_first, count)` of every node and the triangle count of the tree the last
-    /// [`GpuScene::update`] checked: an update with the same topology (a refit) skips the
-    /// structure walk. Empty until the first update.
+    /// `(left_or_first, count)` of every node (for a CWBVH, `cwbvh.rs`'s three pairs a node)
+    /// and the triangle count of the tree the last update checked: an update with the same
+    /// topology (a refit) skips the structure walk. Empty until the first update.
     pub(crate) checked_topology: (Vec<[u32; 2]>, usize),
     /// The compact layout ([`GpuScene::new_indexed`]): shared vertex positions (3 × f32 each);
     /// the triangle chunks then hold `(i0, i1, i2, prim)` per triangle instead of 48-byte

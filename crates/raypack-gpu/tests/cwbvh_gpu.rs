@@ -124,6 +124,15 @@ fn cwbvh_kernel_matches_its_cpu_reference() {
         up.update_from(ctx, same).expect("update"),
         SceneUpdate::InPlace
     );
+    // The same topology again skips the walk; another one is checked again.
+    assert_eq!(
+        up.update_from(ctx, same).expect("update"),
+        SceneUpdate::InPlace
+    );
+    assert!(matches!(
+        up.update_from(ctx, corrupt),
+        Err(GpuError::CorruptBvh { .. })
+    ));
     assert_eq!(
         bits_of(&cw_hits(ctx, &up, &rays)),
         bits_of(&cw_hits(ctx, &soup, &rays)),

@@ -89,12 +89,13 @@ impl GpuScene {
         Self::upload_parts(ctx, tree, data, opts)
     }
 
-    /// [`GpuScene::update_from`] of a compressed scene: `source` holds the tree collapsed again
-    /// from the refitted or rebuilt binary one, in the layout the scene was uploaded in. It is
-    /// validated as an upload is. When the records, the triangles and the stack fit the current
-    /// buffers (a refit always fits unless the collapse grew the node count), they are written
-    /// in place ([`SceneUpdate::InPlace`]); else the scene is uploaded afresh with the same
-    /// chunk limit ([`SceneUpdate::Recreated`]).
+    /// [`GpuScene::update_from`] of a compressed scene: `source` holds the tree refitted in
+    /// place ([`CwBvh::refit`]) or collapsed again from a rebuilt binary tree, in the layout the
+    /// scene was uploaded in. It is validated as an upload is, unless its topology equals the
+    /// one the last update checked (a refit). When the records, the triangles and the stack fit
+    /// the current buffers (always after a refit), they are written in place
+    /// ([`SceneUpdate::InPlace`]); else the scene is uploaded afresh with the same chunk limit
+    /// ([`SceneUpdate::Recreated`]).
     pub(super) fn update_cwbvh(
         &mut self,
         ctx: &GpuContext,
@@ -114,7 +115,16 @@ impl GpuScene {
             }
             _ => unreachable!("refuse_layout passed a layout that is not compressed"),
         };
-        let depth = cw_depth(cw, data, false)?;
+        // A refit keeps the topology the last update checked: skip the walk then (as the binary
+        // layouts do; the planes are not what keeps the kernel's indices in bounds).
+        let tri_len = data.bytes().2;
+        let topology = cw_topology(cw);
+        let unchanged = self.checked_topology.1 == tri_len && self.checked_topology.0 == topology;
+        let depth = if unchanged {
+            self.depth
+        } else {
+            cw_depth(cw, data, false)?
+        };
         let Some(&needed) = STACK_SIZES.iter().find(|&&s| s >= depth) else {
             return Err(GpuError::BvhTooDeep {
                 depth,
@@ -122,7 +132,7 @@ impl GpuScene {
             });
         };
         let recs = records(cw);
-        let (tri_bytes, tri_elem, tri_len) = data.bytes();
+        let (tri_bytes, tri_elem, _) = data.bytes();
         let vertices = match data {
             TriangleData::Indexed(_, p) => Some(bytemuck::cast_slice::<_, u8>(p)),
             TriangleData::Soup(_) => None,
@@ -142,6 +152,7 @@ impl GpuScene {
                 skip_structure_check: false,
             };
             *self = Self::upload_cwbvh(ctx, cw, data, depth, &opts)?;
+            self.checked_topology = (topology, tri_len);
             return Ok(SceneUpdate::Recreated);
         }
         ctx.scoped("scene update", || {
@@ -160,6 +171,7 @@ impl GpuScene {
         })?;
         self.node_count = recs.len() as u32;
         self.depth = depth;
+        self.checked_topology = (topology, tri_len);
         Ok(SceneUpdate::InPlace)
     }
 
@@ -171,6 +183,19 @@ impl GpuScene {
 
 /// Bytes the kernel's node loader reads at once (a `vec4<u32>`), the unit of the node chunks.
 const READ: usize = 16;
+
+/// What of `cw` keeps the kernel's indices in bounds, three pairs a node: `(child_base,
+/// tri_base)`, the slots' `meta` bytes, `(imask, 0)` (the planes are left out: a refit moves
+/// only them).
+fn cw_topology(cw: &CwBvh) -> Vec<[u32; 2]> {
+    cw.nodes
+        .iter()
+        .flat_map(|n| {
+            let meta: [u32; 2] = bytemuck::cast(n.meta);
+            [[n.child_base, n.tri_base], meta, [u32::from(n.imask), 0]]
+        })
+        .collect()
+}
 
 /// `(i0, i1, i2, prim)` of every triangle in `cw`'s order.
 fn cw_quads(cw: &CwBvh, positions: &[[f32; 3]], indices: &[[u32; 3]]) -> Result<Vec<[u32; 4]>> {
