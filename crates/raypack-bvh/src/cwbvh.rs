@@ -123,18 +123,10 @@ pub struct CwBvh {
     pub bounds: Aabb,
 }
 
-/// A child of a node under construction: a leaf's run of leaf-ordered triangles, or a part of
-/// the plan that becomes an inner node.
-#[derive(Clone, Copy, Debug)]
-enum Item {
-    Range { first: u32, count: u32 },
-    Part(u32),
-}
-
 /// Slot of each child: the paper's cost `dot(child centre − node centre, octant direction)`
 /// (slot `o` should hold the child a ray of octant `o` meets first), assigned greedily,
 /// smallest cost first.
-fn assign_slots(kids: &[(Item, Aabb)], node: &Aabb) -> Vec<usize> {
+fn assign_slots(kids: &[(collapse::Child, Aabb)], node: &Aabb) -> Vec<usize> {
     let c = node.center();
     let mut pairs = Vec::with_capacity(kids.len() * CW_WIDTH);
     for (k, (_, b)) in kids.iter().enumerate() {
@@ -230,16 +222,12 @@ impl CwBvh {
             return Self::default();
         }
         let plan = collapse::Plan::new(bvh, prim_boxes);
-        let kids_of = |p: u32| -> Vec<(Item, Aabb)> {
-            let item = |c| match c {
-                collapse::Child::Leaf(q) => {
-                    let part = &plan.parts[q as usize];
-                    let (first, count) = (part.first, part.count);
-                    (Item::Range { first, count }, part.bounds)
-                }
-                collapse::Child::Inner(q) => (Item::Part(q), plan.parts[q as usize].bounds),
-            };
-            plan.children(p).into_iter().map(item).collect()
+        let kids_of = |p: u32| -> Vec<(collapse::Child, Aabb)> {
+            let bounds = |c: &collapse::Child| plan.parts[c.part() as usize].bounds;
+            plan.children(p)
+                .into_iter()
+                .map(|c| (c, bounds(&c)))
+                .collect()
         };
         let mut nodes = vec![CwNode::zeroed()];
         let mut prims: Vec<u32> = Vec::with_capacity(bvh.prim_indices.len());
@@ -265,7 +253,9 @@ impl CwBvh {
                 let (child, cb) = kids[k];
                 quantise(&mut n, s, &cb);
                 match child {
-                    Item::Range { first, count } => {
+                    collapse::Child::Leaf(q) => {
+                        let (first, count) =
+                            (plan.parts[q as usize].first, plan.parts[q as usize].count);
                         debug_assert!(count <= CW_MAX_LEAF, "the plan's leaves hold at most 3");
                         let offset = prims.len() as u32 - n.tri_base;
                         prims.extend_from_slice(
@@ -273,7 +263,7 @@ impl CwBvh {
                         );
                         n.meta[s] = (((1u32 << count) - 1) << 5 | offset) as u8;
                     }
-                    Item::Part(q) => {
+                    collapse::Child::Inner(q) => {
                         n.imask |= 1 << s;
                         n.meta[s] = inner_meta(s);
                         queue.push_back((q, nodes.len()));

@@ -41,6 +41,15 @@ pub(super) enum Child {
     Inner(u32),
 }
 
+impl Child {
+    /// The part the slot holds.
+    pub fn part(self) -> u32 {
+        match self {
+            Self::Leaf(p) | Self::Inner(p) => p,
+        }
+    }
+}
+
 /// The collapse's decisions for every part.
 pub(super) struct Plan {
     pub parts: Vec<Part>,
