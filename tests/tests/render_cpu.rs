@@ -81,7 +81,8 @@ fn png_and_exr_outputs_are_written_and_never_replace_inputs() {
     // An output naming an input is refused and the input is untouched.
     let input = dir.join("scene.obj");
     std::fs::write(&input, "v 0 0 0\n").expect("write input");
-    let err = raypack::output::write_image(&img, &dir.join("scene.obj"), &[input.clone()]);
+    let err =
+        raypack::output::write_image(&img, &dir.join("scene.obj"), std::slice::from_ref(&input));
     assert!(
         matches!(err, Err(raypack::Error::OutputIsInput { .. })),
         "{err:?}"

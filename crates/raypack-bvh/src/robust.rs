@@ -148,7 +148,7 @@ mod tests {
         }
         // A unit scene seen from 1e30: extent² · dist ≈ 1e30 → 2^-33.
         let far = ray_scale(Vec3::splat(1e30), Vec3::ZERO, Vec3::ONE);
-        assert_eq!(far, pow2(-(2 * 0 + exponent(1e30)) / 3));
+        assert_eq!(far, pow2(-(2 * exponent(1.0) + exponent(1e30)) / 3));
     }
 
     #[test]
@@ -158,7 +158,7 @@ mod tests {
         assert!((1.0..2.0).contains(&(3e15 * s)));
         assert!(scale_for_precision(&Aabb::new(Vec3::ZERO, Vec3::splat(f32::INFINITY))).is_err());
         // One ulp (0.0625) wide at 1e6: below f32's resolution there (1e6 · ε ≈ 0.12).
-        let thin = Aabb::new(Vec3::splat(1e6), Vec3::new(1_000_000.0625, 1e6, 1e6));
+        let thin = Aabb::new(Vec3::splat(1e6), Vec3::new(1e6 + 0.0625, 1e6, 1e6));
         assert!(scale_for_precision(&thin).is_err());
         assert_eq!(
             scale_for_precision(&Aabb::new(Vec3::ZERO, Vec3::ZERO)).ok(),

@@ -109,7 +109,7 @@ impl Transform3x4 {
     pub fn inverse(&self) -> Option<Self> {
         let m = self.to_dmat4();
         let det = m.determinant();
-        if !(det.is_finite() && det != 0.0) || !self.rows.iter().flatten().all(|x| x.is_finite()) {
+        if !det.is_finite() || det == 0.0 || !self.rows.iter().flatten().all(|x| x.is_finite()) {
             return None;
         }
         let inv = m.inverse().transpose().to_cols_array_2d();

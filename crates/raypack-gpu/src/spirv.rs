@@ -215,7 +215,7 @@ mod tests {
 
     fn variables(words: &[u32]) -> Vec<usize> {
         instructions(words)
-            .unwrap()
+            .expect("valid SPIR-V")
             .into_iter()
             .filter(|&(op, at, _)| op == OP_VARIABLE && words[at + 3] == STORAGE_FUNCTION)
             .map(|(_, _, len)| len)
@@ -224,12 +224,14 @@ mod tests {
 
     #[test]
     fn strips_only_the_array_holding_variable() {
-        let (kept, n0) = compile(SRC, "main", &[("K", 3.0)], &[&[0]], opts(false)).unwrap();
+        let (kept, n0) =
+            compile(SRC, "main", &[("K", 3.0)], &[&[0]], opts(false)).expect("compiles");
         assert_eq!(n0, 0);
         let mut lens = variables(&kept);
         lens.sort();
         assert_eq!(lens, vec![5, 5], "both variables carry a null initializer");
-        let (words, n) = compile(SRC, "main", &[("K", 3.0)], &[&[0]], opts(true)).unwrap();
+        let (words, n) =
+            compile(SRC, "main", &[("K", 3.0)], &[&[0]], opts(true)).expect("compiles");
         assert_eq!(n, 1);
         let mut lens = variables(&words);
         lens.sort();

@@ -94,9 +94,11 @@ fn scene_files() -> Vec<(String, Vec<PathBuf>)> {
     out
 }
 
-/// [`shared_scene_files`] read into triangles with [`load_obj`] or [`load_gltf`]:
-/// `(folder name, file, triangles or the reader's error)`.
-pub fn shared_scene_meshes() -> Vec<(String, PathBuf, Result<Vec<[Vec3; 3]>, String>)> {
+/// One shared scene read into triangles: `(folder name, file, triangles or the reader's error)`.
+pub type SharedMesh = (String, PathBuf, Result<Vec<[Vec3; 3]>, String>);
+
+/// [`shared_scene_files`] read into triangles with [`load_obj`] or [`load_gltf`].
+pub fn shared_scene_meshes() -> Vec<SharedMesh> {
     shared_scene_files()
         .into_iter()
         .map(|(name, f)| {
