@@ -126,9 +126,11 @@ pub struct CwBvh {
 /// Slot of each child: the paper's cost `dot(child centre − node centre, octant direction)`
 /// (slot `o` should hold the child a ray of octant `o` meets first), assigned greedily,
 /// smallest cost first.
-fn assign_slots(kids: &[(collapse::Child, Aabb)], node: &Aabb) -> Vec<usize> {
+fn assign_slots(kids: &[(collapse::Child, Aabb)], node: &Aabb) -> [usize; CW_WIDTH] {
     let c = node.center();
-    let mut pairs = Vec::with_capacity(kids.len() * CW_WIDTH);
+    // One u64 per (child, slot): the cost in `f32::total_cmp` order above the pair, so an
+    // integer sort gives the order of (cost, child, slot); 2.3 µs a node sorted as tuples.
+    let mut keys = [u64::MAX; CW_WIDTH * CW_WIDTH];
     for (k, (_, b)) in kids.iter().enumerate() {
         let d = if b.is_empty() {
             Vec3::ZERO
@@ -138,13 +140,21 @@ fn assign_slots(kids: &[(collapse::Child, Aabb)], node: &Aabb) -> Vec<usize> {
         for s in 0..CW_WIDTH {
             let sign = |bit: usize| if s & bit != 0 { -1.0 } else { 1.0 };
             let dir = Vec3::new(sign(4), sign(2), sign(1));
-            pairs.push((d.dot(dir), k, s));
+            let bits = d.dot(dir).to_bits();
+            let ordered = if bits >> 31 == 1 {
+                !bits
+            } else {
+                bits | 1 << 31
+            };
+            keys[k * CW_WIDTH + s] = u64::from(ordered) << 6 | (k * CW_WIDTH + s) as u64;
         }
     }
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
-    let mut slot = vec![usize::MAX; kids.len()];
+    let keys = &mut keys[..kids.len() * CW_WIDTH];
+    keys.sort_unstable();
+    let mut slot = [usize::MAX; CW_WIDTH];
     let mut used = [false; CW_WIDTH];
-    for (_, k, s) in pairs {
+    for key in keys.iter() {
+        let (k, s) = ((key >> 3 & 7) as usize, (key & 7) as usize);
         if slot[k] == usize::MAX && !used[s] {
             slot[k] = s;
             used[s] = true;
@@ -238,7 +248,7 @@ impl CwBvh {
             let bounds = kids.iter().fold(Aabb::EMPTY, |u, (_, k)| u.union(*k));
             let slots = assign_slots(&kids, &bounds);
             let mut by_slot: [Option<usize>; CW_WIDTH] = [None; CW_WIDTH];
-            for (k, &s) in slots.iter().enumerate() {
+            for (k, &s) in slots[..kids.len()].iter().enumerate() {
                 by_slot[s] = Some(k);
             }
             let mut n = CwNode::zeroed();

@@ -66,59 +66,18 @@ pub(super) struct Plan {
 impl Plan {
     /// The plan for `bvh` (a valid binary tree) over the original-order `prim_boxes`.
     pub fn new(bvh: &Bvh, prim_boxes: &[Aabb]) -> Self {
-        let parts = parts(bvh, prim_boxes);
-        let n = parts.len();
-        let mut cost = vec![[0f64; WIDTH]; n];
-        let mut choice = vec![[0u8; WIDTH]; n];
-        let mut inner_split = vec![0u8; n];
-        // Preorder: every part's halves come after it.
-        for p in (0..n).rev() {
-            let part = parts[p];
-            let area = area(&part.bounds);
-            let leaf = if part.count <= CW_MAX_LEAF {
-                C_PRIM * area * f64::from(part.count)
-            } else {
-                f64::INFINITY
-            };
-            let Some([l, r]) = part.kids else {
-                cost[p] = [leaf; WIDTH];
-                continue;
-            };
-            let (l, r) = (l as usize, r as usize);
-            // The best split of `slots` between the halves: (cost, slots of the first half).
-            let split = |slots: usize| {
-                (2..slots)
-                    .map(|k| (cost[l][k - 1] + cost[r][slots - k - 1], k as u8))
-                    .fold((cost[l][0] + cost[r][slots - 2], 1u8), |b, c| {
-                        if c.0 < b.0 { c } else { b }
-                    })
-            };
-            let (shared, k8) = split(WIDTH);
-            inner_split[p] = k8;
-            let inner = C_NODE * area + shared;
-            let mut row = [0f64; WIDTH];
-            let mut pick = [0u8; WIDTH];
-            (row[0], pick[0]) = if leaf <= inner { (leaf, 0) } else { (inner, 1) };
-            for i in 2..=WIDTH {
-                let (c, k) = split(i);
-                (row[i - 1], pick[i - 1]) = if c < row[i - 2] {
-                    (c, k)
-                } else {
-                    (row[i - 2], 0)
-                };
-            }
-            cost[p] = row;
-            choice[p] = pick;
-        }
+        let (parts, rows) = parts(bvh, prim_boxes);
         let root_cost = match parts.first().and_then(|r| r.kids) {
             Some([l, r]) => {
-                let k = usize::from(inner_split[0]);
+                let k = usize::from(rows[0].inner_split);
                 C_NODE * area(&parts[0].bounds)
-                    + cost[l as usize][k - 1]
-                    + cost[r as usize][WIDTH - k - 1]
+                    + rows[l as usize].cost[k - 1]
+                    + rows[r as usize].cost[WIDTH - k - 1]
             }
-            None => C_NODE * area(&parts[0].bounds) + cost[0][0],
+            None => C_NODE * area(&parts[0].bounds) + rows[0].cost[0],
         };
+        let choice = rows.iter().map(|r| r.choice).collect();
+        let inner_split = rows.iter().map(|r| r.inner_split).collect();
         Self {
             parts,
             choice,
@@ -164,6 +123,68 @@ impl Plan {
     }
 }
 
+/// One part's row of the dynamic programme.
+#[derive(Clone, Copy, Debug, Default)]
+struct Row {
+    /// `cost[i − 1]`: the least cost of the part as at most `i` children.
+    cost: [f64; WIDTH],
+    /// What [`Plan::choice`] holds for the part.
+    choice: [u8; WIDTH],
+    /// What [`Plan::inner_split`] holds for the part.
+    inner_split: u8,
+}
+
+/// Subtrees of fewer parts than this are solved on one thread.
+const SERIAL_PARTS: usize = 1 << 14;
+
+/// The cost of `part` as a leaf: infinite above [`CW_MAX_LEAF`] triangles.
+fn leaf_cost(part: &Part) -> f64 {
+    if part.count <= CW_MAX_LEAF {
+        C_PRIM * area(&part.bounds) * f64::from(part.count)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The row of a part without halves (one triangle).
+fn row_of_leaf(part: &Part) -> Row {
+    Row {
+        cost: [leaf_cost(part); WIDTH],
+        ..Row::default()
+    }
+}
+
+/// The row of a part from the rows of its halves.
+fn row(part: &Part, l: &Row, r: &Row) -> Row {
+    let leaf = leaf_cost(part);
+    // The best split of `slots` between the halves: (cost, slots of the first half).
+    let split = |slots: usize| {
+        (2..slots)
+            .map(|k| (l.cost[k - 1] + r.cost[slots - k - 1], k as u8))
+            .fold((l.cost[0] + r.cost[slots - 2], 1u8), |b, c| {
+                if c.0 < b.0 { c } else { b }
+            })
+    };
+    let (shared, inner_split) = split(WIDTH);
+    let inner = C_NODE * area(&part.bounds) + shared;
+    let mut cost = [0f64; WIDTH];
+    let mut choice = [0u8; WIDTH];
+    (cost[0], choice[0]) = if leaf <= inner { (leaf, 0) } else { (inner, 1) };
+    for i in 2..=WIDTH {
+        let (c, k) = split(i);
+        (cost[i - 1], choice[i - 1]) = if c < cost[i - 2] {
+            (c, k)
+        } else {
+            (cost[i - 2], 0)
+        };
+    }
+    Row {
+        cost,
+        choice,
+        inner_split,
+    }
+}
+
 /// Half the surface area in f64 (no overflow at 1e30), zero for an empty box.
 fn area(b: &Aabb) -> f64 {
     if b.is_empty() {
@@ -173,70 +194,123 @@ fn area(b: &Aabb) -> f64 {
     e.x * e.y + e.y * e.z + e.z * e.x
 }
 
-/// The parts of `bvh` in preorder: binary nodes, then the leaf-order halves of binary leaves
-/// of more than one triangle.
-fn parts(bvh: &Bvh, prim_boxes: &[Aabb]) -> Vec<Part> {
-    let range_box = |first: u32, count: u32| {
-        (first..first + count)
-            .map(|k| prim_boxes[bvh.prim_indices[k as usize] as usize])
-            .filter(|b| b.min.is_finite() && b.max.is_finite())
-            .fold(Aabb::EMPTY, Aabb::union)
-    };
-    // A part under construction: a binary node, or a range of a binary leaf's triangles.
-    enum Todo {
-        Node(u32),
-        Range(u32, u32),
-    }
-    let mut out: Vec<Part> = Vec::with_capacity(2 * bvh.nodes.len());
-    // (what, the parent's index and which half it is)
-    let mut stack = vec![(Todo::Node(0), None::<(usize, usize)>)];
-    while let Some((todo, parent)) = stack.pop() {
-        let at = out.len();
-        let (first, count, bounds, halves) = match todo {
-            Todo::Node(i) => {
-                let n = &bvh.nodes[i as usize];
-                if n.is_leaf() {
-                    let (f, c) = (n.left_or_first, n.count);
-                    let h =
-                        (c > 1).then(|| [Todo::Range(f, c / 2), Todo::Range(f + c / 2, c - c / 2)]);
-                    (f, c, range_box(f, c), h)
-                } else {
-                    let f = n.left_or_first;
-                    (0, 0, n.aabb(), Some([Todo::Node(f), Todo::Node(f + 1)]))
-                }
-            }
-            Todo::Range(f, c) => {
-                let h = (c > 1).then(|| [Todo::Range(f, c / 2), Todo::Range(f + c / 2, c - c / 2)]);
-                (f, c, range_box(f, c), h)
-            }
+/// The parts of `bvh` in preorder (binary nodes, then the leaf-order halves of binary leaves
+/// of more than one triangle) and their rows, bottom up. Every subtree's parts are counted
+/// first, so the two halves of a large subtree fill their own slices in parallel: a part's
+/// row depends only on its halves'.
+fn parts(bvh: &Bvh, prim_boxes: &[Aabb]) -> (Vec<Part>, Vec<Row>) {
+    let mut sizes = vec![0u32; bvh.nodes.len()];
+    let total = subtree_parts(bvh, 0, &mut sizes);
+    let mut out = vec![
+        Part {
+            first: 0,
+            count: 0,
+            bounds: Aabb::EMPTY,
+            kids: None,
         };
-        out.push(Part {
+        total as usize
+    ];
+    let mut rows = vec![Row::default(); total as usize];
+    let fill = Fill {
+        bvh,
+        prim_boxes,
+        sizes: &sizes,
+    };
+    fill.node(0, 0, &mut out, &mut rows);
+    (out, rows)
+}
+
+/// The parts of a range of `count` triangles: itself and, above one, both halves' parts.
+fn range_parts(count: u32) -> u32 {
+    (2 * count).max(2) - 1
+}
+
+/// The parts of binary node `i`'s subtree, recording each inner node's in `sizes` (depth is
+/// at most [`crate::MAX_DEPTH`] in a valid tree).
+fn subtree_parts(bvh: &Bvh, i: u32, sizes: &mut [u32]) -> u32 {
+    let n = &bvh.nodes[i as usize];
+    let size = if n.is_leaf() {
+        range_parts(n.count)
+    } else {
+        let l = n.left_or_first;
+        1 + subtree_parts(bvh, l, sizes) + subtree_parts(bvh, l + 1, sizes)
+    };
+    sizes[i as usize] = size;
+    size
+}
+
+/// What filling the parts needs.
+struct Fill<'a> {
+    bvh: &'a Bvh,
+    prim_boxes: &'a [Aabb],
+    /// Parts per binary subtree, from [`subtree_parts`].
+    sizes: &'a [u32],
+}
+
+impl Fill<'_> {
+    /// Fills `out` and `rows` (their first elements are part `at`'s) with binary node `i`'s
+    /// subtree.
+    fn node(&self, i: u32, at: u32, out: &mut [Part], rows: &mut [Row]) {
+        let n = &self.bvh.nodes[i as usize];
+        if n.is_leaf() {
+            self.range(n.left_or_first, n.count, at, out, rows);
+            return;
+        }
+        let l = n.left_or_first;
+        let left_size = self.sizes[l as usize] as usize;
+        let serial = out.len() < SERIAL_PARTS;
+        let (head, rest) = out.split_at_mut(1);
+        let (left, right) = rest.split_at_mut(left_size);
+        let (row_head, row_rest) = rows.split_at_mut(1);
+        let (left_rows, right_rows) = row_rest.split_at_mut(left_size);
+        let (a, b) = (at + 1, at + 1 + left_size as u32);
+        if serial {
+            self.node(l, a, left, left_rows);
+            self.node(l + 1, b, right, right_rows);
+        } else {
+            rayon::join(
+                || self.node(l, a, left, left_rows),
+                || self.node(l + 1, b, right, right_rows),
+            );
+        }
+        head[0] = Part {
+            first: left[0].first.min(right[0].first),
+            count: left[0].count + right[0].count,
+            bounds: n.aabb(),
+            kids: Some([a, b]),
+        };
+        row_head[0] = row(&head[0], &left_rows[0], &right_rows[0]);
+    }
+
+    /// Fills `out` (its first element is part `at`) with the range of `count` triangles from
+    /// `first` in leaf order, halved down to single triangles.
+    fn range(&self, first: u32, count: u32, at: u32, out: &mut [Part], rows: &mut [Row]) {
+        let bounds = (first..first + count)
+            .map(|k| self.prim_boxes[self.bvh.prim_indices[k as usize] as usize])
+            .filter(|b| b.min.is_finite() && b.max.is_finite())
+            .fold(Aabb::EMPTY, Aabb::union);
+        out[0] = Part {
             first,
             count,
             bounds,
             kids: None,
-        });
-        if let Some((p, side)) = parent {
-            let kids = out[p].kids.get_or_insert([0, 0]);
-            kids[side] = at as u32;
+        };
+        if count <= 1 {
+            rows[0] = row_of_leaf(&out[0]);
+            return;
         }
-        if let Some([a, b]) = halves {
-            // The first half is popped first, so it comes right after its parent.
-            stack.push((b, Some((at, 1))));
-            stack.push((a, Some((at, 0))));
-        }
+        let h = count / 2;
+        let left_size = range_parts(h);
+        let (a, b) = (at + 1, at + 1 + left_size);
+        let (head, rest) = out.split_at_mut(1);
+        let (left, right) = rest.split_at_mut(left_size as usize);
+        let (row_head, row_rest) = rows.split_at_mut(1);
+        let (left_rows, right_rows) = row_rest.split_at_mut(left_size as usize);
+        self.range(first, h, a, left, left_rows);
+        self.range(first + h, count - h, b, right, right_rows);
+        head[0].kids = Some([a, b]);
+        row_head[0] = row(&head[0], &left_rows[0], &right_rows[0]);
     }
-    // Inner binary nodes learn their ranges from their halves (which follow them).
-    for p in (0..out.len()).rev() {
-        if let Some([l, r]) = out[p].kids {
-            let (l, r) = (out[l as usize], out[r as usize]);
-            if out[p].count == 0 {
-                out[p].first = l.first.min(r.first);
-                out[p].count = l.count + r.count;
-            }
-        }
-    }
-    out
 }
 
 #[cfg(test)]
@@ -298,7 +372,7 @@ mod tests {
 
     #[test]
     fn the_plan_is_the_cheapest_and_covers_every_triangle_once() {
-        for n in [1, 2, 5, 40, 3000] {
+        for n in [1, 2, 5, 40, 3000, 20_000] {
             let tris = soup(n);
             for cfg in [BuildConfig::fast(), BuildConfig::balanced()] {
                 let bvh = build_triangles(&tris, &cfg);
