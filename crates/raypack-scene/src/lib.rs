@@ -24,11 +24,10 @@ pub use texture::{Texture, Wrap};
 #[non_exhaustive]
 pub enum SceneError {
     /// A file could not be read.
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    /// (`error` is in the message, so it is not also the `source()`: a chain printed as
+    /// `a: b: c` would say it twice.)
+    #[error("{path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
     /// A file was read but its contents are not a valid scene.
     #[error("{path}: {reason}")]
     Malformed { path: PathBuf, reason: String },
@@ -329,9 +328,9 @@ impl Scene {
 
 /// The whole file at `path`; a failure is [`SceneError::Io`] naming it.
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, SceneError> {
-    std::fs::read(path).map_err(|source| SceneError::Io {
+    std::fs::read(path).map_err(|error| SceneError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 

@@ -30,7 +30,7 @@ pub fn load(dir: &Path) -> Result<Scene, SceneError> {
     if !dir.is_dir() {
         return Err(SceneError::Io {
             path: dir.to_path_buf(),
-            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such directory"),
+            error: std::io::Error::new(std::io::ErrorKind::NotFound, "no such directory"),
         });
     }
     let tris_path = dir.join("tris.f32");
@@ -107,9 +107,9 @@ fn read_rays(dir: &Path) -> Result<Option<RayDump>, SceneError> {
     let (mut width, mut height) = (None, None);
     let meta_path = dir.join("meta.json");
     if meta_path.exists() {
-        let text = std::fs::read_to_string(&meta_path).map_err(|source| SceneError::Io {
+        let text = std::fs::read_to_string(&meta_path).map_err(|error| SceneError::Io {
             path: meta_path.clone(),
-            source,
+            error,
         })?;
         let meta: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| malformed(&meta_path, format!("not valid JSON: {e}")))?;
@@ -142,9 +142,9 @@ fn read_rays(dir: &Path) -> Result<Option<RayDump>, SceneError> {
 /// Reads a whole file of little-endian f32 triples straight into a `Vec<Vec3>`;
 /// its length must be a multiple of `unit` bytes (`what` says why in the error).
 fn read_vec3s(path: &Path, unit: u64, what: &str) -> Result<Vec<Vec3>, SceneError> {
-    let io = |source| SceneError::Io {
+    let io = |error| SceneError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let mut file = File::open(path).map_err(io)?;
     let len = file.metadata().map_err(io)?.len();

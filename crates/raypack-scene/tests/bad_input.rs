@@ -136,9 +136,9 @@ fn obj_missing_file() {
     let dir = TempDir::new("obj-missing");
     let p = dir.path().join("nope.obj");
     match load(&spec(&p)) {
-        Err(SceneError::Io { path, source }) => {
+        Err(SceneError::Io { path, error }) => {
             assert_eq!(path, p);
-            assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+            assert_eq!(error.kind(), std::io::ErrorKind::NotFound);
         }
         other => panic!("expected Io, got {other:?}"),
     }
@@ -179,13 +179,13 @@ fn gltf_missing_bin() {
     let p = write_gltf(&dir, "quad", &doc, &bin);
     std::fs::remove_file(dir.path().join("quad.bin")).expect("remove bin");
     match load(&spec(&p)) {
-        Err(SceneError::Io { path, source }) => {
+        Err(SceneError::Io { path, error }) => {
             assert_eq!(
                 path,
                 dir.path().join("quad.bin"),
                 "the error names the missing .bin"
             );
-            assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+            assert_eq!(error.kind(), std::io::ErrorKind::NotFound);
         }
         other => panic!("expected Io naming quad.bin, got {other:?}"),
     }

@@ -43,6 +43,13 @@ pub fn assert_user_error(o: &Output, needle: &str) {
         "stderr should mention '{needle}': {err}"
     );
     assert!(!err.contains("panicked"), "panic: {err}");
+    for line in err.lines() {
+        let parts: Vec<&str> = line.split(": ").collect();
+        assert!(
+            parts.windows(2).all(|w| w[0] != w[1]),
+            "a cause is printed twice: {line}"
+        );
+    }
 }
 
 /// The workspace root.
