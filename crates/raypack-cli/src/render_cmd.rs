@@ -186,15 +186,7 @@ impl RenderArgs {
 pub fn run(args: &RenderArgs) -> Result<i32> {
     let mut opts = args.render_options()?;
     let path = opts.shading == Shading::Path;
-    let gpu = args.device.context()?.filter(|c| {
-        !path || args.device.backend == Backend::Gpu || !crate::path_args::prefer_cpu(c)
-    });
-    if path {
-        args.path
-            .configure(&mut opts, args.size.is_some(), gpu.is_some());
-    }
-    let rows = args.tile.rows(opts.height)?;
-    // Refuse an output that would replace an input before doing any work.
+    // Refuse a bad scene, or an output that would replace an input, before any work.
     let spec = args.scene.as_deref().unwrap_or(DEFAULT_SCENE);
     raypack::output::Format::from_path(&args.output)?;
     let mut scene = common::load_scene(spec)?;
@@ -206,6 +198,14 @@ pub fn run(args: &RenderArgs) -> Result<i32> {
         scene.source.push(file);
     }
     raypack::output::check_not_input(&args.output, &scene.source)?;
+    let gpu = args.device.context()?.filter(|c| {
+        !path || args.device.backend == Backend::Gpu || !crate::path_args::prefer_cpu(c)
+    });
+    if path {
+        args.path
+            .configure(&mut opts, args.size.is_some(), gpu.is_some());
+    }
+    let rows = args.tile.rows(opts.height)?;
     args.path.light_bare_scene(&scene, &mut opts);
     let prepared = Prepared::new(scene, &BuildConfig::balanced());
     let t0 = Instant::now();

@@ -27,7 +27,10 @@ pub enum SceneError {
     /// (`error` is in the message, so it is not also the `source()`: a chain printed as
     /// `a: b: c` would say it twice.)
     #[error("{path}: {error}")]
-    Io { path: PathBuf, error: std::io::Error },
+    Io {
+        path: PathBuf,
+        error: std::io::Error,
+    },
     /// A file was read but its contents are not a valid scene.
     #[error("{path}: {reason}")]
     Malformed { path: PathBuf, reason: String },
