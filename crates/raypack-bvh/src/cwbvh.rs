@@ -219,6 +219,64 @@ fn quantise(node: &mut CwNode, slot: usize, b: &Aabb) {
     }
 }
 
+/// A node made from one part of the plan, without its offsets (`child_base`, `tri_base`): its
+/// leaves' triangle ranges and its inner children's parts, both in slot order.
+struct Record {
+    node: CwNode,
+    leaves: Vec<(u32, u32)>,
+    inner: Vec<u32>,
+}
+
+/// The node of part `p`: its children's slots, grid, planes and `meta`.
+fn record(plan: &collapse::Plan, p: u32) -> Record {
+    let bounds_of = |c: &collapse::Child| plan.parts[c.part() as usize].bounds;
+    let kids: Vec<(collapse::Child, Aabb)> = plan
+        .children(p)
+        .into_iter()
+        .map(|c| (c, bounds_of(&c)))
+        .collect();
+    let bounds = kids.iter().fold(Aabb::EMPTY, |u, (_, k)| u.union(*k));
+    let slots = assign_slots(&kids, &bounds);
+    let mut by_slot: [Option<usize>; CW_WIDTH] = [None; CW_WIDTH];
+    for (k, &s) in slots[..kids.len()].iter().enumerate() {
+        by_slot[s] = Some(k);
+    }
+    let mut r = Record {
+        node: CwNode::zeroed(),
+        leaves: Vec::new(),
+        inner: Vec::new(),
+    };
+    let n = &mut r.node;
+    set_frame(n, &bounds);
+    let mut offset = 0;
+    for (s, k) in by_slot.iter().enumerate() {
+        let Some(k) = *k else {
+            quantise(n, s, &Aabb::EMPTY);
+            continue;
+        };
+        let (child, cb) = kids[k];
+        quantise(n, s, &cb);
+        match child {
+            collapse::Child::Leaf(q) => {
+                let part = &plan.parts[q as usize];
+                debug_assert!(
+                    part.count <= CW_MAX_LEAF,
+                    "the plan's leaves hold at most 3"
+                );
+                n.meta[s] = (((1u32 << part.count) - 1) << 5 | offset) as u8;
+                offset += part.count;
+                r.leaves.push((part.first, part.count));
+            }
+            collapse::Child::Inner(q) => {
+                n.imask |= 1 << s;
+                n.meta[s] = inner_meta(s);
+                r.inner.push(q);
+            }
+        }
+    }
+    r
+}
+
 impl CwBvh {
     /// Collapses `bvh` (a valid binary tree over `tris`, original order) into a CWBVH.
     pub fn from_binary(bvh: &Bvh, tris: &[[Vec3; 3]]) -> Self {
@@ -232,59 +290,30 @@ impl CwBvh {
             return Self::default();
         }
         let plan = collapse::Plan::new(bvh, prim_boxes);
-        let kids_of = |p: u32| -> Vec<(collapse::Child, Aabb)> {
-            let bounds = |c: &collapse::Child| plan.parts[c.part() as usize].bounds;
-            plan.children(p)
-                .into_iter()
-                .map(|c| (c, bounds(&c)))
-                .collect()
-        };
-        let mut nodes = vec![CwNode::zeroed()];
+        let mut nodes: Vec<CwNode> = Vec::new();
         let mut prims: Vec<u32> = Vec::with_capacity(bvh.prim_indices.len());
-        // Breadth first: a node's inner children are allocated together, in slot order.
-        let mut queue = std::collections::VecDeque::from([(0u32, 0usize)]);
-        while let Some((part, at)) = queue.pop_front() {
-            let kids = kids_of(part);
-            let bounds = kids.iter().fold(Aabb::EMPTY, |u, (_, k)| u.union(*k));
-            let slots = assign_slots(&kids, &bounds);
-            let mut by_slot: [Option<usize>; CW_WIDTH] = [None; CW_WIDTH];
-            for (k, &s) in slots[..kids.len()].iter().enumerate() {
-                by_slot[s] = Some(k);
-            }
-            let mut n = CwNode::zeroed();
-            set_frame(&mut n, &bounds);
-            n.child_base = nodes.len() as u32;
-            n.tri_base = prims.len() as u32;
-            for (s, k) in by_slot.iter().enumerate() {
-                let Some(k) = *k else {
-                    quantise(&mut n, s, &Aabb::EMPTY);
-                    continue;
-                };
-                let (child, cb) = kids[k];
-                quantise(&mut n, s, &cb);
-                match child {
-                    collapse::Child::Leaf(q) => {
-                        let (first, count) =
-                            (plan.parts[q as usize].first, plan.parts[q as usize].count);
-                        debug_assert!(count <= CW_MAX_LEAF, "the plan's leaves hold at most 3");
-                        let offset = prims.len() as u32 - n.tri_base;
-                        prims.extend_from_slice(
-                            &bvh.prim_indices[first as usize..(first + count) as usize],
-                        );
-                        n.meta[s] = (((1u32 << count) - 1) << 5 | offset) as u8;
-                    }
-                    collapse::Child::Inner(q) => {
-                        n.imask |= 1 << s;
-                        n.meta[s] = inner_meta(s);
-                        queue.push_back((q, nodes.len()));
-                        nodes.push(CwNode::zeroed());
-                    }
+        // Breadth first, a level at a time: a node's inner children are allocated together, in
+        // slot order, so a level's nodes are the previous level's inner children in order.
+        // Each level's records are made in parallel; only their offsets are serial.
+        let mut level = vec![0u32];
+        while !level.is_empty() {
+            use rayon::prelude::*;
+            let records: Vec<Record> = level.par_iter().map(|&p| record(&plan, p)).collect();
+            let mut next = Vec::new();
+            let mut child_base = (nodes.len() + level.len()) as u32;
+            for mut r in records {
+                if r.node.imask != 0 {
+                    r.node.child_base = child_base;
+                    child_base += r.inner.len() as u32;
                 }
+                r.node.tri_base = prims.len() as u32;
+                for &(first, count) in &r.leaves {
+                    prims.extend_from_slice(&bvh.prim_indices[first as usize..][..count as usize]);
+                }
+                next.extend_from_slice(&r.inner);
+                nodes.push(r.node);
             }
-            if n.imask == 0 {
-                n.child_base = 0;
-            }
-            nodes[at] = n;
+            level = next;
         }
         Self {
             nodes,
