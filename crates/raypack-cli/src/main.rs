@@ -66,7 +66,20 @@ enum Command {
     View(view::ViewArgs),
 }
 
+/// Mesa's device-select Vulkan layer asks Wayland for the default GPU; without a session
+/// (`XDG_RUNTIME_DIR` unset: CI, ssh, containers) libwayland prints `error: XDG_RUNTIME_DIR is
+/// invalid or not set` twice on every run. raypack ranks the adapters itself
+/// (`RAYPACK_ADAPTER`), so the layer is switched off there unless the user configured it.
+fn quiet_device_select() {
+    let set = |k: &str| std::env::var_os(k).is_some();
+    if !set("XDG_RUNTIME_DIR") && !set("NODEVICE_SELECT") && !set("MESA_VK_DEVICE_SELECT") {
+        // SAFETY: the first thing `main` does, before any other thread exists.
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
+    }
+}
+
 fn main() {
+    quiet_device_select();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     let result = match cli.command {

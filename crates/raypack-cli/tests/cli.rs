@@ -269,3 +269,21 @@ fn a_mesh_without_emitters_is_lit_by_the_default_sky() {
     assert!(mean_rgb(&dir.join("lit.png")) > 100.0);
     assert_eq!(mean_rgb(&dir.join("dark.png")), 0.0);
 }
+
+#[test]
+fn a_headless_gpu_run_prints_no_wayland_noise() {
+    // Mesa's device-select layer would make libwayland print an "error:" line without a
+    // session; the message must be raypack's only.
+    let dir = temp("headless");
+    let o = Command::new(env!("CARGO_BIN_EXE_raypack"))
+        .args(["info", "gen:soup:n=50,seed=1"])
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("NODEVICE_SELECT")
+        .env_remove("MESA_VK_DEVICE_SELECT")
+        .current_dir(&dir)
+        .output()
+        .expect("run raypack");
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+}
