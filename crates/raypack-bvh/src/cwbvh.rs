@@ -129,7 +129,8 @@ pub struct CwBvh {
 fn assign_slots(kids: &[(collapse::Child, Aabb)], node: &Aabb) -> [usize; CW_WIDTH] {
     let c = node.center();
     // One u64 per (child, slot): the cost in `f32::total_cmp` order above the pair, so an
-    // integer sort gives the order of (cost, child, slot); 2.3 µs a node sorted as tuples.
+    // integer sort gives the order of (cost, child, slot): 3.2× faster than sorting tuples
+    // (benches/NOTES.md).
     let mut keys = [u64::MAX; CW_WIDTH * CW_WIDTH];
     for (k, (_, b)) in kids.iter().enumerate() {
         let d = if b.is_empty() {

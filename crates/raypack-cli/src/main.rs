@@ -66,8 +66,8 @@ enum Command {
     View(view::ViewArgs),
 }
 
-/// Mesa's device-select Vulkan layer asks Wayland for the default GPU; without a session
-/// (`XDG_RUNTIME_DIR` unset: CI, ssh, containers) libwayland prints `error: XDG_RUNTIME_DIR is
+/// Mesa's device-select Vulkan layer asks Wayland for the default GPU; without a login's runtime
+/// folder (`XDG_RUNTIME_DIR` unset: CI, ssh, containers) libwayland prints `error: XDG_RUNTIME_DIR is
 /// invalid or not set` twice on every run. raypack ranks the adapters itself
 /// (`RAYPACK_ADAPTER`), so the layer is switched off there unless the user configured it.
 fn quiet_device_select() {

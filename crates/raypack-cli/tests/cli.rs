@@ -272,8 +272,8 @@ fn a_mesh_without_emitters_is_lit_by_the_default_sky() {
 
 #[test]
 fn a_headless_gpu_run_prints_no_wayland_noise() {
-    // Mesa's device-select layer would make libwayland print an "error:" line without a
-    // session; the message must be raypack's only.
+    // Mesa's device-select layer would make libwayland print an "error:" line when there is
+    // no `XDG_RUNTIME_DIR`; the messages must be raypack's only.
     let dir = temp("headless");
     let o = Command::new(env!("CARGO_BIN_EXE_raypack"))
         .args(["info", "gen:soup:n=50,seed=1"])
