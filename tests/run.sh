@@ -21,4 +21,7 @@ fi
 
 # The GPU tests run on whatever Vulkan adapter exists; on CI that is lavapipe.
 export RAYPACK_SHARED="${RAYPACK_SHARED:-$(cd .. && pwd)/shared}"
+# Test binaries open Vulkan themselves: without XDG_RUNTIME_DIR, Mesa's device-select layer
+# makes libwayland print an "error:" line per process (the CLI switches it off on its own).
+[ -n "${XDG_RUNTIME_DIR:-}" ] || export NODEVICE_SELECT="${NODEVICE_SELECT:-1}"
 cargo test --workspace --locked --no-fail-fast "$@"

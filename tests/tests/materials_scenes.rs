@@ -203,7 +203,7 @@ fn the_gpu_traces_alpha_masks_as_the_cpu_does() {
     let lit = 0.5 / std::f32::consts::PI * (-LIGHT_TRAVEL.normalize().y);
     let o = options(32, 16, 1, 0.0, looking_down(Vec3::new(0.5, 0.9, 0.0), 90.0));
     let c = raypack::render_cpu(&p, &o).expect("CPU render");
-    for kernel in [Kernel::Single, Kernel::Subgroup] {
+    for kernel in [Kernel::Single, Kernel::Subgroup, Kernel::Packet] {
         if kernel == Kernel::Subgroup && !ctx.has_subgroups() {
             continue;
         }

@@ -52,8 +52,9 @@ pub const STATS_GROUP: u32 = 2;
 /// records at binding 0, packed textures at 1); a variant is never both masked and counting.
 pub const ALPHA_GROUP: u32 = 2;
 
-/// The leaf test's hit condition in `shaders/traverse.wgsl`, which the masked variant extends
-/// with the alpha test (the same line, so `locate` stays exact).
+/// The leaf test's hit condition in `shaders/traverse.wgsl` and `shaders/trace_packet.wgsl`,
+/// which the masked variant extends with the alpha test (the same line, so `locate` stays
+/// exact).
 const HIT_TEST: &str = "if h.x != f32_inf() {";
 const MASKED_HIT_TEST: &str = "if h.x != f32_inf() && alpha_pass(tri_prim(tri), h.y, h.z) {";
 
@@ -368,20 +369,19 @@ pub fn compose(v: &ShaderVariant) -> Composed {
     c.push(RAY_BOX.0, RAY_BOX.1);
     c.push(RAY_TRI.0, RAY_TRI.1);
     c.push(RAY_SOURCE.0, RAY_SOURCE.1);
-    if v.kernel.on_traverse() && v.alpha_mask {
-        // A traverse.wgsl whose hit test changed shape fails validation here, not silently.
-        let masked = match TRAVERSE.1.matches(HIT_TEST).count() {
-            1 => TRAVERSE.1.replace(HIT_TEST, MASKED_HIT_TEST),
-            _ => format!(
-                "{}\nalpha hit test not found in traverse.wgsl\n",
-                TRAVERSE.1
-            ),
-        };
-        c.push(TRAVERSE.0, &masked);
-        c.push(TRAVERSE_ALPHA.0, TRAVERSE_ALPHA.1);
-        c.push(TEXTURE_BILINEAR.0, TEXTURE_BILINEAR.1);
-    } else if v.kernel.on_traverse() {
-        c.push(TRAVERSE.0, TRAVERSE.1);
+    // The masked variant's leaf test, and the filter it calls.
+    let hit_test = |(name, text): (&str, &str)| -> String {
+        if !v.alpha_mask {
+            return text.to_string();
+        }
+        // A leaf test whose hit condition changed shape fails validation here, not silently.
+        match text.matches(HIT_TEST).count() {
+            1 => text.replace(HIT_TEST, MASKED_HIT_TEST),
+            _ => format!("{text}\nalpha hit test not found in {name}\n"),
+        }
+    };
+    if v.kernel.on_traverse() {
+        c.push(TRAVERSE.0, &hit_test(TRAVERSE));
     }
     match v.kernel {
         ShaderKernel::TracePlain => c.push(TRACE_PLAIN.0, TRACE_PLAIN.1),
@@ -389,7 +389,7 @@ pub fn compose(v: &ShaderVariant) -> Composed {
         ShaderKernel::TraceSubgroup => c.push(TRACE_SUBGROUP.0, TRACE_SUBGROUP.1),
         ShaderKernel::TracePacket => {
             c.push(reduce.0, &reduce.1);
-            c.push(TRACE_PACKET.0, TRACE_PACKET.1);
+            c.push(TRACE_PACKET.0, &hit_test(TRACE_PACKET));
         }
         ShaderKernel::TraceWide => {
             c.push(TRACE_WIDE.0, TRACE_WIDE.1);
@@ -401,6 +401,10 @@ pub fn compose(v: &ShaderVariant) -> Composed {
         ShaderKernel::TraceInstanced => c.push(TRACE_INSTANCED.0, TRACE_INSTANCED.1),
         ShaderKernel::TraceCwbvh => c.push(TRACE_CWBVH.0, TRACE_CWBVH.1),
         ShaderKernel::ReduceTest => {}
+    }
+    if v.alpha_mask {
+        c.push(TRAVERSE_ALPHA.0, TRAVERSE_ALPHA.1);
+        c.push(TEXTURE_BILINEAR.0, TEXTURE_BILINEAR.1);
     }
     if !matches!(
         v.kernel,

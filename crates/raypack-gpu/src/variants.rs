@@ -138,12 +138,14 @@ impl ShaderKernel {
         }
     }
 
-    /// Whether a masked variant exists: the two kernels the path tracer and the viewer trace
-    /// with (`trace_single`, `trace_subgroup`; both run the leaf test of `traverse.wgsl`) take
-    /// alpha-masked scenes; the other kernels refuse them.
+    /// Whether a masked variant exists: the three kernels the path tracer and the viewer trace
+    /// with (`trace_single` and `trace_subgroup`, which run the leaf test of `traverse.wgsl`,
+    /// and `trace_packet`) take alpha-masked scenes; the other kernels refuse them.
     pub fn masks(self) -> &'static [bool] {
         match self {
-            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup => &[false, true],
+            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup | ShaderKernel::TracePacket => {
+                &[false, true]
+            }
             _ => &[false],
         }
     }
