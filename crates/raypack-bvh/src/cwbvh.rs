@@ -26,6 +26,7 @@
 
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
+use rayon::prelude::*;
 
 use crate::{Aabb, Bvh, GpuTriangle};
 
@@ -298,7 +299,6 @@ impl CwBvh {
         // Each level's records are made in parallel; only their offsets are serial.
         let mut level = vec![0u32];
         while !level.is_empty() {
-            use rayon::prelude::*;
             let records: Vec<Record> = level.par_iter().map(|&p| record(&plan, p)).collect();
             let mut next = Vec::new();
             let mut child_base = (nodes.len() + level.len()) as u32;
@@ -329,7 +329,6 @@ impl CwBvh {
     /// indices stay. Much cheaper than collapsing again (benches/NOTES.md); the tree's quality
     /// drifts with the motion as a binary refit's does, so rebuild after large motion.
     pub fn refit(&mut self, tris: &[[Vec3; 3]]) {
-        use rayon::prelude::*;
         let n = self.nodes.len();
         // Breadth first, each level's nodes are contiguous and its children form the next
         // level: the levels, deepest first, each refitted in parallel.

@@ -53,11 +53,8 @@ impl Child {
 /// The collapse's decisions for every part.
 pub(super) struct Plan {
     pub parts: Vec<Part>,
-    /// `choice[p][i − 1]` for `i` slots: for `i = 1`, 0 a leaf and 1 an inner node; for
-    /// `i > 1`, 0 the same as `i − 1` slots, else the slots `k` the first half takes.
-    choice: Vec<[u8; WIDTH]>,
-    /// The slots the first half takes when the part is an inner node (all eight shared).
-    inner_split: Vec<u8>,
+    /// Each part's row of the dynamic programme, the choices that [`Plan::children`] follows.
+    rows: Vec<Row>,
     /// The collapsed tree's cost (with the root an inner node), for the tests.
     #[cfg_attr(not(test), expect(dead_code))]
     root_cost: f64,
@@ -66,7 +63,7 @@ pub(super) struct Plan {
 impl Plan {
     /// The plan for `bvh` (a valid binary tree) over the original-order `prim_boxes`.
     pub fn new(bvh: &Bvh, prim_boxes: &[Aabb]) -> Self {
-        let (parts, rows) = parts(bvh, prim_boxes);
+        let (parts, rows) = solve(bvh, prim_boxes);
         let root_cost = match parts.first().and_then(|r| r.kids) {
             Some([l, r]) => {
                 let k = usize::from(rows[0].inner_split);
@@ -76,12 +73,9 @@ impl Plan {
             }
             None => C_NODE * area(&parts[0].bounds) + rows[0].cost[0],
         };
-        let choice = rows.iter().map(|r| r.choice).collect();
-        let inner_split = rows.iter().map(|r| r.inner_split).collect();
         Self {
             parts,
-            choice,
-            inner_split,
+            rows,
             root_cost,
         }
     }
@@ -91,7 +85,7 @@ impl Plan {
         let mut out = Vec::with_capacity(WIDTH);
         match self.parts[p as usize].kids {
             Some([l, r]) => {
-                let k = usize::from(self.inner_split[p as usize]);
+                let k = usize::from(self.rows[p as usize].inner_split);
                 self.expand(l, k, &mut out);
                 self.expand(r, WIDTH - k, &mut out);
             }
@@ -106,7 +100,7 @@ impl Plan {
             out.push(Child::Leaf(p));
             return;
         };
-        let c = self.choice[p as usize][slots - 1];
+        let c = self.rows[p as usize].choice[slots - 1];
         if slots == 1 {
             out.push(if c == 0 {
                 Child::Leaf(p)
@@ -128,9 +122,10 @@ impl Plan {
 struct Row {
     /// `cost[i − 1]`: the least cost of the part as at most `i` children.
     cost: [f64; WIDTH],
-    /// What [`Plan::choice`] holds for the part.
+    /// `choice[i − 1]` for `i` slots: for `i = 1`, 0 a leaf and 1 an inner node; for `i > 1`,
+    /// 0 the same as `i − 1` slots, else the slots `k` the first half takes.
     choice: [u8; WIDTH],
-    /// What [`Plan::inner_split`] holds for the part.
+    /// The slots the first half takes when the part is an inner node (all eight shared).
     inner_split: u8,
 }
 
@@ -198,7 +193,7 @@ fn area(b: &Aabb) -> f64 {
 /// of more than one triangle) and their rows, bottom up. Every subtree's parts are counted
 /// first, so the two halves of a large subtree fill their own slices in parallel: a part's
 /// row depends only on its halves'.
-fn parts(bvh: &Bvh, prim_boxes: &[Aabb]) -> (Vec<Part>, Vec<Row>) {
+fn solve(bvh: &Bvh, prim_boxes: &[Aabb]) -> (Vec<Part>, Vec<Row>) {
     let mut sizes = vec![0u32; bvh.nodes.len()];
     let total = subtree_parts(bvh, 0, &mut sizes);
     let mut out = vec![
@@ -259,10 +254,8 @@ impl Fill<'_> {
         let l = n.left_or_first;
         let left_size = self.sizes[l as usize] as usize;
         let serial = out.len() < SERIAL_PARTS;
-        let (head, rest) = out.split_at_mut(1);
-        let (left, right) = rest.split_at_mut(left_size);
-        let (row_head, row_rest) = rows.split_at_mut(1);
-        let (left_rows, right_rows) = row_rest.split_at_mut(left_size);
+        let (head, left, right) = split_subtree(out, left_size);
+        let (row_head, left_rows, right_rows) = split_subtree(rows, left_size);
         let (a, b) = (at + 1, at + 1 + left_size as u32);
         if serial {
             self.node(l, a, left, left_rows);
@@ -273,44 +266,54 @@ impl Fill<'_> {
                 || self.node(l + 1, b, right, right_rows),
             );
         }
-        head[0] = Part {
+        *head = Part {
             first: left[0].first.min(right[0].first),
             count: left[0].count + right[0].count,
             bounds: n.aabb(),
             kids: Some([a, b]),
         };
-        row_head[0] = row(&head[0], &left_rows[0], &right_rows[0]);
+        *row_head = row(head, &left_rows[0], &right_rows[0]);
     }
 
     /// Fills `out` (its first element is part `at`) with the range of `count` triangles from
-    /// `first` in leaf order, halved down to single triangles.
+    /// `first` in leaf order, halved down to single triangles (a range's box is its halves').
     fn range(&self, first: u32, count: u32, at: u32, out: &mut [Part], rows: &mut [Row]) {
-        let bounds = (first..first + count)
-            .map(|k| self.prim_boxes[self.bvh.prim_indices[k as usize] as usize])
-            .filter(|b| b.min.is_finite() && b.max.is_finite())
-            .fold(Aabb::EMPTY, Aabb::union);
-        out[0] = Part {
-            first,
-            count,
-            bounds,
-            kids: None,
-        };
         if count <= 1 {
+            let bounds = (first..first + count)
+                .map(|k| self.prim_boxes[self.bvh.prim_indices[k as usize] as usize])
+                .filter(|b| b.min.is_finite() && b.max.is_finite())
+                .fold(Aabb::EMPTY, Aabb::union);
+            out[0] = Part {
+                first,
+                count,
+                bounds,
+                kids: None,
+            };
             rows[0] = row_of_leaf(&out[0]);
             return;
         }
         let h = count / 2;
         let left_size = range_parts(h);
         let (a, b) = (at + 1, at + 1 + left_size);
-        let (head, rest) = out.split_at_mut(1);
-        let (left, right) = rest.split_at_mut(left_size as usize);
-        let (row_head, row_rest) = rows.split_at_mut(1);
-        let (left_rows, right_rows) = row_rest.split_at_mut(left_size as usize);
+        let (head, left, right) = split_subtree(out, left_size as usize);
+        let (row_head, left_rows, right_rows) = split_subtree(rows, left_size as usize);
         self.range(first, h, a, left, left_rows);
         self.range(first + h, count - h, b, right, right_rows);
-        head[0].kids = Some([a, b]);
-        row_head[0] = row(&head[0], &left_rows[0], &right_rows[0]);
+        *head = Part {
+            first,
+            count,
+            bounds: left[0].bounds.union(right[0].bounds),
+            kids: Some([a, b]),
+        };
+        *row_head = row(head, &left_rows[0], &right_rows[0]);
     }
+}
+
+/// A subtree's slice (in preorder) as its root, its first half's `left` elements and the rest.
+fn split_subtree<T>(s: &mut [T], left: usize) -> (&mut T, &mut [T], &mut [T]) {
+    let (head, rest) = s.split_first_mut().expect("a subtree has a root");
+    let (l, r) = rest.split_at_mut(left);
+    (head, l, r)
 }
 
 #[cfg(test)]

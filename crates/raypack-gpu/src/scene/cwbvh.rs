@@ -117,7 +117,7 @@ impl GpuScene {
         };
         // A refit keeps the topology the last update checked: skip the walk then (as the binary
         // layouts do; the planes are not what keeps the kernel's indices in bounds).
-        let tri_len = data.bytes().2;
+        let (tri_bytes, tri_elem, tri_len) = data.bytes();
         let topology = cw_topology(cw);
         let unchanged = self.checked_topology.1 == tri_len && self.checked_topology.0 == topology;
         let depth = if unchanged {
@@ -132,7 +132,6 @@ impl GpuScene {
             });
         };
         let recs = records(cw);
-        let (tri_bytes, tri_elem, _) = data.bytes();
         let vertices = match data {
             TriangleData::Indexed(_, p) => Some(bytemuck::cast_slice::<_, u8>(p)),
             TriangleData::Soup(_) => None,
