@@ -1,6 +1,7 @@
 // traverse_alpha: the masked variant's any-hit filter, run on every triangle hit of the leaf
-// test (traverse.wgsl's and trace_packet.wgsl's; closest and any hit alike) so that rays pass
-// through the holes of alpha-masked surfaces. Composed only for scenes with masked materials (`GpuScene::set_alpha_mask`).
+// test (traverse.wgsl's, trace_packet.wgsl's and trace_cwbvh.wgsl's; closest and any hit
+// alike) so that rays pass through the holes of alpha-masked surfaces. Composed only for
+// scenes with masked materials (`GpuScene::set_alpha_mask`).
 // Twin: `raypack::path::alpha::AlphaMask::passes`.
 //
 // Group 2: per triangle (original index) two vec4 records: (uv0, uv1), (uv2, threshold,

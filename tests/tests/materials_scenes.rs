@@ -4,9 +4,10 @@
 //!   (about half the shadow is lit, at the floor's unshadowed radiance), and the camera sees
 //!   the floor through them; the same quad made opaque casts a solid shadow and hides the
 //!   floor, so the test fails a traversal without the filter in either query;
-//! - the GPU (the masked variants of the single and subgroup kernels) traces the same holes,
-//!   pixel for pixel; a kernel without the filter refuses a masked scene rather than ignore
-//!   its mask;
+//! - the GPU (the masked variants of the single, subgroup, packet and wide kernels) traces the
+//!   same holes, pixel for pixel, and the compressed wide BVH's kernel the same shadow and
+//!   camera rays; a kernel without the filter refuses a masked scene rather than ignore its
+//!   mask;
 //! - an OBJ's `map_Kd` (a PNG written here) shows the right way up (OBJ's v grows upwards);
 //! - CesiumMilkTruck (PNG), CesiumMan (JPEG) and Fox (PNG inside the GLB) render with their
 //!   textures: one sample per pixel shows more base colours than the same scene without its
@@ -203,12 +204,18 @@ fn the_gpu_traces_alpha_masks_as_the_cpu_does() {
     let lit = 0.5 / std::f32::consts::PI * (-LIGHT_TRAVEL.normalize().y);
     let o = options(32, 16, 1, 0.0, looking_down(Vec3::new(0.5, 0.9, 0.0), 90.0));
     let c = raypack::render_cpu(&p, &o).expect("CPU render");
-    for kernel in [Kernel::Single, Kernel::Subgroup, Kernel::Packet] {
+    for kernel in [
+        Kernel::Single,
+        Kernel::Subgroup,
+        Kernel::Packet,
+        Kernel::Wide,
+    ] {
         if kernel == Kernel::Subgroup && !ctx.has_subgroups() {
             continue;
         }
         masked_render_matches(ctx, &p, &o, &c, kernel, lit);
     }
+    masked_cwbvh_matches(ctx, &p);
     // Kernels without the filter refuse a masked scene rather than ignore its mask.
     let err = GpuRenderer::new(ctx, &p, Kernel::Plain, TraceOptions::default())
         .and_then(|r| r.render(&p, &o))
@@ -243,6 +250,73 @@ fn masked_render_matches(
         differ <= g.color.len() / 50,
         "{kernel:?}: {differ} pixels differ; lit {gf} vs {cf}"
     );
+}
+
+/// The compressed wide BVH's kernel (48-byte and indexed triangles) on the masked quad: shadow
+/// rays from the floor under it are occluded where the CPU's filtered traversal says, and
+/// rays from above hit the quad or, through its holes, the floor, as on the CPU.
+fn masked_cwbvh_matches(ctx: &raypack::gpu::GpuContext, p: &Prepared) {
+    use raypack::bvh::traverse::{AnyHit, intersect_filtered};
+    use raypack::gpu::{GpuScene, SceneOptions, TraceConfig, Tracer};
+    let mask = raypack::path::alpha::AlphaMask::new(p).expect("a masked scene");
+    let filter = |prim: u32, u: f32, v: f32| mask.passes(p, prim, u, v);
+    let n = 48;
+    let grid = |f: &dyn Fn(f32, f32) -> raypack::Ray| -> Vec<raypack::Ray> {
+        (0..n * n)
+            .map(|i| {
+                let (a, b) = ((i % n) as f32 + 0.5, (i / n) as f32 + 0.5);
+                f(a / n as f32, b / n as f32)
+            })
+            .collect()
+    };
+    let to_light = -LIGHT_TRAVEL.normalize();
+    // The shadow spans x in [−0.5, 1.5], z in [−1, 1] on the floor.
+    let shadow = grid(&|a, b| {
+        raypack::Ray::infinite(Vec3::new(-0.5 + 2.0 * a, 1e-3, -1.0 + 2.0 * b), to_light)
+    });
+    let down = grid(&|a, b| {
+        raypack::Ray::infinite(Vec3::new(2.0 + 2.0 * a, 3.0, -1.0 + 2.0 * b), -Vec3::Y)
+    });
+    let opts = TraceOptions::default();
+    let cpu_occluded = intersect_filtered(&p.bvh, &p.tris, &shadow, &AnyHit(opts), &filter);
+    let cpu_down = intersect_filtered(&p.bvh, &p.tris, &down, &opts, &filter);
+    let frac = cpu_occluded.iter().filter(|&&o| o).count() as f64 / shadow.len() as f64;
+    assert!(
+        (0.3..0.7).contains(&frac),
+        "CPU: {frac} of the shadow rays occluded"
+    );
+
+    let cw = raypack::bvh::CwBvh::from_binary(&p.bvh, &p.tris);
+    let positions: Vec<[f32; 3]> = p.scene.positions.iter().map(|v| v.to_array()).collect();
+    let so = SceneOptions::default();
+    let soup = GpuScene::new_cwbvh(ctx, &cw, &cw.gpu_triangles(&p.tris), &so).expect("upload");
+    let indexed =
+        GpuScene::new_cwbvh_indexed(ctx, &cw, &positions, &p.scene.indices, &so).expect("upload");
+    let config = TraceConfig::for_kernel(Kernel::Cwbvh, ctx).with_options(opts);
+    let tracer = Tracer::new(ctx, config).expect("tracer");
+    for (name, mut scene) in [("48-byte", soup), ("indexed", indexed)] {
+        raypack::path::alpha::upload(ctx, p, &mut scene).expect("alpha upload");
+        assert!(scene.has_alpha_mask());
+        let bits = tracer.occluded(&scene, &shadow).expect("occluded");
+        let differ = (0..shadow.len())
+            .filter(|&i| ((bits[i / 32] >> (i % 32)) & 1 == 1) != cpu_occluded[i])
+            .count();
+        // The holes' edges may round differently (bilinear alpha at the cutoff).
+        assert!(
+            differ <= shadow.len() / 50,
+            "cwbvh {name}: {differ} shadow rays differ"
+        );
+        let hits = tracer.intersect(&scene, &down).expect("intersect");
+        let differ = hits
+            .iter()
+            .zip(&cpu_down)
+            .filter(|(g, c)| g.prim != c.prim)
+            .count();
+        assert!(
+            differ <= down.len() / 50,
+            "cwbvh {name}: {differ} hits differ"
+        );
+    }
 }
 
 /// Distinct base colours (quantised to 1/64) of the pixels that hit something.

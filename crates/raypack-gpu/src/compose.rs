@@ -52,9 +52,9 @@ pub const STATS_GROUP: u32 = 2;
 /// records at binding 0, packed textures at 1); a variant is never both masked and counting.
 pub const ALPHA_GROUP: u32 = 2;
 
-/// The leaf test's hit condition in `shaders/traverse.wgsl` and `shaders/trace_packet.wgsl`,
-/// which the masked variant extends with the alpha test (the same line, so `locate` stays
-/// exact).
+/// The leaf test's hit condition in `shaders/traverse.wgsl`, `shaders/trace_packet.wgsl` and
+/// `shaders/trace_cwbvh.wgsl`, which the masked variant extends with the alpha test (the same
+/// line, so `locate` stays exact).
 const HIT_TEST: &str = "if h.x != f32_inf() {";
 const MASKED_HIT_TEST: &str = "if h.x != f32_inf() && alpha_pass(tri_prim(tri), h.y, h.z) {";
 
@@ -399,7 +399,7 @@ pub fn compose(v: &ShaderVariant) -> Composed {
             c.push(TRACE_SINGLE.0, &single);
         }
         ShaderKernel::TraceInstanced => c.push(TRACE_INSTANCED.0, TRACE_INSTANCED.1),
-        ShaderKernel::TraceCwbvh => c.push(TRACE_CWBVH.0, TRACE_CWBVH.1),
+        ShaderKernel::TraceCwbvh => c.push(TRACE_CWBVH.0, &hit_test(TRACE_CWBVH)),
         ShaderKernel::ReduceTest => {}
     }
     if v.alpha_mask {

@@ -389,8 +389,8 @@ impl GpuScene {
     /// (`shaders/traverse_alpha.wgsl`), so rays go through the holes of masked surfaces:
     /// `records` has two `[f32; 4]` per triangle in the original order (UVs, the threshold the
     /// texture's alpha must reach, ≤ 0 for never cut, and the texture slot's bits, `u32::MAX`
-    /// for none), `texels` the packed textures. The `single`, `subgroup` and `packet` kernels
-    /// trace masked scenes; the others refuse them.
+    /// for none), `texels` the packed textures. The `single`, `subgroup`, `packet`, `wide` and
+    /// `cwbvh` kernels trace masked scenes; `plain` refuses them.
     pub fn set_alpha_mask(
         &mut self,
         ctx: &GpuContext,

@@ -138,14 +138,17 @@ impl ShaderKernel {
         }
     }
 
-    /// Whether a masked variant exists: the three kernels the path tracer and the viewer trace
-    /// with (`trace_single` and `trace_subgroup`, which run the leaf test of `traverse.wgsl`,
-    /// and `trace_packet`) take alpha-masked scenes; the other kernels refuse them.
+    /// Whether a masked variant exists: every kernel that runs a leaf test of its own takes
+    /// alpha-masked scenes (`trace_single`, `trace_subgroup` and `trace_wide` run
+    /// `traverse.wgsl`'s; `trace_packet` and `trace_cwbvh` their own); `trace_plain` (the
+    /// peers' kernel) and the instanced kernel refuse them.
     pub fn masks(self) -> &'static [bool] {
         match self {
-            ShaderKernel::TraceSingle | ShaderKernel::TraceSubgroup | ShaderKernel::TracePacket => {
-                &[false, true]
-            }
+            ShaderKernel::TraceSingle
+            | ShaderKernel::TraceSubgroup
+            | ShaderKernel::TracePacket
+            | ShaderKernel::TraceWide
+            | ShaderKernel::TraceCwbvh => &[false, true],
             _ => &[false],
         }
     }

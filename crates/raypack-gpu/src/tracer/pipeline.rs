@@ -82,8 +82,8 @@ impl Tracer {
         if variant.alpha_mask && (stats || !variant.kernel.masks().contains(&true)) {
             return Err(GpuError::InvalidConfig {
                 reason: format!(
-                    "an alpha-masked scene is traced by the single, subgroup and packet kernels \
-                     only, without counters (not {:?}{})",
+                    "an alpha-masked scene is traced by the single, subgroup, packet, wide and \
+                     cwbvh kernels only, without counters (not {:?}{})",
                     self.config.kernel,
                     if stats { ", counting" } else { "" }
                 ),
