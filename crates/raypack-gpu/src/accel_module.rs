@@ -8,9 +8,12 @@
 //! fn rp_occluded(ray: RpRay) -> bool     // anything in (tmin, tmax)
 //! ```
 //!
-//! generated from the batch kernels' own source for the accel's layout, stack size and
-//! chunking (so its hits equal [`Accel::intersect`]'s bit for bit), and the layout of the bind
-//! group its bindings live in; [`Accel::bind_group`] makes that bind group.
+//! (with [`ModuleOptions::filter`], calling the caller's `fn rp_filter(prim: u32, u: f32,
+//! v: f32) -> bool` on every triangle hit: cut-outs, skipping the surface a ray leaves, or
+//! per-ray masks through a `var<private>` the caller sets before each query), generated from
+//! the batch kernels' own source for the accel's layout, stack size and chunking (so its hits
+//! equal [`Accel::intersect`]'s bit for bit), and the layout of the bind group its bindings
+//! live in; [`Accel::bind_group`] makes that bind group.
 //!
 //! Composition is plain concatenation: put the module's source before or after the caller's
 //! own, in one `create_shader_module` call. The module reserves one bind group index
@@ -45,6 +48,13 @@ pub struct ModuleOptions {
     pub group: u32,
     /// Shader stages that call `rp_intersect` / `rp_occluded`.
     pub visibility: wgpu::ShaderStages,
+    /// Every triangle hit, in both queries, first asks the caller's
+    /// `fn rp_filter(prim: u32, u: f32, v: f32) -> bool` (Embree's filter functions, OptiX's
+    /// any-hit programs), which the caller's source must define: a rejected hit neither
+    /// shortens the ray nor ends `rp_occluded`. `prim` is the triangle's index in the
+    /// geometry, `u` and `v` the barycentrics of its second and third vertex, as in `RpHit`.
+    /// The CPU twin is `raypack_bvh::traverse::intersect_filtered`.
+    pub filter: bool,
 }
 
 impl Default for ModuleOptions {
@@ -52,6 +62,7 @@ impl Default for ModuleOptions {
         Self {
             group: DEFAULT_GROUP,
             visibility: wgpu::ShaderStages::COMPUTE,
+            filter: false,
         }
     }
 }
@@ -269,6 +280,9 @@ fn rp_occluded(ray: RpRay) -> bool {
 }
 ";
 
+/// The stand-in for the caller's hit filter when a filtered module is validated alone.
+const FILTER_STUB: &str = "fn rp_filter(prim: u32, u: f32, v: f32) -> bool { return true; }";
+
 /// The module's WGSL: the variant's library reached from its function `root` (and root's
 /// any-hit copy) and the `entries` calling them, checked by naga.
 pub(crate) fn module_source(key: &ModuleKey, root: &'static str, entries: &str) -> Result<String> {
@@ -293,8 +307,15 @@ pub(crate) fn module_source(key: &ModuleKey, root: &'static str, entries: &str) 
         .collect(),
         scene_group: group,
     };
-    let composed = compose::compose(&key.variant);
-    let lib = library(&composed.source, &spec).map_err(|message| GpuError::Wgpu {
+    let composed = compose::compose(&key.variant).source;
+    let composed = if key.module.filter {
+        compose::with_hit_filter(&composed).ok_or_else(|| GpuError::InvalidConfig {
+            reason: format!("{} has no leaf test to filter", key.variant.label()),
+        })?
+    } else {
+        composed
+    };
+    let lib = library(&composed, &spec).map_err(|message| GpuError::Wgpu {
         during: "WGSL module generation",
         message,
     })?;
@@ -304,9 +325,15 @@ pub(crate) fn module_source(key: &ModuleKey, root: &'static str, entries: &str) 
          {lib}\n{entries}",
         key.variant.label()
     );
-    let parsed = naga::front::wgsl::parse_str(&source).map_err(|e| GpuError::Wgpu {
+    // A filtered module is checked with a filter that accepts every hit in the caller's place.
+    let checked = if key.module.filter {
+        format!("{source}\n{FILTER_STUB}")
+    } else {
+        source.clone()
+    };
+    let parsed = naga::front::wgsl::parse_str(&checked).map_err(|e| GpuError::Wgpu {
         during: "WGSL module generation",
-        message: e.emit_to_string(&source),
+        message: e.emit_to_string(&checked),
     })?;
     naga::valid::Validator::new(
         naga::valid::ValidationFlags::all(),
@@ -315,7 +342,7 @@ pub(crate) fn module_source(key: &ModuleKey, root: &'static str, entries: &str) 
     .validate(&parsed)
     .map_err(|e| GpuError::Wgpu {
         during: "WGSL module validation",
-        message: e.emit_to_string(&source),
+        message: e.emit_to_string(&checked),
     })?;
     Ok(source)
 }

@@ -57,6 +57,16 @@ pub const ALPHA_GROUP: u32 = 2;
 /// line, so `locate` stays exact).
 const HIT_TEST: &str = "if h.x != f32_inf() {";
 const MASKED_HIT_TEST: &str = "if h.x != f32_inf() && alpha_pass(tri_prim(tri), h.y, h.z) {";
+/// The same condition calling the caller's `rp_filter` (the WGSL module's hit filter hook).
+const FILTERED_HIT_TEST: &str = "if h.x != f32_inf() && rp_filter(tri_prim(tri), h.y, h.z) {";
+
+/// `source` (a composed kernel) with every leaf test's hit condition calling the caller's
+/// `fn rp_filter(prim: u32, u: f32, v: f32) -> bool`; `None` when it has no leaf test.
+pub(crate) fn with_hit_filter(source: &str) -> Option<String> {
+    source
+        .contains(HIT_TEST)
+        .then(|| source.replace(HIT_TEST, FILTERED_HIT_TEST))
+}
 
 /// Largest workgroup (packet) size the workgroup-memory reduction supports.
 pub const MAX_WG_SIZE: u32 = 1024;

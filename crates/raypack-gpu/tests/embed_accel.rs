@@ -1,13 +1,15 @@
 //! `Accel`: the same answers on the CPU and the GPU in every layout, before and after a refit
 //! and a rebuild; the WGSL module inside a caller's kernel gives the batch API's hits bit for
-//! bit; kernel errors reach `finish()` or the next query, never lost.
+//! bit, and a caller's hit filter decides which hits count as the CPU's filtered traversal
+//! does; kernel errors reach `finish()` or the next query, never lost.
 
 use glam::Vec3;
 use raypack_bvh::compare::compare_hits;
-use raypack_bvh::{Bvh, Hit, Ray};
+use raypack_bvh::traverse::{AnyHit, intersect_filtered};
+use raypack_bvh::{BuildConfig, Bvh, Hit, Ray, build_triangles};
 use raypack_gpu::{
-    Accel, AccelDesc, AccelModule, Geometry, GpuContext, GpuError, Layout, SceneOptions,
-    SceneUpdate, TraceOptions, occlusion_words,
+    Accel, AccelDesc, AccelModule, Geometry, GpuContext, GpuError, Layout, ModuleOptions,
+    SceneOptions, SceneUpdate, TraceOptions, occlusion_words,
 };
 use raypack_testkit::{Rng, bounds, camera_rays, random_rays, soup};
 use wgpu::util::DeviceExt as _;
@@ -131,8 +133,19 @@ fn user_kernel(
     module: &AccelModule,
     rays: &[Ray],
 ) -> (Vec<Hit>, Vec<bool>) {
+    user_kernel_with(ctx, accel, module, rays, "")
+}
+
+/// [`user_kernel`] with `more` WGSL of the caller's (its hit filter) in the source.
+fn user_kernel_with(
+    ctx: &GpuContext,
+    accel: &Accel,
+    module: &AccelModule,
+    rays: &[Ray],
+    more: &str,
+) -> (Vec<Hit>, Vec<bool>) {
     let src = format!(
-        "{}\n{}",
+        "{more}\n{}\n{}",
         "@group(0) @binding(0) var<storage, read> rays_in: array<RpRay>;
 @group(0) @binding(1) var<storage, read_write> hits_out: array<RpHit>;
 @group(0) @binding(2) var<storage, read_write> occ_out: array<u32>;
@@ -205,6 +218,50 @@ fn the_wgsl_module_in_a_callers_kernel_gives_the_batch_hits_bit_for_bit() {
         );
         assert_eq!(occ, accel.occluded(&rays).expect("batch"), "{what}");
         assert!(hits.iter().any(Hit::is_hit), "{what}");
+    }
+}
+
+#[test]
+fn a_callers_hit_filter_decides_which_hits_count() {
+    let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
+        return;
+    };
+    let (p, i) = mesh(500, 11);
+    let rays = rays_for(&p, 12);
+    let tris = tris_of(&p, &i);
+    // Robust mode: the GPU's barycentrics equal the CPU's, so the filter decides alike.
+    let options = TraceOptions::robust();
+    let keep = |prim: u32, u: f32, v: f32| prim.is_multiple_of(2) || u + v < 0.5;
+    let filter = "fn rp_filter(prim: u32, u: f32, v: f32) -> bool {
+    return prim % 2u == 0u || u + v < 0.5;
+}";
+    let bvh = build_triangles(&tris, &BuildConfig::balanced());
+    let want = intersect_filtered(&bvh, &tris, &rays, &options, &keep);
+    let want_any = intersect_filtered(&bvh, &tris, &rays, &AnyHit(options), &keep);
+    let unfiltered = raypack_bvh::traverse::intersect(&bvh, &tris, &rays, &options);
+    let rejected = unfiltered
+        .iter()
+        .zip(&want)
+        .filter(|(a, b)| a.prim != b.prim);
+    assert!(rejected.count() > rays.len() / 20, "the filter must matter");
+    let opts = ModuleOptions {
+        filter: true,
+        ..ModuleOptions::default()
+    };
+    for layout in LAYOUTS {
+        let desc = AccelDesc {
+            layout,
+            options,
+            ..AccelDesc::default()
+        };
+        let accel = Accel::new(ctx, geometry(&p, &i), &desc).expect("accel");
+        let module = accel.wgsl_module_with(&opts).expect("filtered module");
+        let (hits, occ) = user_kernel_with(ctx, &accel, &module, &rays, filter);
+        accel.finish().expect("no kernel error");
+        let cmp = compare_hits(&rays, &hits, &want, &tris);
+        assert!(cmp.ok(), "{layout:?}: {cmp:?}");
+        let differ = occ.iter().zip(&want_any).filter(|(a, b)| a != b).count();
+        assert_eq!(differ, 0, "{layout:?}: occlusion");
     }
 }
 

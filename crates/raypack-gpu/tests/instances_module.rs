@@ -8,7 +8,9 @@ use raypack_bvh::build::BuildConfig;
 use raypack_bvh::tlas::{Blas, InstanceHit, InstancedBvh, Transform3x4};
 use raypack_bvh::traverse::TraceOptions;
 use raypack_bvh::{Hit, Ray};
-use raypack_gpu::{GpuContext, InstancedAccel, InstancedDesc, InstancedModule, SceneOptions};
+use raypack_gpu::{
+    GpuContext, InstancedAccel, InstancedDesc, InstancedModule, ModuleOptions, SceneOptions,
+};
 use raypack_testkit::instances::{from_scene, scattered, secondary_rays, shared_instanced};
 use raypack_testkit::{camera_rays, icosphere};
 
@@ -66,6 +68,14 @@ fn hit_bits(h: &Hit) -> [u32; 4] {
 fn check(what: &str, ctx: &GpuContext, accel: &InstancedAccel, rays: &[Ray]) {
     let module = accel.wgsl_module().expect("module");
     assert!(module.is_current(accel), "{what}: a fresh module is stale");
+    let filtered = ModuleOptions {
+        filter: true,
+        ..ModuleOptions::default()
+    };
+    let err = accel
+        .wgsl_module_with(&filtered)
+        .expect_err("no filter hook");
+    assert!(err.to_string().contains("filter"), "{what}: {err}");
     let words = user_kernel(ctx, accel, &module, rays);
     accel.finish().expect("no kernel error");
     let batch: Vec<InstanceHit> = accel.intersect(rays).expect("batch closest");
