@@ -43,8 +43,10 @@ impl TimedRun {
     }
 }
 
-/// Least wall time [`Tracer::trace_timed`] warms the GPU up for before timing.
-pub const WARMUP_MIN: std::time::Duration = std::time::Duration::from_millis(200);
+/// Least wall time [`Tracer::trace_timed`] warms the GPU up for before timing: the peers'
+/// rule (`benches/peers/warp.py`), so both sides of a ratio are timed alike
+/// (benches/NOTES.md, "One warm-up rule").
+pub const WARMUP_MIN: std::time::Duration = std::time::Duration::from_millis(500);
 /// Most warm-up runs (bounds the warm-up of very short dispatches on slow devices).
 const MAX_WARMUP_RUNS: u32 = 10_000;
 
