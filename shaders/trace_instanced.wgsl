@@ -16,6 +16,10 @@ struct InstanceHit {
     instance: u32,
 }
 
+// The instance whose mesh is being traced: what the WGSL module's filter hook
+// (`ModuleOptions::filter`) hands the caller's rp_filter_instance. Unread elsewhere.
+var<private> hit_instance: u32;
+
 struct InstanceRecord {
     w0: vec4<f32>,
     w1: vec4<f32>,
@@ -65,6 +69,7 @@ fn trace_instance(ray: Ray, m: InstanceRecord, stack: ptr<function, RayStack>, b
         return false;
     }
     var h = Hit(oray.tmax, INVALID_PRIM, 0.0, 0.0);
+    hit_instance = m.instance;
     stack_init(stack);
     traverse_single(oray, pre, stack, vec2<u32>(root.left_or_first, root.count), true, &h);
     if h.prim == INVALID_PRIM {

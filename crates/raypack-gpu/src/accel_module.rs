@@ -53,7 +53,9 @@ pub struct ModuleOptions {
     /// any-hit programs), which the caller's source must define: a rejected hit neither
     /// shortens the ray nor ends `rp_occluded`. `prim` is the triangle's index in the
     /// geometry, `u` and `v` the barycentrics of its second and third vertex, as in `RpHit`.
-    /// The CPU twin is `raypack_bvh::traverse::intersect_filtered`.
+    /// The CPU twin is `raypack_bvh::traverse::intersect_filtered`. The two-level module
+    /// calls `fn rp_filter_instance(instance: u32, prim: u32, u: f32, v: f32) -> bool` instead
+    /// (`prim` the mesh's triangle, `u`, `v` in object space).
     pub filter: bool,
 }
 
@@ -282,6 +284,8 @@ fn rp_occluded(ray: RpRay) -> bool {
 
 /// The stand-in for the caller's hit filter when a filtered module is validated alone.
 const FILTER_STUB: &str = "fn rp_filter(prim: u32, u: f32, v: f32) -> bool { return true; }";
+const FILTER_INSTANCE_STUB: &str =
+    "fn rp_filter_instance(instance: u32, prim: u32, u: f32, v: f32) -> bool { return true; }";
 
 /// The module's WGSL: the variant's library reached from its function `root` (and root's
 /// any-hit copy) and the `entries` calling them, checked by naga.
@@ -308,8 +312,9 @@ pub(crate) fn module_source(key: &ModuleKey, root: &'static str, entries: &str) 
         scene_group: group,
     };
     let composed = compose::compose(&key.variant).source;
+    let instanced = key.variant.kernel == ShaderKernel::TraceInstanced;
     let composed = if key.module.filter {
-        compose::with_hit_filter(&composed).ok_or_else(|| GpuError::InvalidConfig {
+        compose::with_hit_filter(&composed, instanced).ok_or_else(|| GpuError::InvalidConfig {
             reason: format!("{} has no leaf test to filter", key.variant.label()),
         })?
     } else {
@@ -327,7 +332,12 @@ pub(crate) fn module_source(key: &ModuleKey, root: &'static str, entries: &str) 
     );
     // A filtered module is checked with a filter that accepts every hit in the caller's place.
     let checked = if key.module.filter {
-        format!("{source}\n{FILTER_STUB}")
+        let stub = if instanced {
+            FILTER_INSTANCE_STUB
+        } else {
+            FILTER_STUB
+        };
+        format!("{source}\n{stub}")
     } else {
         source.clone()
     };

@@ -57,15 +57,25 @@ pub const ALPHA_GROUP: u32 = 2;
 /// line, so `locate` stays exact).
 const HIT_TEST: &str = "if h.x != f32_inf() {";
 const MASKED_HIT_TEST: &str = "if h.x != f32_inf() && alpha_pass(tri_prim(tri), h.y, h.z) {";
-/// The same condition calling the caller's `rp_filter` (the WGSL module's hit filter hook).
+/// The same condition calling the caller's filter (the WGSL module's hit filter hook):
+/// `rp_filter(prim, u, v)`, or for the two-level kernel `rp_filter_instance(instance, prim, u,
+/// v)` with the instance `trace_instanced.wgsl` keeps in `hit_instance`.
 const FILTERED_HIT_TEST: &str = "if h.x != f32_inf() && rp_filter(tri_prim(tri), h.y, h.z) {";
+const FILTERED_INSTANCE_HIT_TEST: &str =
+    "if h.x != f32_inf() && rp_filter_instance(hit_instance, tri_prim(tri), h.y, h.z) {";
 
 /// `source` (a composed kernel) with every leaf test's hit condition calling the caller's
-/// `fn rp_filter(prim: u32, u: f32, v: f32) -> bool`; `None` when it has no leaf test.
-pub(crate) fn with_hit_filter(source: &str) -> Option<String> {
+/// filter ([`FILTERED_HIT_TEST`]; `instanced`: [`FILTERED_INSTANCE_HIT_TEST`]); `None` when it
+/// has no leaf test.
+pub(crate) fn with_hit_filter(source: &str, instanced: bool) -> Option<String> {
+    let call = if instanced {
+        FILTERED_INSTANCE_HIT_TEST
+    } else {
+        FILTERED_HIT_TEST
+    };
     source
         .contains(HIT_TEST)
-        .then(|| source.replace(HIT_TEST, FILTERED_HIT_TEST))
+        .then(|| source.replace(HIT_TEST, call))
 }
 
 /// Largest workgroup (packet) size the workgroup-memory reduction supports.

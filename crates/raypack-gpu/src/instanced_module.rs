@@ -15,7 +15,9 @@
 //! chunking and precision, so its answers equal [`InstancedAccel::intersect`]'s and
 //! [`InstancedAccel::occluded`]'s bit for bit. The rules are the single-level module's
 //! (`accel_module`): one reserved bind group ([`ModuleOptions::group`]), the `rp_` / `Rp`
-//! names, kernel errors in the accel's status ([`InstancedAccel::finish`]). Moving instances
+//! names, kernel errors in the accel's status ([`InstancedAccel::finish`]), and the hit filter
+//! hook ([`ModuleOptions::filter`]: the caller's `rp_filter_instance(instance, prim, u, v)`
+//! decides every triangle hit, e.g. cut-out leaves on instanced plants). Moving instances
 //! ([`InstancedAccel::set_transforms`]) keeps a module current unless a rebuild deepens the top
 //! level past its stack: [`InstancedModule::is_current`] says when to regenerate it.
 
@@ -66,13 +68,7 @@ impl InstancedAccel {
     /// [`InstancedAccel::wgsl_module`] at the group and visibility of `opts`.
     pub fn wgsl_module_with(&self, opts: &ModuleOptions) -> Result<InstancedModule> {
         let g = self.gpu("wgsl_module")?;
-        if opts.filter {
-            return Err(GpuError::InvalidConfig {
-                reason: "the instanced module has no hit filter (ModuleOptions::filter): its \
-                         leaf test knows the mesh's triangle, not the instance"
-                    .into(),
-            });
-        }
+
         let layout = module_layout(&g.ctx, &g.scene, opts, "raypack instanced module")?;
         let key = self.module_key(opts)?;
         let source = module_source(&key, "trace_instanced_ray", ENTRIES)?;

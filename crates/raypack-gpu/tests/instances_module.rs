@@ -1,12 +1,15 @@
 //! InstancedAccel::wgsl_module in a caller's kernel (lavapipe in CI): `rp_intersect_instance`,
 //! `rp_intersect` and `rp_occluded` give the batch API's answers bit for bit, for generated
 //! instances and 2CylinderEngine, in the standard and robust precisions, with the arrays split
-//! across bindings, and after the instances move (refit: the module stays current).
+//! across bindings, and after the instances move (refit: the module stays current); with the
+//! filter hook, the caller's `rp_filter_instance` decides hits as a filter on the flattened
+//! scene does on the CPU.
 
 use glam::{Mat4, Vec3};
 use raypack_bvh::build::BuildConfig;
+use raypack_bvh::tlas::compare_flattened;
 use raypack_bvh::tlas::{Blas, InstanceHit, InstancedBvh, Transform3x4};
-use raypack_bvh::traverse::TraceOptions;
+use raypack_bvh::traverse::{AnyHit, TraceOptions, intersect_filtered};
 use raypack_bvh::{Hit, Ray};
 use raypack_gpu::{
     GpuContext, InstancedAccel, InstancedDesc, InstancedModule, ModuleOptions, SceneOptions,
@@ -46,8 +49,19 @@ fn user_kernel(
     module: &InstancedModule,
     rays: &[Ray],
 ) -> Vec<u32> {
+    user_kernel_with(ctx, accel, module, rays, "")
+}
+
+/// [`user_kernel`] with `more` WGSL of the caller's (its hit filter) in the source.
+fn user_kernel_with(
+    ctx: &GpuContext,
+    accel: &InstancedAccel,
+    module: &InstancedModule,
+    rays: &[Ray],
+    more: &str,
+) -> Vec<u32> {
     let accel_bg = accel.bind_group(module).expect("accel bind group");
-    let source = format!("{KERNEL}\n{}", module.source());
+    let source = format!("{more}\n{KERNEL}\n{}", module.source());
     raypack_testkit::gpu::run_user_kernel(
         ctx,
         &source,
@@ -68,14 +82,6 @@ fn hit_bits(h: &Hit) -> [u32; 4] {
 fn check(what: &str, ctx: &GpuContext, accel: &InstancedAccel, rays: &[Ray]) {
     let module = accel.wgsl_module().expect("module");
     assert!(module.is_current(accel), "{what}: a fresh module is stale");
-    let filtered = ModuleOptions {
-        filter: true,
-        ..ModuleOptions::default()
-    };
-    let err = accel
-        .wgsl_module_with(&filtered)
-        .expect_err("no filter hook");
-    assert!(err.to_string().contains("filter"), "{what}: {err}");
     let words = user_kernel(ctx, accel, &module, rays);
     accel.finish().expect("no kernel error");
     let batch: Vec<InstanceHit> = accel.intersect(rays).expect("batch closest");
@@ -176,4 +182,75 @@ fn the_instanced_module_gives_the_batch_answers_bit_for_bit() {
         );
         check(&format!("{what}, moved"), ctx, &accel, &rays);
     }
+}
+
+#[test]
+fn an_instanced_hit_filter_decides_which_hits_count() {
+    let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
+        return;
+    };
+    let cfg = BuildConfig::default();
+    let meshes = vec![
+        Blas::new(raypack_testkit::bunny(), &cfg),
+        Blas::new(icosphere(2), &cfg),
+    ];
+    let scene = scattered(meshes, 12, 6);
+    let rays = rays_for(&scene);
+    let options = TraceOptions::default();
+    // The CPU's expectation: the flattened scene under the same filter on (instance, prim).
+    let (flat, first) = scene.flatten();
+    let keep = |instance: u32, prim: u32| !(instance + prim).is_multiple_of(3);
+    let flat_keep = |f: u32, _: f32, _: f32| {
+        let i = first.partition_point(|&x| x <= f) - 1;
+        keep(i as u32, f - first[i])
+    };
+    let bvh = raypack_bvh::build::build_triangles(&flat, &cfg);
+    let want = intersect_filtered(&bvh, &flat, &rays, &options, &flat_keep);
+    let want_any = intersect_filtered(&bvh, &flat, &rays, &AnyHit(options), &flat_keep);
+    let unfiltered = raypack_bvh::traverse::intersect(&bvh, &flat, &rays, &options);
+    let rejected = unfiltered
+        .iter()
+        .zip(&want)
+        .filter(|(a, b)| a.prim != b.prim)
+        .count();
+    let hit = unfiltered.iter().filter(|h| h.is_hit()).count();
+    assert!(
+        rejected > hit / 5,
+        "the filter must matter: {rejected} of {hit} hits, {} rays",
+        rays.len()
+    );
+
+    let desc = InstancedDesc {
+        options,
+        ..InstancedDesc::default()
+    };
+    let accel = InstancedAccel::with_bvh(Some(ctx), scene, &desc).expect("upload");
+    let opts = ModuleOptions {
+        filter: true,
+        ..ModuleOptions::default()
+    };
+    let module = accel.wgsl_module_with(&opts).expect("filtered module");
+    let filter = "fn rp_filter_instance(instance: u32, prim: u32, u: f32, v: f32) -> bool {
+    return (instance + prim) % 3u != 0u;
+}";
+    let words = user_kernel_with(ctx, &accel, &module, &rays, filter);
+    accel.finish().expect("no kernel error");
+    let w = |k: usize, j: usize| words[k * WORDS as usize + j];
+    let hits: Vec<InstanceHit> = (0..rays.len())
+        .map(|k| InstanceHit {
+            hit: Hit {
+                t: f32::from_bits(w(k, 0)),
+                prim: w(k, 1),
+                u: f32::from_bits(w(k, 2)),
+                v: f32::from_bits(w(k, 3)),
+            },
+            instance: w(k, 4),
+        })
+        .collect();
+    let cmp = compare_flattened(&rays, &hits, &want, &flat, |i, p| first[i as usize] + p);
+    assert!(cmp.is_equal(), "{cmp}");
+    let differ = (0..rays.len())
+        .filter(|&k| (w(k, 9) == 1) != want_any[k])
+        .count();
+    assert!(differ <= rays.len() / 200, "{differ} occlusions differ");
 }
