@@ -284,9 +284,8 @@ def scale_view(recs, view):
         label = n0(out.get("triangles")) if out else r["params"].get("tris", "?")
         if r.get("variant"):
             label += f", `{r['params'].get('extra', r['variant'])}`"
-        row = [label, n0(out.get("gpu_bytes", 0) / 1e6) if out else "—",
-               n1(out.get("bytes_per_triangle")), n0(out.get("build_ms"))]
         pr, sh = results_by(r, "primary"), results_by(r, "shadow")
+        row = [label, *layout_bytes(out, pr), n0(out.get("build_ms"))]
         for k in kernels:
             a = [x["mrays_per_s"] for x in pr.get(k, [])]
             b = [x["mrays_per_s"] for x in sh.get(k, [])]
@@ -302,9 +301,25 @@ def scale_view(recs, view):
     note = (f"`gen:copies` of the bunny, framed to fill {recs[0]['params'].get('size', '?')}²; Mrays/s are the median of {reps} "
             "repeats run round-robin over the kernels in one process (each repeat itself the median "
             "of the bench's timed runs)" + ("; min–max in brackets" if view == "full" else "") +
-            ". GPU bytes = 32-byte BVH nodes + 48-byte triangles; build = the default builder on "
-            "all host cores.")
+            ". GPU bytes = the nodes and triangles of the layout the kernels read: 32-byte binary "
+            "nodes and 48-byte triangles, or with `--indexed` 16-byte index records and shared "
+            "vertices; `cwbvh`: 80-byte compressed 8-wide nodes (binary / `cwbvh` where both "
+            "ran); build = the default builder on all host cores.")
     return note + "\n\n" + table(header, rows)
+
+
+def layout_bytes(out, by_kernel):
+    """The GPU MB and B/triangle cells of a scale record: the binary layout's, the compressed
+    wide BVH's when only `cwbvh` kernels ran, both (binary / cwbvh) when both did."""
+    if not out:
+        return ["—", "—"]
+    binary = (n0(out.get("gpu_bytes", 0) / 1e6), n1(out.get("bytes_per_triangle")))
+    if out.get("cwbvh_gpu_bytes") is None:
+        return list(binary)
+    cw = (n0(out["cwbvh_gpu_bytes"] / 1e6), n1(out.get("cwbvh_bytes_per_triangle")))
+    if all(k.startswith("cwbvh") for k in by_kernel):
+        return list(cw)
+    return [f"{binary[0]} / {cw[0]}", f"{binary[1]} / {cw[1]}"]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -469,6 +469,8 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         build_ms: p.build_ms,
         gpu_bytes: gscene.bytes(),
         bytes_per_triangle: gscene.bytes_per_triangle(),
+        cwbvh_gpu_bytes: cw_scene.as_ref().map(GpuScene::bytes),
+        cwbvh_bytes_per_triangle: cw_scene.as_ref().map(GpuScene::bytes_per_triangle),
         timing: common::timing_name(&ctx).into(),
         precision: precision_name(args.precision).into(),
         max_mismatch_rate: max_rate,

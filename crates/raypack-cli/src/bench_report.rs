@@ -165,8 +165,14 @@ pub struct BenchReport {
     pub width: u32,
     pub height: u32,
     pub build_ms: f64,
+    /// GPU bytes of the binary layout the other kernels read (48-byte or indexed triangles).
     pub gpu_bytes: u64,
     pub bytes_per_triangle: f64,
+    /// The same for the compressed wide BVH's layout, when a `cwbvh` kernel ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cwbvh_gpu_bytes: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cwbvh_bytes_per_triangle: Option<f64>,
     pub timing: String,
     /// `standard`, `watertight` or `robust`.
     pub precision: String,
