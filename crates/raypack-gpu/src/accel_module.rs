@@ -331,15 +331,15 @@ pub(crate) fn module_source(key: &ModuleKey, root: &'static str, entries: &str) 
         key.variant.label()
     );
     // A filtered module is checked with a filter that accepts every hit in the caller's place.
-    let checked = if key.module.filter {
+    let checked: std::borrow::Cow<'_, str> = if key.module.filter {
         let stub = if instanced {
             FILTER_INSTANCE_STUB
         } else {
             FILTER_STUB
         };
-        format!("{source}\n{stub}")
+        format!("{source}\n{stub}").into()
     } else {
-        source.clone()
+        source.as_str().into()
     };
     let parsed = naga::front::wgsl::parse_str(&checked).map_err(|e| GpuError::Wgpu {
         during: "WGSL module generation",

@@ -68,7 +68,6 @@ impl InstancedAccel {
     /// [`InstancedAccel::wgsl_module`] at the group and visibility of `opts`.
     pub fn wgsl_module_with(&self, opts: &ModuleOptions) -> Result<InstancedModule> {
         let g = self.gpu("wgsl_module")?;
-
         let layout = module_layout(&g.ctx, &g.scene, opts, "raypack instanced module")?;
         let key = self.module_key(opts)?;
         let source = module_source(&key, "trace_instanced_ray", ENTRIES)?;
