@@ -9,7 +9,9 @@ use raypack_bvh::build::{BuildConfig, build_triangles};
 use raypack_bvh::tlas::{Blas, InstancedBvh, Transform3x4, compare_flattened};
 use raypack_bvh::traverse::{self, TraceOptions, intersect_instances};
 use raypack_gpu::{InstancedAccel, InstancedDesc, SceneOptions};
-use raypack_testkit::instances::{from_scene, scattered, secondary_rays, shared_instanced};
+use raypack_testkit::instances::{
+    bunnies_and_spheres, from_scene, scattered, secondary_rays, shared_instanced,
+};
 use raypack_testkit::{Rng, camera_rays, icosphere};
 
 /// `accel` (on the GPU) against the flattened scene and against the CPU's two-level answers.
@@ -61,12 +63,7 @@ fn generated_instances_equal_the_flattened_scene_and_move() {
     let Some((ctx, _lock)) = raypack_testkit::gpu::gpu() else {
         return;
     };
-    let cfg = BuildConfig::default();
-    let meshes = vec![
-        Blas::new(raypack_testkit::bunny(), &cfg),
-        Blas::new(icosphere(2), &cfg),
-    ];
-    let scene = scattered(meshes, 12, 4);
+    let scene = bunnies_and_spheres(12, 4);
     for opts in [TraceOptions::standard(), TraceOptions::robust()] {
         let mut accel =
             InstancedAccel::with_bvh(Some(ctx), scene.clone(), &desc(opts)).expect("upload");

@@ -7,15 +7,16 @@
 
 use glam::{Mat4, Vec3};
 use raypack_bvh::build::BuildConfig;
-use raypack_bvh::tlas::compare_flattened;
-use raypack_bvh::tlas::{Blas, InstanceHit, InstancedBvh, Transform3x4};
+use raypack_bvh::tlas::{InstanceHit, InstancedBvh, Transform3x4, compare_flattened};
 use raypack_bvh::traverse::{AnyHit, TraceOptions, intersect_filtered};
 use raypack_bvh::{Hit, Ray};
 use raypack_gpu::{
     GpuContext, InstancedAccel, InstancedDesc, InstancedModule, ModuleOptions, SceneOptions,
 };
-use raypack_testkit::instances::{from_scene, scattered, secondary_rays, shared_instanced};
-use raypack_testkit::{camera_rays, icosphere};
+use raypack_testkit::camera_rays;
+use raypack_testkit::instances::{
+    bunnies_and_spheres, from_scene, secondary_rays, shared_instanced,
+};
 
 /// Words the caller's kernel writes per ray: t, prim, u, v, instance, and the closest hit
 /// without its instance (t, prim, u, v), then occluded.
@@ -118,14 +119,7 @@ fn the_instanced_module_gives_the_batch_answers_bit_for_bit() {
         return;
     };
     let cfg = BuildConfig::default();
-    let generated = scattered(
-        vec![
-            Blas::new(raypack_testkit::bunny(), &cfg),
-            Blas::new(icosphere(2), &cfg),
-        ],
-        12,
-        4,
-    );
+    let generated = bunnies_and_spheres(12, 4);
     let (s, _) = shared_instanced("2cylinder_engine/2CylinderEngine.glb");
     let engine = from_scene(&s, &cfg);
     // (scene, precision, binding chunk, moved after the first check)
@@ -190,11 +184,7 @@ fn an_instanced_hit_filter_decides_which_hits_count() {
         return;
     };
     let cfg = BuildConfig::default();
-    let meshes = vec![
-        Blas::new(raypack_testkit::bunny(), &cfg),
-        Blas::new(icosphere(2), &cfg),
-    ];
-    let scene = scattered(meshes, 12, 6);
+    let scene = bunnies_and_spheres(12, 6);
     let rays = rays_for(&scene);
     let options = TraceOptions::default();
     // The CPU's expectation: the flattened scene under the same filter on (instance, prim).

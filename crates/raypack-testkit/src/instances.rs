@@ -47,6 +47,17 @@ pub fn scattered(meshes: Vec<Blas>, count: usize, seed: u64) -> InstancedBvh {
     InstancedBvh::new(meshes, instances, &BuildConfig::default()).expect("valid instances")
 }
 
+/// [`scattered`] placements of the bunny and a subdivided icosphere, in turn: the GPU tests'
+/// generated two-level scene.
+pub fn bunnies_and_spheres(count: usize, seed: u64) -> InstancedBvh {
+    let cfg = BuildConfig::default();
+    let meshes = vec![
+        Blas::new(crate::bunny(), &cfg),
+        Blas::new(crate::icosphere(2), &cfg),
+    ];
+    scattered(meshes, count, seed)
+}
+
 /// The two-level structure of a loaded glTF scene (its meshes built with `config`).
 pub fn from_scene(s: &InstancedScene, config: &BuildConfig) -> InstancedBvh {
     raypack::instances::two_level(s, config).expect("valid instances")
